@@ -1,0 +1,100 @@
+"""The ``qtrhlog`` command: one typer app, one error boundary.
+
+Each command lives in its own ``cmd_*.py`` module and is only a few lines: parse, call the
+library, write, print. Heavy imports happen inside the commands so ``qtrhlog --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+
+import typer
+
+from qtrhlog.errors import ExitCode, QtrhlogError
+
+EXIT_CODES_HELP = (
+    "Exit codes: 0 success (warnings on stderr); 1 a --check or --golden comparison failed; "
+    "2 usage error; 3 input unreadable or unusable; 4 internal error (run again with --debug "
+    "and report the traceback)."
+)
+
+app = typer.Typer(
+    name="qtrhlog",
+    help=(
+        "Analyse multirotor flight logs offline and score attitude estimators against a reference.\n\n"
+        "Frames are ENU (world) and FLU (body), z up; the accelerometer is specific force "
+        "(+g on z when level at rest); units are SI.\n\n" + EXIT_CODES_HELP
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+_state = {"debug": False}
+
+
+def _version(value: bool) -> None:
+    if value:
+        from qtrhlog import __version__
+
+        typer.echo(f"qtrhlog {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    debug: bool = typer.Option(False, "--debug", help="Show full tracebacks on errors."),
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
+    _state["debug"] = debug
+
+
+def _register() -> None:
+    from qtrhlog.cli import cmd_convert, cmd_info
+
+    app.command("info", help=cmd_info.__doc__, epilog=EXIT_CODES_HELP)(cmd_info.info)
+    app.command("convert", help=cmd_convert.__doc__, epilog=EXIT_CODES_HELP)(cmd_convert.convert)
+
+
+_register()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; return the exit code. All errors pass through this one boundary."""
+    import click
+
+    args = sys.argv[1:] if argv is None else argv
+    _state["debug"] = "--debug" in args
+    try:
+        rc = app(args=args, prog_name="qtrhlog", standalone_mode=False)
+        if isinstance(rc, int):
+            return rc
+    except QtrhlogError as exc:
+        if _state["debug"]:
+            traceback.print_exc()
+        typer.echo(f"qtrhlog: error: {exc.one_line()}", err=True)
+        return int(exc.exit_code)
+    except click.exceptions.Exit as exc:
+        return int(exc.exit_code)
+    except click.exceptions.Abort:
+        typer.echo("qtrhlog: aborted", err=True)
+        return 130
+    except click.ClickException as exc:
+        exc.show()
+        return int(ExitCode.USAGE)
+    except KeyboardInterrupt:
+        typer.echo("qtrhlog: interrupted", err=True)
+        return 130
+    except Exception as exc:  # the boundary: anything else is a bug
+        if _state["debug"]:
+            traceback.print_exc()
+        typer.echo(
+            f"qtrhlog: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
+            err=True,
+        )
+        return int(ExitCode.INTERNAL)
+    return int(ExitCode.OK)

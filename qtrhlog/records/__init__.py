@@ -1,0 +1,34 @@
+"""Typed records exchanged between stages (io, calibrate, estimate, evaluate, report, sim).
+
+Stages never import each other; they share only these records and :mod:`qtrhlog.conventions`.
+"""
+
+from qtrhlog.records.flightlog import (
+    STREAM_NAMES,
+    AttitudeStream,
+    FlightLog,
+    ImuStream,
+    LogSource,
+    MagStream,
+    MotorStream,
+    Stream,
+    ThermopileStream,
+    TruthStream,
+    interpolate_onto,
+    sort_and_dedup_time,
+)
+
+__all__ = [
+    "STREAM_NAMES",
+    "AttitudeStream",
+    "FlightLog",
+    "ImuStream",
+    "LogSource",
+    "MagStream",
+    "MotorStream",
+    "Stream",
+    "ThermopileStream",
+    "TruthStream",
+    "interpolate_onto",
+    "sort_and_dedup_time",
+]
