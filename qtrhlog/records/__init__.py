@@ -32,3 +32,7 @@ __all__ = [
     "interpolate_onto",
     "sort_and_dedup_time",
 ]
+
+from qtrhlog.records.estimate import AttitudeEstimate  # noqa: E402
+
+__all__ += ["AttitudeEstimate"]
