@@ -36,3 +36,21 @@ __all__ = [
 from qtrhlog.records.estimate import AttitudeEstimate  # noqa: E402
 
 __all__ += ["AttitudeEstimate"]
+
+from qtrhlog.records.analysis import (  # noqa: E402
+    AnalysisConfig,
+    AnalysisProducts,
+    AnalysisResult,
+    CalibrationMode,
+    SectionState,
+    SectionStatus,
+)
+
+__all__ += [
+    "AnalysisConfig",
+    "AnalysisProducts",
+    "AnalysisResult",
+    "CalibrationMode",
+    "SectionState",
+    "SectionStatus",
+]

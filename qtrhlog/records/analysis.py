@@ -1,0 +1,235 @@
+"""The record ``qtrhlog analyse`` produces (stage composition, :mod:`qtrhlog.pipeline`), read by ``report``.
+
+Two parts:
+
+* :class:`AnalysisResult` -- everything a report *states*: a nested dict of metrics under stable
+  keys (documented in ``docs/metrics.md``), the list of report sections with their status (done or
+  skipped, and why), warnings and provenance. It is JSON-serialisable and its canonical JSON
+  (:meth:`AnalysisResult.to_json_bytes`) is ``metrics.json``: sorted keys, floats rounded to
+  :data:`SIGNIFICANT_DIGITS` significant digits, NaN/inf as ``null``, no timestamps and no paths
+  other than the input path *as given*, so the same inputs give byte-identical files.
+* :class:`AnalysisProducts` -- the in-memory records the figures are drawn from (the log, the
+  calibrated log, the calibration, every estimate and evaluation, the vibration records). It is
+  not serialised; it exists so that the report draws what the pipeline computed and never
+  recomputes analysis itself.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from qtrhlog.records.estimate import AttitudeEstimate
+from qtrhlog.records.flightlog import FlightLog
+
+#: Version of the ``metrics.json`` layout; bumped when a key changes meaning or disappears.
+METRICS_SCHEMA = "qtrhlog.metrics/1"
+
+#: Floats in ``metrics.json`` keep this many significant digits: far below any tolerance we compare
+#: with, and enough to hide last-bit differences between BLAS builds.
+SIGNIFICANT_DIGITS = 9
+
+
+class SectionState(enum.StrEnum):
+    """Whether a report section was produced."""
+
+    DONE = "done"
+    SKIPPED = "skipped"
+
+
+@dataclass(frozen=True)
+class SectionStatus:
+    """One report section: its stable key, title, thesis figures, status and (when skipped) why."""
+
+    key: str
+    title: str
+    state: SectionState
+    reason: str = ""
+    thesis_figures: tuple[str, ...] = ()
+    figures: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "key": self.key,
+            "title": self.title,
+            "state": str(self.state),
+            "reason": self.reason,
+            "thesis_figures": list(self.thesis_figures),
+            "figures": list(self.figures),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> SectionStatus:
+        return cls(
+            key=str(d["key"]),
+            title=str(d["title"]),
+            state=SectionState(d["state"]),
+            reason=str(d.get("reason", "")),
+            thesis_figures=tuple(d.get("thesis_figures", ())),
+            figures=tuple(d.get("figures", ())),
+        )
+
+
+class CalibrationMode(enum.StrEnum):
+    """``--calibration``: estimate from the log (``auto``), skip (``none``), or read a file."""
+
+    AUTO = "auto"
+    NONE = "none"
+    FILE = "file"
+
+
+@dataclass(frozen=True)
+class AnalysisConfig:
+    """What ``analyse`` was asked to do. Recorded in the provenance of every report.
+
+    ``estimators`` empty means "every available estimator". ``alpha`` overrides the complementary
+    filter's alpha (``None``: the estimator's default). ``calibration_file`` is used with
+    :attr:`CalibrationMode.FILE`. ``figures`` off skips figure rendering (metrics only).
+    """
+
+    estimators: tuple[str, ...] = ()
+    alpha: float | None = None
+    calibration: CalibrationMode = CalibrationMode.AUTO
+    calibration_file: str | None = None
+    figures: bool = True
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "estimators": list(self.estimators),
+            "alpha": self.alpha,
+            "calibration": str(self.calibration),
+            "calibration_file": self.calibration_file,
+            "figures": self.figures,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class AnalysisResult:
+    """Everything a report states; its canonical JSON is ``metrics.json``.
+
+    ``metrics`` is a nested dict of JSON values (str, int, float, bool, None, lists, dicts) under
+    the keys documented in ``docs/metrics.md``. ``sections`` lists every report section in order,
+    done or skipped with the reason. ``provenance`` holds the input's sha256, versions, command line,
+    configuration and seeds.
+    """
+
+    metrics: Mapping[str, Any]
+    sections: tuple[SectionStatus, ...] = ()
+    warnings: tuple[str, ...] = ()
+    provenance: Mapping[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``metrics.json`` object (canonical: rounded, NaN as null)."""
+        d = {
+            "schema": METRICS_SCHEMA,
+            **dict(self.metrics),
+            "sections": [s.to_dict() for s in self.sections],
+            "warnings": list(self.warnings),
+            "provenance": dict(self.provenance),
+        }
+        return canonical(d)
+
+    def to_json_bytes(self) -> bytes:
+        """Byte-stable JSON: sorted keys, 2-space indent, trailing newline."""
+        text = json.dumps(self.to_dict(), indent=2, sort_keys=True, allow_nan=False, ensure_ascii=False)
+        return (text + "\n").encode("utf-8")
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> AnalysisResult:
+        d = dict(d)
+        d.pop("schema", None)
+        sections = tuple(SectionStatus.from_dict(s) for s in d.pop("sections", ()))
+        warnings = tuple(d.pop("warnings", ()))
+        provenance = d.pop("provenance", {})
+        return cls(metrics=d, sections=sections, warnings=warnings, provenance=provenance)
+
+    def get(self, dotted_key: str) -> Any:
+        """The value at a dotted key of :meth:`to_dict` (``"estimators.cf.roll_rms_deg"``)."""
+        return lookup(self.to_dict(), dotted_key)
+
+
+@dataclass(frozen=True, eq=False)
+class AnalysisProducts:
+    """The in-memory records the figures are drawn from (never serialised).
+
+    ``log`` is the log as read; ``calibrated`` the log after the calibration was applied (the same
+    object as ``log`` when no calibration was applied). ``calibration``, ``evaluations``,
+    ``vibration``, ``absorber`` and ``alpha_sweep`` are the stages' own records (typed in their
+    ``qtrhlog.records`` modules). ``derived`` holds the small derived series of chapter 7 that no
+    stage returns (see :mod:`qtrhlog.pipeline`), by name, each an ``(n, k)`` float array on
+    ``derived_t_ns``.
+    """
+
+    log: FlightLog
+    calibrated: FlightLog
+    calibration: Any = None
+    estimates: Mapping[str, AttitudeEstimate] = field(default_factory=dict)
+    evaluations: Mapping[str, Any] = field(default_factory=dict)
+    vibration: Any = None
+    absorber: Any = None
+    alpha_sweep: Any = None
+    derived: Mapping[str, np.ndarray] = field(default_factory=dict)
+    derived_t_ns: np.ndarray | None = None
+    extras: Mapping[str, Any] = field(default_factory=dict)
+
+
+# -- canonical JSON helpers ------------------------------------------------------------------------
+
+
+def round_float(x: float, digits: int = SIGNIFICANT_DIGITS) -> float | None:
+    """``x`` rounded to ``digits`` significant digits; None for NaN/inf; -0.0 becomes 0.0."""
+    if not math.isfinite(x):
+        return None
+    r = float(f"{x:.{digits}g}")
+    return 0.0 if r == 0 else r
+
+
+def canonical(obj: Any) -> Any:
+    """A JSON-ready copy: numpy scalars/arrays to Python, floats rounded, tuples to lists, enums to str."""
+    if isinstance(obj, Mapping):
+        return {str(k): canonical(v) for k, v in obj.items()}
+    if isinstance(obj, enum.Enum):
+        return obj.value if isinstance(obj.value, str | int | float) else str(obj)
+    if isinstance(obj, bool | np.bool_):
+        return bool(obj)
+    if isinstance(obj, int | np.integer):
+        return int(obj)
+    if isinstance(obj, float | np.floating):
+        return round_float(float(obj))
+    if isinstance(obj, np.ndarray):
+        return canonical(obj.tolist())
+    if isinstance(obj, list | tuple):
+        return [canonical(v) for v in obj]
+    if obj is None or isinstance(obj, str):
+        return obj
+    return str(obj)
+
+
+def lookup(d: Mapping[str, Any], dotted_key: str) -> Any:
+    """``d["a"]["b"]`` for ``"a.b"``; list items by index (``"sections.0.key"``). KeyError if absent."""
+    cur: Any = d
+    for part in dotted_key.split("."):
+        if isinstance(cur, list):
+            cur = cur[int(part)]
+        else:
+            cur = cur[part]
+    return cur
+
+
+def flatten(d: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
+    """Every leaf of a nested dict as ``(dotted_key, value)``; lists of scalars are leaves."""
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            yield from flatten(v, key + ".")
+        elif isinstance(v, list) and v and all(isinstance(x, Mapping) for x in v):
+            for i, x in enumerate(v):
+                yield from flatten(x, f"{key}.{i}.")
+        else:
+            yield key, v
