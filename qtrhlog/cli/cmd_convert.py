@@ -1,0 +1,68 @@
+"""Convert a flight log from any readable format (MCAP, PX4 ULog, CSV) to MCAP or CSV, chosen by
+OUT's suffix (.mcap or .csv). The input is never modified; the output is written atomically.
+
+CSV output puts every stream on the IMU time base in one file: the other streams are
+interpolated linearly onto the IMU timestamps inside their own time span and left empty outside
+it (exact values where a stream has a sample at an IMU timestamp); the truth stream is left out.
+--per-stream writes one file per stream instead, OUT.imu.csv, OUT.mag.csv, ... each with its own
+t_s and exact samples; qtrhlog reads such a set back when given any of its files (or OUT.csv).
+
+Example: qtrhlog convert flight.ulg flight.mcap
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from qtrhlog.cli.common import (
+    AccelUnits,
+    GyroUnits,
+    ImuTopic,
+    LogArg,
+    MagTopic,
+    ReferenceTopic,
+    load_log,
+    print_warnings,
+)
+
+
+def convert(
+    log: LogArg,
+    out: Annotated[Path, typer.Argument(help="Output file: .mcap or .csv.", show_default=False)],
+    per_stream: Annotated[
+        bool, typer.Option("--per-stream", help="CSV only: one file per stream (OUT.imu.csv, ...).")
+    ] = False,
+    imu_topic: ImuTopic = None,
+    mag_topic: MagTopic = None,
+    reference_topic: ReferenceTopic = None,
+    gyro_units: GyroUnits = None,
+    accel_units: AccelUnits = None,
+) -> None:
+    from qtrhlog.errors import UsageError
+    from qtrhlog.io import WRITE_SUFFIXES, write_log
+    from qtrhlog.io.csv_writer import streams_not_written
+
+    suffix = out.suffix.lower()
+    if suffix not in WRITE_SUFFIXES:
+        raise UsageError(f"output must end in {' or '.join(WRITE_SUFFIXES)}, not {out.suffix or '(none)'}")
+    if per_stream and suffix != ".csv":
+        raise UsageError("--per-stream applies to CSV output only")
+    if out.exists() and log.exists() and out.resolve() == log.resolve():
+        raise UsageError("output and input are the same file; inputs are never overwritten", path=out)
+    flight = load_log(
+        log,
+        imu_topic=imu_topic,
+        mag_topic=mag_topic,
+        reference_topic=reference_topic,
+        gyro_units=gyro_units,
+        accel_units=accel_units,
+    )
+    if suffix == ".csv":
+        dropped = streams_not_written(flight, per_stream=per_stream)
+        print_warnings([f"{name}: not written to a one-file CSV (use --per-stream)" for name in dropped])
+    written = write_log(flight, out, per_stream=per_stream)
+    for p in written:
+        typer.echo(str(p))

@@ -1,0 +1,105 @@
+"""Summarise a flight log: per stream the sample count, median rate, jitter, time span, gaps and
+non-finite samples, plus the reader's warnings.
+
+Rate is 1 / median interval. Jitter is std(interval) / median interval over the intervals that
+are not gaps (0 = a perfect clock). A gap is an interval longer than 3x the median. Non-finite counts samples with NaN/inf in
+a column that is logged at all (columns that are entirely NaN are listed as not logged).
+
+--json prints one object: {"path", "format", "streams": {"imu": {"count", "rate_hz", "t_start_s",
+"t_end_s", "gaps", "nonfinite", "jitter", "largest_gap_s", ...}, ...}, "warnings": [...]}.
+Times are seconds since the log's epoch (ULog: the log start; MCAP: the log time zero; CSV: the
+file's zero).
+
+Example: qtrhlog info flight.ulg --json
+"""
+
+from __future__ import annotations
+
+from qtrhlog.cli.common import (
+    AccelUnits,
+    GyroUnits,
+    ImuTopic,
+    JsonFlag,
+    LogArg,
+    MagTopic,
+    ReferenceTopic,
+    load_log,
+    print_json,
+    print_warnings,
+)
+
+
+def info(
+    log: LogArg,
+    json: JsonFlag = False,
+    imu_topic: ImuTopic = None,
+    mag_topic: MagTopic = None,
+    reference_topic: ReferenceTopic = None,
+    gyro_units: GyroUnits = None,
+    accel_units: AccelUnits = None,
+) -> None:
+    from qtrhlog.io.summary import summarize
+
+    flight = load_log(
+        log,
+        imu_topic=imu_topic,
+        mag_topic=mag_topic,
+        reference_topic=reference_topic,
+        gyro_units=gyro_units,
+        accel_units=accel_units,
+    )
+    summary = summarize(flight, path=str(log))
+    print_warnings(summary["warnings"][len(flight.warnings) :])
+    if json:
+        print_json(summary)
+        return
+    _print_table(summary)
+
+
+def _fmt(v: object, spec: str) -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def _print_table(summary: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(
+        title=f"{summary['path']} ({summary['format']}, {summary['duration_s']:.3f} s of IMU data)",
+        title_justify="left",
+    )
+    for col, justify in (
+        ("stream", "left"),
+        ("count", "right"),
+        ("Hz", "right"),
+        ("jitter", "right"),
+        ("start s", "right"),
+        ("end s", "right"),
+        ("gaps", "right"),
+        ("NaN", "right"),
+        ("notes", "left"),
+    ):
+        table.add_column(col, justify=justify)  # type: ignore[arg-type]
+    for name, st in summary["streams"].items():
+        notes = []
+        if st.get("source"):
+            notes.append(f"source: {st['source']}")
+        if "effort_unit" in st:
+            notes.append(f"{st['rotors']} rotors, command in {st['effort_unit']}")
+        if st.get("unlogged_columns"):
+            notes.append(f"not logged: {len(st['unlogged_columns'])} column(s)")
+        if st.get("held_fraction", 0.0) > 0.5:
+            notes.append(f"{100 * st['held_fraction']:.0f}% repeated")
+        gaps = f"{st['gaps']}" + (f" (max {st['largest_gap_s']:.3g} s)" if st["gaps"] else "")
+        table.add_row(
+            name,
+            str(st["count"]),
+            _fmt(st["rate_hz"], ".2f"),
+            _fmt(st["jitter"], ".3f"),
+            _fmt(st["t_start_s"], ".3f"),
+            _fmt(st["t_end_s"], ".3f"),
+            gaps,
+            str(st["nonfinite"]),
+            "; ".join(notes),
+        )
+    Console().print(table)

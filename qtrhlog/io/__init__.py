@@ -1,0 +1,186 @@
+"""Log input and output: every file format qtrhlog reads or writes, in both directions.
+
+:func:`read_log` picks the reader by the file's first bytes (magic), then by its suffix:
+
+=========== ============================== =================================================
+format      recognised by                  reader
+=========== ============================== =================================================
+MCAP        ``\\x89MCAP0\\r\\n``           :func:`qtrhlog.io.mcap_reader.read_mcap`
+PX4 ULog    ``ULog\\x01\\x12\\x35``        :func:`qtrhlog.io.ulog_reader.read_ulog`
+CSV         suffix ``.csv`` (text)         :func:`qtrhlog.io.csv_reader.read_csv`
+DataFlash   ``\\xa3\\x95`` (ArduPilot)     not supported yet (:class:`UnsupportedFormatError`)
+=========== ============================== =================================================
+
+A per-stream CSV set (``OUT.imu.csv``, ``OUT.mag.csv`` …, written by ``--per-stream``) is read by
+naming any one of its files, or by naming ``OUT.csv`` when that file itself does not exist.
+
+Time-order policy (the same for every reader, implemented once in
+:func:`qtrhlog.records.flightlog.sort_and_dedup_time`): each stream's samples are put in time order
+with a stable sort when some timestamps go backwards, and a sample whose timestamp equals an earlier
+one is dropped (the first one is kept). Every repair adds a warning to ``FlightLog.warnings`` that
+names the stream and how many samples were affected; the CLI prints these on stderr and exits 0.
+Non-finite timestamps cannot be repaired and raise :class:`~qtrhlog.errors.InvalidStreamError`.
+
+Inputs are only ever opened for reading. Every output goes through :func:`atomic_file` /
+:func:`atomic_dir`, so an interrupted write leaves no half-written file.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from qtrhlog.errors import InputError, LogNotFoundError, UnsupportedFormatError, UsageError
+from qtrhlog.io.atomic import atomic_dir, atomic_file, sha256_file
+
+if TYPE_CHECKING:
+    from qtrhlog.records import FlightLog
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+ULOG_MAGIC = b"ULog\x01\x12\x35"
+DATAFLASH_HEAD = b"\xa3\x95"
+
+#: The formats :func:`read_log` knows, by name (``fmt=`` values).
+READ_FORMATS = ("mcap", "ulog", "csv")
+#: Suffix -> format for writing.
+WRITE_SUFFIXES = {".mcap": "mcap", ".csv": "csv"}
+
+__all__ = [
+    "READ_FORMATS",
+    "WRITE_SUFFIXES",
+    "atomic_dir",
+    "atomic_file",
+    "detect_format",
+    "read_log",
+    "sha256_file",
+    "write_log",
+]
+
+
+def detect_format(path: str | os.PathLike[str]) -> str:
+    """The format name of ``path`` (``"mcap"``, ``"ulog"`` or ``"csv"``), by magic bytes then suffix.
+
+    Raises :class:`LogNotFoundError` for a missing path, :class:`UnsupportedFormatError` for an
+    ArduPilot DataFlash log, and :class:`InputError` for a folder, an empty file or unknown content.
+    """
+    p = Path(path)
+    if not p.exists():
+        from qtrhlog.io.csv_common import per_stream_files
+
+        if p.suffix.lower() == ".csv" and per_stream_files(p):
+            return "csv"
+        raise LogNotFoundError("no such file", path=p)
+    if p.is_dir():
+        raise InputError("is a folder, not a log file", path=p)
+    try:
+        with open(p, "rb") as f:
+            head = f.read(64)
+    except OSError as exc:
+        raise InputError(f"cannot be read: {exc.strerror or exc}", path=p) from exc
+    if not head:
+        raise InputError("is empty (0 bytes)", path=p)
+    if head.startswith(MCAP_MAGIC):
+        return "mcap"
+    if head.startswith(ULOG_MAGIC):
+        return "ulog"
+    if head.startswith(DATAFLASH_HEAD):
+        raise UnsupportedFormatError("ArduPilot DataFlash logs are not supported yet", path=p)
+    suffix = p.suffix.lower()
+    if suffix == ".mcap":
+        raise InputError("has suffix .mcap but does not start with the MCAP magic bytes", path=p)
+    if suffix in (".ulg", ".ulog"):
+        raise InputError("has suffix .ulg but does not start with the ULog magic bytes", path=p)
+    if suffix in (".bin", ".log") and head[:1] == b"\xa3":
+        raise UnsupportedFormatError("ArduPilot DataFlash logs are not supported yet", path=p)
+    if suffix in (".csv", ".txt") or _looks_like_text(head):
+        if _looks_like_text(head):
+            return "csv"
+        raise InputError("has suffix .csv but is not text", path=p)
+    raise InputError("unknown log format (not MCAP, PX4 ULog or CSV)", path=p)
+
+
+def _looks_like_text(head: bytes) -> bool:
+    if b"\x00" in head:
+        return False
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError:
+        # The 64-byte window may cut a multi-byte character; accept if only the tail is broken.
+        try:
+            head[:-3].decode("utf-8")
+        except UnicodeDecodeError:
+            return False
+    return b"," in head or b";" in head or b"\t" in head
+
+
+def read_log(
+    path: str | os.PathLike[str],
+    *,
+    fmt: str | None = None,
+    imu_topic: str | None = None,
+    mag_topic: str | None = None,
+    reference_topic: str | None = None,
+    gyro_units: str | None = None,
+    accel_units: str | None = None,
+) -> FlightLog:
+    """Read any supported log into a :class:`~qtrhlog.records.FlightLog`.
+
+    ``fmt`` forces a format (one of :data:`READ_FORMATS`); otherwise it is detected by
+    :func:`detect_format`. Topic options apply to MCAP, unit options to CSV; options that do not
+    apply to the detected format are ignored. The returned log's ``source`` records the path, the
+    format and the file's sha256; its ``warnings`` list every repair the reader made (see the
+    module docstring for the time-order policy).
+    """
+    p = Path(path)
+    if fmt is None:
+        fmt = detect_format(p)
+    elif fmt not in READ_FORMATS:
+        raise UsageError(f"unknown format {fmt!r}; choose one of {', '.join(READ_FORMATS)}")
+    elif not p.exists() and fmt != "csv":
+        raise LogNotFoundError("no such file", path=p)
+    if fmt == "mcap":
+        from qtrhlog.io.mcap_reader import read_mcap
+
+        return read_mcap(p, imu_topic=imu_topic, mag_topic=mag_topic, reference_topic=reference_topic)
+    if fmt == "ulog":
+        from qtrhlog.io.ulog_reader import read_ulog
+
+        return read_ulog(p)
+    from qtrhlog.io.csv_reader import read_csv
+
+    return read_csv(p, gyro_units=gyro_units, accel_units=accel_units)
+
+
+def write_log(
+    log: FlightLog,
+    path: str | os.PathLike[str],
+    *,
+    per_stream: bool = False,
+    estimates: Any = None,
+    extra_metadata: Any = None,
+) -> list[Path]:
+    """Write ``log`` in the format its suffix names (``.mcap`` or ``.csv``); return the files written.
+
+    CSV: one file with every stream on the IMU time base, or with ``per_stream`` one file per
+    stream (see :func:`qtrhlog.io.csv_writer.write_csv`). ``estimates`` and ``extra_metadata`` are
+    passed to the MCAP writer; CSV ignores them. Every file is written atomically.
+    """
+    p = Path(path)
+    fmt = WRITE_SUFFIXES.get(p.suffix.lower())
+    if fmt is None:
+        raise UsageError(
+            f"cannot write {p.suffix or 'a file without suffix'}: choose an output ending in "
+            + " or ".join(WRITE_SUFFIXES),
+            path=p,
+        )
+    if fmt == "mcap":
+        if per_stream:
+            raise UsageError("--per-stream applies to CSV output only", path=p)
+        from qtrhlog.io.mcap_writer import write_mcap
+
+        write_mcap(log, p, estimates=estimates, extra_metadata=extra_metadata)
+        return [p]
+    from qtrhlog.io.csv_writer import write_csv
+
+    return write_csv(log, p, per_stream=per_stream)

@@ -1,0 +1,498 @@
+"""Read CSV logs: qtrhlog's canonical columns, per-stream sets, and vendor headers with units.
+
+Columns
+    Canonical names (what :mod:`qtrhlog.io.csv_writer` writes): ``t_s``, ``gyro_{x,y,z}_rad_s``,
+    ``accel_{x,y,z}_m_s2``, ``mag_{x,y,z}_T``, ``ref_{roll,pitch,yaw}_rad``,
+    ``thermopile_{roll,pitch}_rad``, ``rotorN_rad_s``, ``rotorN_cmd_<unit>``. Vendor headers that
+    name the quantity, the axis and the unit in brackets are recognised and converted to SI, e.g.
+    ``Time (s), Gyroscope X (deg/s), Accelerometer X (g), Magnetometer X (uT)`` (x-io Fusion):
+
+    ========== ====================================================================
+    quantity   units understood (factor to SI)
+    ========== ====================================================================
+    time       s, ms, us/µs, ns
+    gyro       rad/s; deg/s, dps, °/s (pi/180)
+    accel      m/s^2, m/s2, m/s²; g (standard gravity 9.80665 m/s², the value sensor
+               datasheets mean by "g" -- not :data:`qtrhlog.conventions.G_M_S2`)
+    mag        T; mT, uT/µT, nT; G/Ga/gauss (1e-4 T), mG (1e-7 T)
+    angles     rad; deg
+    ========== ====================================================================
+
+    ``gyro_units`` / ``accel_units`` (``--gyro-units``, ``--accel-units``) override what the
+    header says, or supply it when the header has no unit. Unknown columns are ignored with a
+    warning. Missing IMU columns are an error that names them.
+
+Frame
+    A vendor CSV does not say its axes. qtrhlog assumes they are already FLU (x forward, y left,
+    z up) with the accelerometer reporting specific force, i.e. about +1 g on z when level at rest.
+    This holds for the Fusion example (z reads +0.997 g at rest). A file in FRD must be converted
+    before use.
+
+Values
+    An empty field (or ``nan``) is NaN, "not measured". Any other text that is not a number is an
+    error naming the column and the data row (1-based, counting rows after the header) -- qtrhlog
+    does not guess what a corrupt cell meant. A non-finite time is an error; rows out of time order
+    or with repeated times are repaired by the time-order policy of :mod:`qtrhlog.io` with a
+    warning. Irregular sampling intervals are fine.
+
+One file holds every stream on one time base (the IMU's): a row belongs to a stream when at least
+one of the stream's columns is non-empty. A per-stream set (``OUT.imu.csv`` …) is read whole by
+naming any of its files (see :mod:`qtrhlog.io.csv_common`).
+
+Time: ``t_s`` is converted to int64 nanoseconds exactly (decimal digits, not via float) when the
+times are so large that float64 would lose nanoseconds; the epoch is whatever the file's zero is.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass
+from decimal import Decimal, InvalidOperation
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from qtrhlog.errors import InputError, InvalidStreamError, LogNotFoundError, MissingStreamError, UsageError
+from qtrhlog.io.atomic import sha256_file
+from qtrhlog.io.csv_common import parse_provenance, per_stream_files
+from qtrhlog.records import (
+    AttitudeStream,
+    FlightLog,
+    ImuStream,
+    LogSource,
+    MagStream,
+    MotorStream,
+    Stream,
+    ThermopileStream,
+    TruthStream,
+    sort_and_dedup_time,
+)
+
+#: Standard gravity [m/s^2] (CGPM 1901): the value a sensor's "g" unit means.
+STANDARD_GRAVITY_M_S2 = 9.80665
+
+_UNIT_FACTORS: dict[str, dict[str, float]] = {
+    "time": {"s": 1e9, "sec": 1e9, "ms": 1e6, "us": 1e3, "µs": 1e3, "μs": 1e3, "ns": 1.0},
+    "gyro": {
+        "rad/s": 1.0,
+        "rad_s": 1.0,
+        "deg/s": math.pi / 180,
+        "deg_s": math.pi / 180,
+        "dps": math.pi / 180,
+        "°/s": math.pi / 180,
+    },
+    "accel": {
+        "m/s^2": 1.0,
+        "m/s2": 1.0,
+        "m/s²": 1.0,
+        "m_s2": 1.0,
+        "ms2": 1.0,
+        "ms^-2": 1.0,
+        "g": STANDARD_GRAVITY_M_S2,
+    },
+    "mag": {
+        "t": 1.0,
+        "mt": 1e-3,
+        "ut": 1e-6,
+        "µt": 1e-6,
+        "μt": 1e-6,
+        "nt": 1e-9,
+        "g": 1e-4,
+        "ga": 1e-4,
+        "gauss": 1e-4,
+        "mg": 1e-7,
+        "mgauss": 1e-7,
+    },
+    "angle": {"rad": 1.0, "deg": math.pi / 180, "°": math.pi / 180},
+}
+
+_QUANTITY_WORDS = {
+    "gyro": ("gyro", "gyroscope", "gyr", "angular_velocity", "angular_rate"),
+    "accel": ("accel", "accelerometer", "acc", "acceleration", "linear_acceleration"),
+    "mag": ("mag", "magnetometer", "magnetic_field"),
+}
+_TIME_WORDS = ("t", "time", "timestamp", "stamp")
+_NAME_UNIT = re.compile(r"^(?P<name>.*?)\s*(?:[\(\[](?P<unit>[^\)\]]*)[\)\]])?\s*$")
+_ROTOR = re.compile(r"^rotor(\d+)_(rad_s|cmd_(.+))$")
+
+
+@dataclass(frozen=True)
+class _Column:
+    quantity: str  # time, gyro, accel, mag, ref, thermopile, rotor_speed, rotor_cmd
+    index: int  # axis / angle / rotor index
+    unit: str | None
+    extra: str = ""  # rotor command unit
+
+
+def _normalise(name: str) -> tuple[str, str | None]:
+    m = _NAME_UNIT.match(name.strip())
+    assert m is not None  # the pattern matches any string
+    base = re.sub(r"[^0-9a-zA-Z]+", "_", m.group("name")).strip("_")
+    unit = m.group("unit")
+    return base, (unit.strip() if unit else None)
+
+
+def classify_column(header: str) -> _Column | None:
+    """What a CSV column holds, from its header; ``None`` when qtrhlog does not know it."""
+    raw_base, unit = _normalise(header)
+    base = raw_base.lower()
+    if m := _ROTOR.match(raw_base):
+        i = int(m.group(1)) - 1
+        if m.group(3) is None:
+            return _Column("rotor_speed", i, "rad/s")
+        return _Column("rotor_cmd", i, None, m.group(3))
+    for q, pre in (("ref", "ref"), ("thermopile", "thermopile")):
+        if m := re.match(rf"^{pre}_(roll|pitch|yaw)(?:_(rad|deg))?$", base):
+            return _Column(q, ("roll", "pitch", "yaw").index(m.group(1)), unit or m.group(2))
+    for word in _TIME_WORDS:
+        if m := re.match(rf"^{word}(?:_(s|ms|us|ns))?$", base):
+            return _Column("time", 0, unit or m.group(1))
+    for q, words in _QUANTITY_WORDS.items():
+        for word in words:
+            m = re.match(rf"^{word}_?([xyz])(?:_(.+))?$", base)
+            if m is None:
+                continue
+            suffix = m.group(2)
+            if suffix is not None:  # canonical form: the unit is in the name (mag_x_T keeps case)
+                suffix = raw_base[len(raw_base) - len(suffix) :]
+            return _Column(q, "xyz".index(m.group(1)), unit or suffix)
+    return None
+
+
+def _factor(quantity: str, unit: str | None, header: str, path: Path) -> float:
+    table = _UNIT_FACTORS["angle" if quantity in ("ref", "thermopile") else quantity]
+    if unit is None:
+        raise InputError(
+            f"column {header!r} has no unit; name it in the header (e.g. '{header} (rad/s)') "
+            "or pass --gyro-units / --accel-units",
+            path=path,
+        )
+    key = unit.strip().replace(" ", "")
+    key = key if key in table else key.lower()
+    if key not in table:
+        known = ", ".join(sorted(table))
+        raise InputError(f"column {header!r}: unknown unit {unit!r} (known: {known})", path=path)
+    return table[key]
+
+
+def _check_override(name: str, value: str | None, quantity: str) -> str | None:
+    if value is None:
+        return None
+    key = value.strip().replace(" ", "")
+    if key not in _UNIT_FACTORS[quantity] and key.lower() not in _UNIT_FACTORS[quantity]:
+        known = ", ".join(k for k in _UNIT_FACTORS[quantity] if "_" not in k)
+        raise UsageError(f"{name} {value!r} is not a unit qtrhlog knows (choose from {known})")
+    return key
+
+
+# --- reading the text ---------------------------------------------------------------------------
+
+
+@dataclass
+class _Table:
+    path: Path
+    info: dict[str, Any]
+    headers: list[str]
+    data: dict[str, NDArray[np.float64]]
+    t_ns: NDArray[np.int64]
+    warnings: list[str]
+
+
+def _read_table(path: Path) -> _Table:
+    import pandas as pd
+
+    info: dict[str, Any] = {}
+    skip = 0
+    header_line = ""
+    with open(path, encoding="utf-8-sig", errors="replace") as f:
+        for line in f:
+            if line.startswith("#"):
+                info = parse_provenance(line) or info
+                skip += 1
+                continue
+            if not line.strip():
+                skip += 1
+                continue
+            header_line = line
+            break
+    if not header_line:
+        raise InputError("has no header line (empty CSV)", path=path)
+    sep = max((",", ";", "\t"), key=header_line.count)
+    if header_line.count(sep) == 0:
+        raise InputError(
+            "is not a CSV log: its first line has no ',', ';' or tab separated columns", path=path
+        )
+    try:
+        df = pd.read_csv(
+            path,
+            sep=sep,
+            skiprows=skip,
+            engine="c",
+            skipinitialspace=True,
+            na_values=["", "nan", "NaN", "NAN"],
+            keep_default_na=False,
+        )
+    except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot be parsed as CSV: {str(exc).splitlines()[0]}", path=path) from exc
+    headers = [str(c) for c in df.columns]
+    if len(set(headers)) != len(headers) or any(h.startswith("Unnamed:") for h in headers):
+        raise InputError("has empty or repeated column names in its header", path=path)
+    if len(df) == 0:
+        raise InputError("has a header but no data rows", path=path)
+    data: dict[str, NDArray[np.float64]] = {}
+    for h in headers:
+        col = df[h]
+        if col.dtype.kind in "fiu":
+            data[h] = col.to_numpy(dtype=np.float64)
+            continue
+        num = pd.to_numeric(col, errors="coerce")
+        bad = np.flatnonzero(num.isna().to_numpy() & col.notna().to_numpy())
+        if bad.size and classify_column(h) is not None:
+            r = int(bad[0])
+            raise InputError(
+                f"column {h!r}, data row {r + 1}: {str(col.iloc[r])!r} is not a number "
+                f"({bad.size} such cell(s)); empty cells mean 'not measured'",
+                path=path,
+            )
+        data[h] = num.to_numpy(dtype=np.float64)
+
+    time_cols = [h for h in headers if (c := classify_column(h)) is not None and c.quantity == "time"]
+    if not time_cols:
+        raise InputError(
+            "has no time column (expected 't_s' or a header like 'Time (s)'); columns: " + ", ".join(headers),
+            path=path,
+        )
+    th = time_cols[0]
+    tcol = classify_column(th)
+    assert tcol is not None
+    warnings: list[str] = []
+    unit = tcol.unit
+    if unit is None:
+        unit = "s"
+        warnings.append(f"{path.name}: time column {th!r} has no unit; assumed seconds")
+    factor = _factor("time", unit, th, path)
+    t = data.pop(th)
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise InvalidStreamError(
+            f"column {th!r}, data row {int(bad[0]) + 1}: time is empty or not finite ({bad.size} row(s))",
+            path=path,
+        )
+    if np.max(np.abs(t)) * factor < 1e15:
+        # Below 1e15 ns (11.6 days) the float64 the C parser reads (relative error <= 2**-53) times
+        # the factor is within 2 * 1e15 * 2**-53 = 0.22 ns of the decimal text, so rounding gives the
+        # exact integer nanoseconds it denotes. Larger epochs are parsed from the text.
+        t_ns = np.rint(t * factor).astype(np.int64)
+    else:
+        t_ns = _exact_time_ns(path, sep, skip, th, factor)
+    return _Table(path, info, [h for h in headers if h != th], data, t_ns, warnings)
+
+
+def _exact_time_ns(path: Path, sep: str, skip: int, column: str, factor: float) -> NDArray[np.int64]:
+    """Parse a time column from its decimal text without float rounding (large epochs)."""
+    import pandas as pd
+
+    txt = pd.read_csv(
+        path, sep=sep, skiprows=skip, usecols=[column], dtype=str, engine="c", skipinitialspace=True
+    )[column]
+    scale = Decimal(int(factor)) if factor >= 1 else Decimal(str(factor))
+    try:
+        return np.array([int((Decimal(s.strip()) * scale).to_integral_value()) for s in txt], dtype=np.int64)
+    except (InvalidOperation, AttributeError) as exc:
+        raise InputError(f"column {column!r}: time is not a decimal number", path=path) from exc
+
+
+# --- building streams ---------------------------------------------------------------------------
+
+
+def _repair(
+    stream: str, t_ns: NDArray[np.int64], path: Path
+) -> tuple[NDArray[np.int64], NDArray[np.intp], list[str]]:
+    t, order, warns = sort_and_dedup_time(t_ns, stream)
+    return t, order, [f"{path.name}: {w}" for w in warns]
+
+
+def _streams_from_table(
+    tab: _Table, gyro_units: str | None, accel_units: str | None, only: str | None = None
+) -> tuple[dict[str, Stream], list[str]]:
+    """Streams from one table; ``only`` restricts to one stream (a per-stream file)."""
+    path = tab.path
+    warnings = list(tab.warnings)
+    groups: dict[str, dict[int, tuple[str, NDArray[np.float64]]]] = {}
+    cmd_unit: str | None = None
+    unknown: list[str] = []
+    for h in tab.headers:
+        c = classify_column(h)
+        if c is None:
+            unknown.append(h)
+            continue
+        v = tab.data[h]
+        if c.quantity in ("gyro", "accel", "mag", "ref", "thermopile"):
+            override = gyro_units if c.quantity == "gyro" else accel_units if c.quantity == "accel" else None
+            unit = override if override is not None else c.unit
+            if c.quantity == "mag" and unit is None:
+                warnings.append(f"{path.name}: magnetometer column {h!r} has no unit; mag stream skipped")
+                continue
+            v = v * _factor(c.quantity, unit, h, path)
+        elif c.quantity == "rotor_cmd":
+            cmd_unit = c.extra
+        groups.setdefault(c.quantity, {})[c.index] = (h, v)
+    if unknown and only is None:
+        warnings.append(
+            f"{path.name}: ignored {len(unknown)} column(s) qtrhlog does not know: " + ", ".join(unknown)
+        )
+
+    streams: dict[str, Stream] = {}
+    n = tab.t_ns.size
+
+    def block(q: str, width: int) -> NDArray[np.float64] | None:
+        g = groups.get(q)
+        if not g:
+            return None
+        missing = [i for i in range(width) if i not in g]
+        if missing:
+            names = {"gyro": "xyz", "accel": "xyz", "mag": "xyz"}.get(q)
+            axes = [names[i] if names else ("roll", "pitch", "yaw")[i] for i in missing]
+            raise InputError(f"{q} columns incomplete: missing {', '.join(axes)}", path=path, stream=q)
+        return np.column_stack([g[i][1] for i in range(width)])
+
+    def rows_with(*blocks: NDArray[np.float64] | None) -> NDArray[np.bool_]:
+        have = np.zeros(n, dtype=bool)
+        for b in blocks:
+            if b is not None:
+                have |= np.any(np.isfinite(b), axis=1)
+        return have
+
+    def make(name: str, mask: NDArray[np.bool_], build: Any) -> None:
+        t0 = tab.t_ns[mask]
+        if t0.size == 0:
+            return
+        t, order, w = _repair(name, t0, path)
+        warnings.extend(w)
+        idx = np.flatnonzero(mask)[order]
+        streams[name] = build(t, idx)
+
+    gyro, accel = block("gyro", 3), block("accel", 3)
+    if only in (None, "imu"):
+        if gyro is None and accel is None:
+            raise MissingStreamError(
+                "no IMU columns (need gyro x/y/z and accel x/y/z, e.g. gyro_x_rad_s, 'Gyroscope X (deg/s)')",
+                path=path,
+                stream="imu",
+            )
+        if gyro is None or accel is None:
+            which = "gyro" if gyro is None else "accelerometer"
+            raise MissingStreamError(
+                f"no {which} columns: the IMU stream needs both", path=path, stream="imu"
+            )
+        g, a = gyro, accel
+        make("imu", rows_with(g, a), lambda t, i: ImuStream(t, g[i], a[i]))
+    if only in (None, "mag") and (mag := block("mag", 3)) is not None:
+        make("mag", rows_with(mag), lambda t, i: MagStream(t, mag[i]))
+    src = tab.info
+    if only in (None, "reference") and (ref := block("ref", 3)) is not None:
+        make(
+            "reference",
+            rows_with(ref),
+            lambda t, i: AttitudeStream(t, ref[i], source=str(src.get("reference_source", "csv"))),
+        )
+    if only in (None, "thermopile") and (th := block("thermopile", 2)) is not None:
+        th3 = np.column_stack([th, np.full(n, np.nan)])
+        make(
+            "thermopile",
+            rows_with(th),
+            lambda t, i: ThermopileStream(t, th3[i], source=str(src.get("thermopile_source", "csv"))),
+        )
+    if only in (None, "motors") and ("rotor_speed" in groups or "rotor_cmd" in groups):
+        k = max(set(groups.get("rotor_speed", {})) | set(groups.get("rotor_cmd", {}))) + 1
+        speed = np.full((n, k), np.nan)
+        for i, (_, v) in groups.get("rotor_speed", {}).items():
+            speed[:, i] = v
+        cmd = None
+        if "rotor_cmd" in groups:
+            cmd = np.full((n, k), np.nan)
+            for i, (_, v) in groups["rotor_cmd"].items():
+                cmd[:, i] = v
+        names = tuple(src.get("motors_names", ())) if len(src.get("motors_names", ())) == k else ()
+        unit = str(src.get("motors_effort_unit", cmd_unit or "N"))
+        make(
+            "motors",
+            rows_with(speed, cmd),
+            lambda t, i: MotorStream(
+                t, speed[i], None if cmd is None else cmd[i], effort_unit=unit, names=names
+            ),
+        )
+    return streams, warnings
+
+
+def _truth_from_table(tab: _Table) -> TruthStream:
+    d = {h: tab.data[h] for h in tab.headers}
+
+    def cols(names: list[str], required: bool = True) -> NDArray[np.float64] | None:
+        missing = [c for c in names if c not in d]
+        if missing:
+            if required:
+                raise InputError(
+                    "truth columns missing: " + ", ".join(missing), path=tab.path, stream="truth"
+                )
+            return None
+        return np.column_stack([d[c] for c in names])
+
+    t, order, _ = _repair("truth", tab.t_ns, tab.path)
+    xyz = "xyz"
+    parts = {
+        "position_W_m": cols([f"pos_{a}_m" for a in xyz]),
+        "velocity_W_m_s": cols([f"vel_{a}_m_s" for a in xyz]),
+        "quat_WB_xyzw": cols([f"quat_{a}" for a in "xyzw"]),
+        "angular_velocity_B_rad_s": cols([f"rate_{a}_rad_s" for a in xyz]),
+        "gyro_bias_rad_s": cols([f"gyro_bias_{a}_rad_s" for a in xyz], required=False),
+    }
+    return TruthStream(t, **{k: (None if v is None else v[order]) for k, v in parts.items()})
+
+
+def read_csv(
+    path: str | os.PathLike[str], *, gyro_units: str | None = None, accel_units: str | None = None
+) -> FlightLog:
+    """Read a CSV log (one file or a per-stream set) into a FlightLog; see the module docstring."""
+    path = Path(path)
+    gyro_units = _check_override("--gyro-units", gyro_units, "gyro")
+    accel_units = _check_override("--accel-units", accel_units, "accel")
+    members = per_stream_files(path)
+    warnings: list[str] = []
+    info: dict[str, Any] = {}
+    streams: dict[str, Stream] = {}
+    if members:
+        if "imu" not in members:
+            raise MissingStreamError("per-stream CSV set has no .imu.csv file", path=path, stream="imu")
+        for name, p in members.items():
+            tab = _read_table(p)
+            info = info or tab.info
+            if name == "truth":
+                streams["truth"] = _truth_from_table(tab)
+                continue
+            got, w = _streams_from_table(tab, gyro_units, accel_units, only=name)
+            warnings.extend(w)
+            if name not in got:
+                raise MissingStreamError(f"{p.name} has no {name} columns", path=p, stream=name)
+            streams[name] = got[name]
+        source_path = members["imu"]
+    else:
+        if not path.exists():
+            raise LogNotFoundError("no such file", path=path)
+        tab = _read_table(path)
+        info = tab.info
+        streams, warnings = _streams_from_table(tab, gyro_units, accel_units)
+        source_path = path
+    metadata = info.get("metadata") if isinstance(info.get("metadata"), dict) else {}
+    metadata = {
+        str(k): {str(a): str(b) for a, b in v.items()} for k, v in metadata.items() if isinstance(v, dict)
+    }
+    source = LogSource(path=str(path), format="csv", sha256=sha256_file(source_path))
+    try:
+        return FlightLog(**streams, metadata=metadata, source=source, warnings=tuple(warnings))  # type: ignore[arg-type]
+    except InvalidStreamError as exc:
+        raise InvalidStreamError(exc.problem, path=path, stream=exc.stream) from exc

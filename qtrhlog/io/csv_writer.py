@@ -1,0 +1,131 @@
+"""Write a FlightLog as CSV with canonical column names.
+
+One file (default)
+    Every stream on the IMU time base, the table of :meth:`FlightLog.to_table`: one row per IMU
+    sample; the other streams are interpolated linearly onto the IMU timestamps inside their own
+    first..last sample and left empty outside (Euler angles are unwrapped, interpolated and
+    wrapped). Where a stream has a sample at exactly an IMU timestamp its exact value is written
+    instead of the interpolated one, so a log whose streams share the IMU time base round-trips
+    exactly. The truth stream is not part of the one-file table (interpolated quaternions are not
+    rotations); use ``per_stream`` to keep it.
+
+Per stream (``per_stream=True``)
+    ``OUT.imu.csv``, ``OUT.mag.csv`` … one per present stream, each with its own ``t_s`` and the
+    exact samples (see :mod:`qtrhlog.io.csv_common`).
+
+Numbers
+    ``t_s`` is written as the exact decimal of the int64 nanosecond timestamp (``12.000000250``), so
+    time round-trips to the nanosecond at any epoch. Values are written with Python's shortest
+    round-trip representation (``repr``), so float64 values round-trip exactly; NaN is an empty
+    field, infinities are ``inf``/``-inf``.
+
+The first line is a ``# qtrhlog-csv 1 {json}`` comment with what columns cannot carry (sources,
+motor names and effort unit, metadata records).
+"""
+
+from __future__ import annotations
+
+import os
+from contextlib import ExitStack
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from qtrhlog.conventions import NS_PER_S
+from qtrhlog.io.atomic import atomic_file
+from qtrhlog.io.csv_common import per_stream_base, per_stream_path, provenance_line
+from qtrhlog.records import AttitudeStream, FlightLog, Stream
+
+#: Streams of the one-file table, in column order (matches :meth:`FlightLog.to_table`).
+TABLE_STREAMS = ("imu", "mag", "reference", "motors", "thermopile")
+
+_CHUNK_ROWS = 65536
+
+
+def streams_not_written(log: FlightLog, *, per_stream: bool = False) -> list[str]:
+    """Present streams a CSV write would leave out (only ``truth``, and only in one-file mode)."""
+    if per_stream:
+        return []
+    return [name for name in log.streams() if name not in TABLE_STREAMS]
+
+
+def provenance(log: FlightLog) -> dict[str, Any]:
+    """The JSON object of the provenance comment line."""
+    info: dict[str, Any] = {"metadata": {k: dict(v) for k, v in log.metadata.items()}}
+    for name in ("reference", "thermopile"):
+        s = getattr(log, name)
+        if s is not None:
+            info[f"{name}_source"] = s.source
+    if log.motors is not None:
+        info["motors_names"] = list(log.motors.names)
+        info["motors_effort_unit"] = log.motors.effort_unit
+    if log.source.path:
+        info["converted_from"] = {"format": log.source.format, "sha256": log.source.sha256}
+    return info
+
+
+def write_csv(log: FlightLog, path: str | os.PathLike[str], *, per_stream: bool = False) -> list[Path]:
+    """Write ``log`` to ``path`` (one file) or to the per-stream set named after it; return the files."""
+    path = Path(path)
+    head = provenance_line(provenance(log))
+    if not per_stream:
+        cols = table_columns(log)
+        with atomic_file(path) as tmp:
+            _write_columns(tmp, head, log.imu.t_ns, cols)
+        return [path]
+    base = per_stream_base(path)
+    written: list[Path] = []
+    with ExitStack() as stack:
+        for name, s in log.streams().items():
+            target = per_stream_path(base, name)
+            tmp = stack.enter_context(atomic_file(target))
+            _write_columns(tmp, head, s.t_ns, dict(s.columns()))
+            written.append(target)
+    return written
+
+
+def table_columns(log: FlightLog) -> dict[str, NDArray[np.float64]]:
+    """The one-file table's value columns (without ``t_s``), exact where a stream hits an IMU stamp."""
+    table = log.to_table(include=TABLE_STREAMS)
+    cols = {c: np.array(table[c].to_numpy(dtype=np.float64)) for c in table.columns if c != "t_s"}
+    t_imu = log.imu.t_ns
+    for name in TABLE_STREAMS[1:]:
+        s: Stream | None = getattr(log, name)
+        if s is None:
+            continue
+        idx = np.searchsorted(t_imu, s.t_ns).clip(0, t_imu.size - 1)
+        hit = t_imu[idx] == s.t_ns
+        for col, v in s.columns().items():
+            cols[col][idx[hit]] = np.asarray(v)[hit]
+        if isinstance(s, AttitudeStream):
+            pass  # exact angles are written as they are (already in [-pi, pi) or NaN)
+    return cols
+
+
+def format_t_s(t_ns: NDArray[np.int64]) -> list[str]:
+    """Exact decimal seconds of int64 nanoseconds: ``-1.500000000`` for ``-1_500_000_000``."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    a = np.abs(t)
+    sec = (a // NS_PER_S).tolist()
+    frac = (a % NS_PER_S).tolist()
+    neg = (t < 0).tolist()
+    return [f"-{s}.{f:09d}" if n else f"{s}.{f:09d}" for s, f, n in zip(sec, frac, neg, strict=True)]
+
+
+def _write_columns(target: Path, head: str, t_ns: NDArray[np.int64], cols: dict[str, Any]) -> None:
+    names = ["t_s", *cols]
+    arrays = [np.asarray(v, dtype=np.float64) for v in cols.values()]
+    row_fmt = "%s" + ",%r" * len(arrays) + "\n"
+    with open(target, "w", encoding="utf-8", newline="") as f:
+        f.write(head)
+        f.write(",".join(names) + "\n")
+        n = int(np.asarray(t_ns).size)
+        for i0 in range(0, n, _CHUNK_ROWS):
+            i1 = min(n, i0 + _CHUNK_ROWS)
+            t_txt = format_t_s(t_ns[i0:i1])
+            parts = [a[i0:i1].tolist() for a in arrays]
+            text = "".join([row_fmt % row for row in zip(t_txt, *parts, strict=True)])
+            # repr(nan) is "nan": NaN is written as an empty field. No other token contains "nan".
+            f.write(text.replace("nan", ""))
