@@ -1,9 +1,10 @@
 """Summarise a flight log: per stream the sample count, median rate, jitter, time span, gaps and
 non-finite samples, plus the reader's warnings.
 
-Rate is 1 / median interval. Jitter is std(interval) / median interval over the intervals that
-are not gaps (0 = a perfect clock). A gap is an interval longer than 3x the median. Non-finite counts samples with NaN/inf in
-a column that is logged at all (columns that are entirely NaN are listed as not logged).
+Rate is 1 / median interval (mean_rate_hz: count over span). Jitter is std(interval) / median
+interval over the intervals that are not gaps (0 = a perfect clock). A gap is an interval longer
+than 3x the median. Non-finite counts samples with NaN/inf in a column that is logged at all
+(columns that are entirely NaN are listed as not logged).
 
 --json prints one object: {"path", "format", "streams": {"imu": {"count", "rate_hz", "t_start_s",
 "t_end_s", "gaps", "nonfinite", "jitter", "largest_gap_s", ...}, ...}, "warnings": [...]}.
