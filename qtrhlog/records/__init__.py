@@ -54,3 +54,27 @@ __all__ += [
     "SectionState",
     "SectionStatus",
 ]
+
+from qtrhlog.records.calibration import Calibration, StaticWindow, motor_activity  # noqa: E402
+
+__all__ += ["Calibration", "StaticWindow", "motor_activity"]
+
+from qtrhlog.records.evaluation import (  # noqa: E402
+    AlphaSweepResult,
+    AttitudeEvaluation,
+    AxisMetrics,
+    BiasError,
+    LatencyEstimate,
+    NeesResult,
+    PhaseMetrics,
+)
+
+__all__ += [
+    "AlphaSweepResult",
+    "AttitudeEvaluation",
+    "AxisMetrics",
+    "BiasError",
+    "LatencyEstimate",
+    "NeesResult",
+    "PhaseMetrics",
+]

@@ -1,0 +1,24 @@
+"""Stage ``calibrate``: static window before take-off, accelerometer misalignment (eq. 7.1), gyro bias.
+
+Imports only :mod:`qtrhlog.records`, :mod:`qtrhlog.conventions` and :mod:`qtrhlog.errors`.
+"""
+
+from qtrhlog.calibrate.calibrate import CalibrationParams, apply_calibration, calibrate
+from qtrhlog.calibrate.misalignment import TiltReference
+from qtrhlog.calibrate.static_window import (
+    NoStaticWindowError,
+    StaticDetection,
+    StaticWindowParams,
+    detect_static_window,
+)
+
+__all__ = [
+    "CalibrationParams",
+    "NoStaticWindowError",
+    "StaticDetection",
+    "StaticWindowParams",
+    "TiltReference",
+    "apply_calibration",
+    "calibrate",
+    "detect_static_window",
+]

@@ -1,0 +1,230 @@
+"""Static-window detection before take-off (thesis section 7.2: "clean samples before the take off").
+
+Test, per IMU sample ``i`` (a centred sliding window of ``window_s`` seconds, ``w`` samples):
+
+1. *Quiet sensors.* The window's gyro spread ``s_g(i) = sqrt(sum_axes var(gyro))`` and accelerometer
+   spread ``s_a(i)`` (same, on specific force) are below ``k_static`` times their *noise floor*.
+   The noise floor is the ``floor_quantile`` quantile (default 1 %) of the windowed spread over the
+   whole log -- the quietest windows the sensor produced -- but never below ``min_gyro_floor_rad_s``
+   / ``min_accel_floor_m_s2`` (quantised sensors can produce windows of zero spread). For white
+   noise the sample spread of ``w`` samples scatters by about ``1/sqrt(2w)`` relative (7 % at
+   w = 100), so at rest every window lies well inside ``k_static = 3`` floors, while motion adds
+   variance far above that. The floor is relative to the log itself: a log with no rest at all
+   would call its quietest stretch "static", so two absolute guards follow.
+2. *Absolute guards.* The window's mean rate magnitude is below ``max_rate_rad_s`` (a steady
+   rotation has low variance but is not rest) and its mean specific-force norm is within
+   ``accel_norm_tolerance`` (relative) of g, and the floors themselves are below
+   ``max_gyro_floor_rad_s`` / ``max_accel_floor_m_s2``.
+3. *Motors off or idle* where the log has a motor stream
+   (:func:`qtrhlog.records.calibration.motor_activity`); samples before the first motor message count
+   as unknown and are allowed.
+
+Static samples form runs; a run shorter than ``min_duration_s`` is dropped. The *first significant
+motion* is the first non-static run lasting at least ``window_s + motion_min_s`` (a motion of
+duration d makes about d + window_s of centred windows non-static; short blips, e.g. a bump on the
+bench, do not count) or the first sample with the motors active, whichever is earlier. The
+window reported is the longest static run ending at or before the first significant motion (first
+such run on ties). With ``before_motion_only=False`` the longest run anywhere is taken instead
+(e.g. a log that starts in flight and ends on the ground).
+
+Sample ``i`` counts as static when the window *centred* on it is quiet, so each run is already
+half a window inside the quiet stretch at both ends; ``guard_s`` trims a further margin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from qtrhlog.conventions import G_M_S2, NS_PER_S
+from qtrhlog.errors import InputError, UsageError
+from qtrhlog.records.calibration import StaticWindow, motor_activity
+from qtrhlog.records.flightlog import FlightLog
+
+
+class NoStaticWindowError(InputError):
+    """No static window was found where one was required; the message says why."""
+
+
+@dataclass(frozen=True)
+class StaticWindowParams:
+    """Parameters of :func:`detect_static_window` (see the module docstring for their roles)."""
+
+    window_s: float = 0.5  #: sliding window length [s]
+    min_duration_s: float = 1.0  #: shortest static run accepted [s]
+    motion_min_s: float = 0.25  #: motion lasting this long (beyond the window) is "significant" [s]
+    k_static: float = 3.0  #: static when the windowed spread is below k_static x noise floor [-]
+    floor_quantile: float = 0.01  #: quantile of windowed spread taken as the noise floor [-]
+    min_gyro_floor_rad_s: float = 1e-4  #: lower bound on the gyro floor (quantisation) [rad/s]
+    min_accel_floor_m_s2: float = 1e-3  #: lower bound on the accel floor (quantisation) [m/s^2]
+    max_gyro_floor_rad_s: float = 0.05  #: a quietest window noisier than this is not rest [rad/s]
+    max_accel_floor_m_s2: float = 0.5  #: same for the accelerometer [m/s^2]
+    max_rate_rad_s: float = 0.3  #: mean |rate| above this is rotation, not rest [rad/s]
+    accel_norm_tolerance: float = 0.05  #: | |mean acc| / g - 1 | above this is not rest [-]
+    g_m_s2: float = G_M_S2  #: gravity [m/s^2]
+    guard_s: float = 0.0  #: extra trim at both ends of the window [s]
+    use_motors: bool = True  #: apply the motors-off-or-idle test where a motor stream exists
+    idle_fraction: float = 0.15  #: see :func:`~qtrhlog.records.calibration.motor_activity` [-]
+    before_motion_only: bool = True  #: only runs ending before the first significant motion
+
+    def __post_init__(self) -> None:
+        if self.window_s <= 0 or self.min_duration_s <= 0 or self.k_static <= 1:
+            raise UsageError("window_s and min_duration_s must be > 0 and k_static > 1")
+
+
+@dataclass(frozen=True)
+class StaticDetection:
+    """What the detector saw: the chosen window (or None and why) plus the per-sample mask."""
+
+    window: StaticWindow | None
+    reason: str
+    static_mask: NDArray[np.bool_]
+    gyro_spread_rad_s: NDArray[np.float64]
+    accel_spread_m_s2: NDArray[np.float64]
+
+
+def _rolling_mean(x: NDArray[np.float64], w: int) -> NDArray[np.float64]:
+    """Centred rolling mean over ``w`` samples, O(n) by cumulative sums.
+
+    Near the ends the window is shifted to fit inside the signal, so every mean has ``w`` samples.
+    """
+    n = x.shape[0]
+    w = min(w, n)
+    c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
+    start = np.clip(np.arange(n) - w // 2, 0, n - w)
+    return (c[start + w] - c[start]) / w
+
+
+def windowed_spread(x: NDArray[np.float64], w: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Centred windowed ``sqrt(sum_axes var)`` and mean vector of an (n, 3) signal over ``w`` samples.
+
+    The signal is centred on its median first so that the ``E[x^2] - E[x]^2`` form keeps its
+    precision (specific force ~ 9.8 m/s^2 against noise ~ 0.01 m/s^2).
+    """
+    x0 = x - np.median(x, axis=0)
+    m = _rolling_mean(x0, w)
+    m2 = _rolling_mean(x0 * x0, w)
+    var = np.clip(m2 - m * m, 0.0, None).sum(axis=1)
+    return np.sqrt(var), m + np.median(x, axis=0)
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """Half-open index runs ``[a, b)`` where ``mask`` is True."""
+    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts = np.flatnonzero(d == 1)
+    ends = np.flatnonzero(d == -1)
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def detect_static_window(log: FlightLog, params: StaticWindowParams | None = None) -> StaticDetection:
+    """Find the static window before take-off (see the module docstring for the test)."""
+    p = params or StaticWindowParams()
+    imu = log.imu
+    t_ns = imu.t_ns
+    n = len(imu)
+    dt_s = float(np.median(np.diff(t_ns))) / NS_PER_S
+    w = max(3, int(round(p.window_s / dt_s)))
+    gyro = np.asarray(imu.gyro_rad_s)
+    acc = np.asarray(imu.accel_m_s2)
+    finite = np.all(np.isfinite(gyro), axis=1) & np.all(np.isfinite(acc), axis=1)
+    empty = np.zeros(n, dtype=bool)
+    if n < w or np.count_nonzero(finite) < w:
+        return StaticDetection(
+            None,
+            f"log too short: {n} IMU samples, window needs {w}",
+            empty,
+            np.full(n, np.nan),
+            np.full(n, np.nan),
+        )
+    g_fill = np.where(finite[:, None], gyro, np.median(gyro[finite], axis=0))
+    a_fill = np.where(finite[:, None], acc, np.median(acc[finite], axis=0))
+    s_g, mean_g = windowed_spread(g_fill, w)
+    s_a, mean_a = windowed_spread(a_fill, w)
+    # a window touching a non-finite sample is never static
+    bad = _rolling_mean((~finite).astype(np.float64)[:, None], w)[:, 0] > 0
+
+    floor_g = max(float(np.quantile(s_g[~bad], p.floor_quantile)), p.min_gyro_floor_rad_s)
+    floor_a = max(float(np.quantile(s_a[~bad], p.floor_quantile)), p.min_accel_floor_m_s2)
+    thr_g, thr_a = p.k_static * floor_g, p.k_static * floor_a
+    if floor_g > p.max_gyro_floor_rad_s or floor_a > p.max_accel_floor_m_s2:
+        return StaticDetection(
+            None,
+            f"no rest in the log: the quietest windows have gyro spread {floor_g:.3g} rad/s "
+            f"(limit {p.max_gyro_floor_rad_s:g}) and accel spread {floor_a:.3g} m/s^2 "
+            f"(limit {p.max_accel_floor_m_s2:g})",
+            empty,
+            s_g,
+            s_a,
+        )
+    norm_a = np.linalg.norm(mean_a, axis=1)
+    static = (
+        ~bad
+        & (s_g < thr_g)
+        & (s_a < thr_a)
+        & (np.linalg.norm(mean_g, axis=1) < p.max_rate_rad_s)
+        & (np.abs(norm_a / p.g_m_s2 - 1.0) < p.accel_norm_tolerance)
+    )
+    motors_used = False
+    takeoff_idx: int | None = None
+    if p.use_motors and log.motors is not None:
+        act = motor_activity(log.motors, t_ns, idle_fraction=p.idle_fraction)
+        motors_used = bool(np.any(np.isfinite(act)))
+        on = act == 1.0
+        static &= ~on
+        if np.any(on):
+            takeoff_idx = int(np.flatnonzero(on)[0])
+
+    # first significant motion: a long enough non-static run, or the motors coming on
+    # a motion of duration d makes ~d + window of centred windows non-static
+    min_motion = w + max(1, int(round(p.motion_min_s / dt_s)))
+    motion_idx: int | None = None
+    for a, b in _runs(~static):
+        if b - a >= min_motion:
+            motion_idx = a
+            break
+    if takeoff_idx is not None:
+        motion_idx = takeoff_idx if motion_idx is None else min(motion_idx, takeoff_idx)
+
+    min_len = max(1, int(round(p.min_duration_s / dt_s)))
+    guard = int(round(p.guard_s / dt_s))
+    runs = [(a + guard, b - guard) for a, b in _runs(static)]
+    runs = [(a, b) for a, b in runs if b - a >= min_len]
+    how = (
+        f"{p.window_s:g} s centred windows with gyro spread < {p.k_static:g} x floor "
+        f"({thr_g:.3g} rad/s) and accel spread < {p.k_static:g} x floor ({thr_a:.3g} m/s^2), "
+        f"mean |rate| < {p.max_rate_rad_s:g} rad/s, | |acc|/g - 1 | < {p.accel_norm_tolerance:g}"
+        + (", motors off or idle" if motors_used else "")
+    )
+    if p.before_motion_only and motion_idx is not None:
+        runs_before = [(a, b) for a, b in runs if b <= motion_idx]
+        how += ", longest static run before the first significant motion"
+    else:
+        runs_before = runs
+        how += ", longest static run in the log"
+    first_motion_s = None if motion_idx is None else float(t_ns[motion_idx]) / NS_PER_S
+    if not runs_before:
+        where = (
+            f"before the first significant motion at t = {first_motion_s:.3f} s"
+            if p.before_motion_only and first_motion_s is not None
+            else "in the log"
+        )
+        return StaticDetection(
+            None, f"no static run of at least {p.min_duration_s:g} s {where}", static, s_g, s_a
+        )
+    a, b = max(runs_before, key=lambda r: (r[1] - r[0], -r[0]))
+    window = StaticWindow(
+        t_start_ns=int(t_ns[a]),
+        t_end_ns=int(t_ns[b - 1]),
+        n_samples=int(b - a),
+        how_found=how,
+        gyro_std_threshold_rad_s=thr_g,
+        accel_std_threshold_m_s2=thr_a,
+        gyro_noise_floor_rad_s=floor_g,
+        accel_noise_floor_m_s2=floor_a,
+        window_s=p.window_s,
+        first_motion_s=first_motion_s,
+        motors_used=motors_used,
+    )
+    return StaticDetection(window, "found", static, s_g, s_a)

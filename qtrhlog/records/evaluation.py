@@ -1,0 +1,266 @@
+"""Result records of stage ``evaluate``: attitude errors, latency, bias error, NEES, alpha sweeps.
+
+Every record has ``to_dict()`` giving plain JSON-ready Python with stable keys (NaN becomes
+``None``). Units are in the key names: angles ``_rad``, rates ``_rad_s``, times ``_s``.
+
+``AttitudeEvaluation.to_dict()``::
+
+    {"estimator", "params", "reference": {"source", "n_samples", "t_start_s", "t_end_s"},
+     "metrics": {"roll": {"rms_rad", "max_abs_rad", "mean_rad", "p95_rad", "n"} | null,
+                 "pitch": ..., "yaw": ...},          # {} when there is no reference at all
+     "absent_axes": ["yaw", ...],                     # reference NaN throughout (not measured)
+     "phases": {"static": {"how", "n_samples", "metrics": {...}}, "flight": ...},
+     "latency_s": float | null,
+     "latency": {"latency_s", "peak_correlation", "compensated", "method", "max_lag_s",
+                 "grid_dt_s", "axes", "note"} | null,
+     "bias_error": {"overall": {"x": {"rms_rad_s", ...}, ...}, "final": {...}, "note"} | null,
+     "nees": {...} | null,
+     "notes": [...]}
+
+``p95`` is the 95th percentile of the *absolute* error; ``mean`` is the signed mean (the bias of the
+estimate); errors are wrapped to [-pi, pi) before any statistic.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+AXIS_NAMES = ("roll", "pitch", "yaw")
+BIAS_AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class AxisMetrics:
+    """Error statistics of one axis: RMS, max |e|, signed mean, 95th percentile of |e|, count."""
+
+    rms: float
+    max_abs: float
+    mean: float
+    p95: float
+    n: int
+    unit: str = "rad"
+
+    def to_dict(self) -> dict[str, Any]:
+        u = self.unit
+        return _clean(
+            {
+                f"rms_{u}": self.rms,
+                f"max_abs_{u}": self.max_abs,
+                f"mean_{u}": self.mean,
+                f"p95_{u}": self.p95,
+                "n": self.n,
+            }
+        )
+
+
+def _axes_dict(axes: Mapping[str, AxisMetrics | None]) -> dict[str, Any]:
+    return {k: (None if v is None else v.to_dict()) for k, v in axes.items()}
+
+
+@dataclass(frozen=True)
+class LatencyEstimate:
+    """Lag of the estimate behind the reference by cross-correlation of angular rates.
+
+    ``latency_s > 0``: the estimate lags (``est(t) ~ ref(t - latency_s)``). ``None`` when it could
+    not be estimated (``note`` says why). ``compensated`` says whether the errors were computed after
+    shifting the estimate by it (default: report only).
+    """
+
+    latency_s: float | None
+    peak_correlation: float | None
+    compensated: bool
+    method: str
+    max_lag_s: float
+    grid_dt_s: float
+    axes: tuple[str, ...] = ()
+    note: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return _clean(
+            {
+                "latency_s": self.latency_s,
+                "peak_correlation": self.peak_correlation,
+                "compensated": self.compensated,
+                "method": self.method,
+                "max_lag_s": self.max_lag_s,
+                "grid_dt_s": self.grid_dt_s,
+                "axes": list(self.axes),
+                "note": self.note,
+            }
+        )
+
+
+@dataclass(frozen=True)
+class PhaseMetrics:
+    """Errors restricted to one flight phase (``static``, ``flight``, ``vibration`` …)."""
+
+    name: str
+    how: str
+    n_samples: int
+    axes: Mapping[str, AxisMetrics | None]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"how": self.how, "n_samples": self.n_samples, "metrics": _axes_dict(self.axes)}
+
+
+@dataclass(frozen=True)
+class BiasError:
+    """Gyro-bias estimate minus truth (after any bias a calibration subtracted), per body axis."""
+
+    overall: Mapping[str, AxisMetrics | None]
+    final: Mapping[str, AxisMetrics | None]
+    final_fraction: float
+    note: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "overall": _axes_dict(self.overall),
+            "final": _axes_dict(self.final),
+            "final_fraction": self.final_fraction,
+            "note": self.note,
+        }
+
+
+@dataclass(frozen=True)
+class NeesResult:
+    """Normalised estimation error squared against truth, with chi-square bounds.
+
+    ``NEES_k = sum_i (x_hat_i - x_i)^2 / P_ii`` over ``states`` (diagonal covariance only: an
+    approximation that ignores cross-covariances). A consistent filter has ``E[NEES_k] = dof``;
+    ``per_step_bounds`` is the two-sided ``confidence`` interval of chi2(dof), ``fraction_inside``
+    the share of steps inside it (about ``confidence`` when consistent). ``mean_bounds`` is the
+    interval for the time average if the steps were independent -- they are not (consecutive
+    errors are strongly correlated), so that interval is optimistic (too narrow).
+    """
+
+    mean_nees: float
+    dof: int
+    n_steps: int
+    states: tuple[str, ...]
+    per_step_bounds: tuple[float, float]
+    fraction_inside: float
+    mean_bounds: tuple[float, float]
+    confidence: float = 0.95
+    note: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return _clean(
+            {
+                "mean_nees": self.mean_nees,
+                "dof": self.dof,
+                "n_steps": self.n_steps,
+                "states": list(self.states),
+                "per_step_bounds": list(self.per_step_bounds),
+                "fraction_inside": self.fraction_inside,
+                "mean_bounds": list(self.mean_bounds),
+                "confidence": self.confidence,
+                "note": self.note,
+            }
+        )
+
+
+@dataclass(frozen=True)
+class AttitudeEvaluation:
+    """One estimate scored against one reference (see the module docstring for the JSON form)."""
+
+    estimator: str
+    params: Mapping[str, Any]
+    reference_source: str
+    n_samples: int
+    t_start_s: float
+    t_end_s: float
+    axes: Mapping[str, AxisMetrics | None]
+    phases: tuple[PhaseMetrics, ...] = ()
+    latency: LatencyEstimate | None = None
+    bias_error: BiasError | None = None
+    nees: NeesResult | None = None
+    notes: tuple[str, ...] = ()
+
+    @property
+    def absent_axes(self) -> tuple[str, ...]:
+        return tuple(k for k, v in self.axes.items() if v is None)
+
+    @property
+    def latency_s(self) -> float | None:
+        return None if self.latency is None else self.latency.latency_s
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "estimator": self.estimator,
+            "params": dict(self.params),
+            "reference": _clean(
+                {
+                    "source": self.reference_source,
+                    "n_samples": self.n_samples,
+                    "t_start_s": self.t_start_s,
+                    "t_end_s": self.t_end_s,
+                }
+            ),
+            "metrics": _axes_dict(self.axes),
+            "absent_axes": list(self.absent_axes),
+            "phases": {p.name: p.to_dict() for p in self.phases},
+            "latency_s": _clean(self.latency_s),
+            "latency": None if self.latency is None else self.latency.to_dict(),
+            "bias_error": None if self.bias_error is None else self.bias_error.to_dict(),
+            "nees": None if self.nees is None else self.nees.to_dict(),
+            "notes": list(self.notes),
+        }
+
+
+@dataclass(frozen=True)
+class AlphaSweepResult:
+    """The complementary filter scored for every alpha (thesis figs. 7.4-7.5).
+
+    ``combined_rms_rad = sqrt((roll_rms^2 + pitch_rms^2) / 2)`` (the tilt error; axes whose
+    reference is absent are left out) is the criterion: ``best_alpha`` minimises it.
+    ``phases`` holds the same per phase (e.g. ``vibration`` / ``no_vibration``), each with its own
+    best alpha. ``best_crossover_hz`` is the best alpha's crossover frequency (the estimator's
+    formula, filled in by the caller that owns it).
+    """
+
+    alphas: Sequence[float]
+    roll_rms_rad: Sequence[float]
+    pitch_rms_rad: Sequence[float]
+    combined_rms_rad: Sequence[float]
+    best_alpha: float
+    best_index: int
+    reference_source: str = ""
+    best_crossover_hz: float | None = None
+    phases: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    criterion: str = "min sqrt((roll_rms^2 + pitch_rms^2)/2)"
+    notes: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return _clean(
+            {
+                "alphas": list(self.alphas),
+                "roll_rms_rad": list(self.roll_rms_rad),
+                "pitch_rms_rad": list(self.pitch_rms_rad),
+                "combined_rms_rad": list(self.combined_rms_rad),
+                "best_alpha": self.best_alpha,
+                "best_crossover_hz": self.best_crossover_hz,
+                "criterion": self.criterion,
+                "reference": self.reference_source,
+                "phases": {k: dict(v) for k, v in self.phases.items()},
+                "notes": list(self.notes),
+            }
+        )
+
+
+def _clean(obj: Any) -> Any:
+    """NaN/inf -> None, tuples -> lists, numpy scalars -> Python, recursively."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, str | bytes):
+        try:
+            obj = obj.item()
+        except (TypeError, ValueError):
+            pass
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
