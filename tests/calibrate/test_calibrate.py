@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 from synth import random_tilt, synthetic_log
 
 from qtrhlog.calibrate import (
@@ -34,7 +35,6 @@ from qtrhlog.calibrate import (
 from qtrhlog.conventions import G_M_S2, R_WB_from_euler, ns_from_seconds
 from qtrhlog.errors import InputError, UsageError
 from qtrhlog.records import AttitudeStream, Calibration
-from scipy.spatial.transform import Rotation
 
 SIG_G, SIG_A = 0.003, 0.02
 
@@ -165,8 +165,8 @@ def test_apply_calibration_corrects_and_marks_the_log(rng):
     np.testing.assert_allclose(
         json.loads(out.metadata["qtrhlog.calibration"]["gyro_bias_rad_s"]), cal.gyro_bias
     )
-    assert np.shares_memory(log.imu.gyro_rad_s, log.imu.gyro_rad_s) and not np.allclose(
-        log.imu.gyro_rad_s[:n].mean(axis=0), 0.0, atol=1e-3
+    np.testing.assert_allclose(
+        log.imu.gyro_rad_s[:n].mean(axis=0), cal.gyro_bias, atol=1e-12
     )  # input untouched
     with pytest.raises(UsageError):
         apply_calibration(out, cal)
