@@ -78,3 +78,7 @@ __all__ += [
     "NeesResult",
     "PhaseMetrics",
 ]
+
+from qtrhlog.records.vibration import AbsorberDesign, VibeVerdict, VibrationReport, WhatIf  # noqa: E402
+
+__all__ += ["AbsorberDesign", "VibeVerdict", "VibrationReport", "WhatIf"]
