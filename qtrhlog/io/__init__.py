@@ -75,7 +75,7 @@ def detect_format(path: str | os.PathLike[str]) -> str:
         raise InputError("is a folder, not a log file", path=p)
     try:
         with open(p, "rb") as f:
-            head = f.read(64)
+            head = f.read(4096)
     except OSError as exc:
         raise InputError(f"cannot be read: {exc.strerror or exc}", path=p) from exc
     if not head:
@@ -93,25 +93,24 @@ def detect_format(path: str | os.PathLike[str]) -> str:
         raise InputError("has suffix .ulg but does not start with the ULog magic bytes", path=p)
     if suffix in (".bin", ".log") and head[:1] == b"\xa3":
         raise UnsupportedFormatError("ArduPilot DataFlash logs are not supported yet", path=p)
-    if suffix in (".csv", ".txt") or _looks_like_text(head):
-        if _looks_like_text(head):
+    if suffix in (".csv", ".txt"):
+        if _is_text(head):
             return "csv"
         raise InputError("has suffix .csv but is not text", path=p)
+    if _is_text(head) and any(sep in head for sep in (b",", b";", b"\t")):
+        return "csv"
     raise InputError("unknown log format (not MCAP, PX4 ULog or CSV)", path=p)
 
 
-def _looks_like_text(head: bytes) -> bool:
+def _is_text(head: bytes) -> bool:
+    """UTF-8 (or ASCII) text without NUL bytes; the window may cut one multi-byte character."""
     if b"\x00" in head:
         return False
     try:
         head.decode("utf-8")
-    except UnicodeDecodeError:
-        # The 64-byte window may cut a multi-byte character; accept if only the tail is broken.
-        try:
-            head[:-3].decode("utf-8")
-        except UnicodeDecodeError:
-            return False
-    return b"," in head or b";" in head or b"\t" in head
+    except UnicodeDecodeError as exc:
+        return exc.start >= len(head) - 3 and exc.reason == "unexpected end of data"
+    return True
 
 
 def read_log(
