@@ -1,0 +1,162 @@
+"""Scores that need simulation truth: gyro-bias error and the Kalman filters' NEES.
+
+Bias error. The estimator saw the gyro *after* calibration, so the bias it should find is
+``b_true - b_subtracted`` (the bias :func:`qtrhlog.calibrate.apply_calibration` removed, read from
+the log's ``qtrhlog.calibration`` metadata record). The error ``b_hat - (b_true - b_subtracted)`` is
+scored per body axis over the whole run and over its final ``final_fraction`` (after convergence).
+
+NEES (normalised estimation error squared, Bar-Shalom et al., *Estimation with Applications to
+Tracking and Navigation*, 2001, sec. 5.4.2). For the states the estimate names (``state_names``) that
+truth defines -- rotation-matrix entries ``r11 … r33`` and gyro biases (``bx``/``b_x``/``bias_x`` …) --
+``NEES_k = sum_i (x_hat_i - x_i)^2 / P_ii``. Only the covariance *diagonal* is available
+(:class:`~qtrhlog.records.AttitudeEstimate.state_cov_diag`), so cross-covariances are ignored: an
+approximation, and the rows of R obey a unit-norm constraint that makes the full covariance
+near-singular in one direction anyway. Bounds: two-sided 95 % interval of ``chi2(dof)`` per step,
+and for the time average the interval of ``chi2(K dof)/K`` that would hold for independent steps
+(optimistic: consecutive steps are correlated).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation, Slerp
+
+from qtrhlog.evaluate.metrics import axis_metrics
+from qtrhlog.records.calibration import CALIBRATION_METADATA_KEY
+from qtrhlog.records.estimate import AttitudeEstimate
+from qtrhlog.records.evaluation import BIAS_AXES, BiasError, NeesResult
+from qtrhlog.records.flightlog import FlightLog, TruthStream, interpolate_onto
+
+_R_NAME = re.compile(r"^r([123])([123])$")
+_B_NAME = re.compile(r"^(?:b|bias|gyro_bias|b_g)_?([xyz])(?:_rad_s)?$")
+
+
+def subtracted_bias_rad_s(log: FlightLog) -> NDArray[np.float64]:
+    """The gyro bias a calibration removed from this log (zeros when none was)."""
+    rec = log.metadata.get(CALIBRATION_METADATA_KEY, {})
+    s = rec.get("gyro_bias_rad_s", "")
+    return np.asarray(json.loads(s), dtype=np.float64) if s else np.zeros(3)
+
+
+def truth_bias_on(log: FlightLog, t_ns: NDArray[np.int64]) -> NDArray[np.float64] | None:
+    """Truth gyro bias minus the calibration-subtracted bias at ``t_ns``; None when unknown."""
+    tr = log.truth
+    if tr is None or tr.gyro_bias_rad_s is None or not np.any(np.isfinite(tr.gyro_bias_rad_s)):
+        return None
+    b = np.column_stack([interpolate_onto(t_ns, tr.t_ns, tr.gyro_bias_rad_s[:, i]) for i in range(3)])
+    return b - subtracted_bias_rad_s(log)[None, :]
+
+
+def truth_R_on(truth: TruthStream, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Truth ``R_WB`` (n, 3, 3) at ``t_ns`` by SLERP; NaN outside the truth's span."""
+    out = np.full((t_ns.size, 3, 3), np.nan)
+    inside = (t_ns >= truth.t_ns[0]) & (t_ns <= truth.t_ns[-1])
+    if np.any(inside):
+        base = truth.t_ns[0]
+        slerp = Slerp((truth.t_ns - base).astype(np.float64), Rotation.from_quat(truth.quat_WB_xyzw))
+        out[inside] = slerp((t_ns[inside] - base).astype(np.float64)).as_matrix()
+    return out
+
+
+def bias_error(estimate: AttitudeEstimate, log: FlightLog, final_fraction: float = 0.2) -> BiasError | None:
+    """Score the estimated gyro bias against truth (None without either)."""
+    if estimate.gyro_bias_rad_s is None:
+        return None
+    b_true = truth_bias_on(log, estimate.t_ns)
+    if b_true is None:
+        return None
+    err = estimate.gyro_bias_rad_s - b_true
+    k0 = int(round((1.0 - final_fraction) * err.shape[0]))
+    overall = {a: axis_metrics(err[:, i], unit="rad_s") for i, a in enumerate(BIAS_AXES)}
+    final = {a: axis_metrics(err[k0:, i], unit="rad_s") for i, a in enumerate(BIAS_AXES)}
+    sub = subtracted_bias_rad_s(log)
+    note = "error = estimated bias - (truth bias - bias subtracted by calibration)"
+    if np.any(sub != 0):
+        note += f"; calibration subtracted {np.array2string(sub, precision=5)} rad/s"
+    return BiasError(overall=overall, final=final, final_fraction=final_fraction, note=note)
+
+
+def nees(estimate: AttitudeEstimate, log: FlightLog, confidence: float = 0.95) -> NeesResult | None:
+    """NEES of a Kalman filter's states against truth (None without covariance or truth)."""
+    if estimate.state_cov_diag is None or log.truth is None or not estimate.state_names:
+        return None
+    from scipy.stats import chi2
+
+    t = estimate.t_ns
+    R = None
+    b_true = None
+    cols: list[int] = []
+    truth_cols: list[NDArray[np.float64]] = []
+    names: list[str] = []
+    for j, name in enumerate(estimate.state_names):
+        key = name.lower()
+        if (m := _R_NAME.match(key)) is not None:
+            if R is None:
+                R = truth_R_on(log.truth, t)
+            truth_cols.append(R[:, int(m.group(1)) - 1, int(m.group(2)) - 1])
+        elif (m := _B_NAME.match(key)) is not None:
+            if b_true is None:
+                b_true = truth_bias_on(log, t)
+                if b_true is None:
+                    continue
+            truth_cols.append(b_true[:, "xyz".index(m.group(1))])
+        else:
+            continue
+        cols.append(j)
+        names.append(name)
+    if not cols:
+        return None
+    x_hat = _state_values(estimate, cols)
+    if x_hat is None:
+        return None
+    x_true = np.column_stack(truth_cols)
+    P = estimate.state_cov_diag[:, cols]
+    ok = np.all(np.isfinite(x_hat), axis=1) & np.all(np.isfinite(x_true), axis=1) & np.all(P > 0, axis=1)
+    if not np.any(ok):
+        return None
+    e = x_hat[ok] - x_true[ok]
+    nees_k = np.sum(e * e / P[ok], axis=1)
+    d = len(cols)
+    k = int(nees_k.size)
+    lo_q, hi_q = (1 - confidence) / 2, 1 - (1 - confidence) / 2
+    step = (float(chi2.ppf(lo_q, d)), float(chi2.ppf(hi_q, d)))
+    mean_b = (float(chi2.ppf(lo_q, k * d)) / k, float(chi2.ppf(hi_q, k * d)) / k)
+    inside = float(np.mean((nees_k >= step[0]) & (nees_k <= step[1])))
+    return NeesResult(
+        mean_nees=float(nees_k.mean()),
+        dof=d,
+        n_steps=k,
+        states=tuple(names),
+        per_step_bounds=step,
+        fraction_inside=inside,
+        mean_bounds=mean_b,
+        confidence=confidence,
+        note="diagonal covariance only (cross-covariances ignored); mean bounds assume independent steps "
+        "(optimistic)",
+    )
+
+
+def _state_values(estimate: AttitudeEstimate, cols: list[int]) -> NDArray[np.float64] | None:
+    """The estimated state columns: from ``extras['state']`` when the estimator gives it, else
+    rebuilt from the Euler angles and the bias estimate."""
+    st = estimate.extras.get("state") if estimate.extras else None
+    if st is not None and np.asarray(st).shape == estimate.state_cov_diag.shape:  # type: ignore[union-attr]
+        return np.asarray(st, dtype=np.float64)[:, cols]
+    from qtrhlog.conventions import R_WB_from_euler
+
+    e = estimate.euler_rad
+    R = R_WB_from_euler(e[:, 0], e[:, 1], e[:, 2])
+    out = []
+    for j in cols:
+        key = estimate.state_names[j].lower()
+        if (m := _R_NAME.match(key)) is not None:
+            out.append(R[:, int(m.group(1)) - 1, int(m.group(2)) - 1])
+        elif (m := _B_NAME.match(key)) is not None:
+            if estimate.gyro_bias_rad_s is None:
+                return None
+            out.append(estimate.gyro_bias_rad_s[:, "xyz".index(m.group(1))])
+    return np.column_stack(out)

@@ -1,0 +1,107 @@
+"""Score one attitude estimate against a reference: :func:`evaluate`.
+
+Reference choice (``against``): ``"reference"`` uses the log's reference stream (potentiometers,
+motion capture, an onboard estimate); ``"truth"`` the simulation truth's attitude; ``"auto"``
+(default) the reference stream when present, else truth. Gyro-bias error and NEES are computed
+whenever the log has truth, whichever reference scores the angles.
+
+Steps: time association (:mod:`.associate`), latency by cross-correlation (:mod:`.latency`;
+reported, not compensated unless asked), wrapped per-axis errors (:mod:`.metrics`), per-phase
+errors (:mod:`.phases`), and against truth the bias error and NEES (:mod:`.consistency`). An axis
+whose reference is NaN throughout (e.g. a potentiometer rig has no yaw) is reported absent (None).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import numpy as np
+
+from qtrhlog.conventions import EULER_NAMES, NS_PER_S
+from qtrhlog.errors import MissingStreamError, UsageError
+from qtrhlog.evaluate.associate import estimate_on_reference
+from qtrhlog.evaluate.consistency import bias_error, nees
+from qtrhlog.evaluate.latency import estimate_latency
+from qtrhlog.evaluate.metrics import angle_errors_rad, axis_metrics
+from qtrhlog.evaluate.phases import phase_masks
+from qtrhlog.records.calibration import StaticWindow
+from qtrhlog.records.estimate import AttitudeEstimate
+from qtrhlog.records.evaluation import AttitudeEvaluation, PhaseMetrics
+from qtrhlog.records.flightlog import AttitudeStream, FlightLog
+
+Against = Literal["auto", "reference", "truth"]
+
+
+def reference_of(log: FlightLog, against: Against = "auto") -> AttitudeStream | None:
+    """The attitude stream to score against (see the module docstring); None when there is none."""
+    if against not in ("auto", "reference", "truth"):
+        raise UsageError(f"against must be auto, reference or truth, not {against!r}")
+    if against in ("auto", "reference") and log.reference is not None:
+        return log.reference
+    if against in ("auto", "truth") and log.truth is not None:
+        return AttitudeStream(t_ns=log.truth.t_ns, euler_rad=log.truth.euler_rad(), source="simulation truth")
+    if against == "reference":
+        raise MissingStreamError("the log has no reference attitude", stream="reference")
+    if against == "truth":
+        raise MissingStreamError("the log has no simulation truth", stream="truth")
+    return None
+
+
+def evaluate(
+    estimate: AttitudeEstimate,
+    log: FlightLog,
+    *,
+    against: Against = "auto",
+    static_window: StaticWindow | None = None,
+    compensate_latency: bool = False,
+    max_lag_s: float = 0.5,
+    phases: bool = True,
+) -> AttitudeEvaluation | None:
+    """Score ``estimate`` against the log's reference (or truth); None when the log has neither."""
+    ref = reference_of(log, against)
+    if ref is None:
+        return None
+    notes: list[str] = list(estimate.notes)
+    latency = estimate_latency(estimate.attitude, ref, max_lag_s=max_lag_s)
+    shift_ns = 0
+    if compensate_latency and latency.latency_s is not None:
+        shift_ns = int(round(latency.latency_s * NS_PER_S))
+        latency = dataclasses.replace(latency, compensated=True)
+        notes.append(f"errors computed after compensating a latency of {latency.latency_s:.4f} s")
+    est = estimate_on_reference(estimate.attitude, ref, shift_ns=shift_ns)
+    err = angle_errors_rad(est, ref.euler_rad)
+    axes = {name: axis_metrics(err[:, i]) for i, name in enumerate(EULER_NAMES)}
+    for name, m in axes.items():
+        if m is None:
+            notes.append(f"{name}: no reference (not measured) - reported absent")
+    used = np.any(np.isfinite(err), axis=1)
+    phase_list: list[PhaseMetrics] = []
+    if phases:
+        for pname, (mask, how) in phase_masks(log, ref.t_ns, static_window=static_window).items():
+            sel = mask & used
+            if not np.any(sel):
+                continue
+            phase_list.append(
+                PhaseMetrics(
+                    name=pname,
+                    how=how,
+                    n_samples=int(np.count_nonzero(sel)),
+                    axes={name: axis_metrics(err[sel, i]) for i, name in enumerate(EULER_NAMES)},
+                )
+            )
+    t_used = ref.t_ns[used]
+    return AttitudeEvaluation(
+        estimator=estimate.estimator,
+        params=dict(estimate.params),
+        reference_source=ref.source,
+        n_samples=int(np.count_nonzero(used)),
+        t_start_s=float(t_used[0]) / NS_PER_S if t_used.size else float("nan"),
+        t_end_s=float(t_used[-1]) / NS_PER_S if t_used.size else float("nan"),
+        axes=axes,
+        phases=tuple(phase_list),
+        latency=latency,
+        bias_error=bias_error(estimate, log),
+        nees=nees(estimate, log),
+        notes=tuple(notes),
+    )

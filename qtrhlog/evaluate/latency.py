@@ -1,0 +1,109 @@
+"""Latency of an estimate behind its reference, by cross-correlation of angular rates.
+
+Method. Both attitude series are unwrapped and interpolated onto one uniform grid over their
+common span (step: the reference's median sample interval, at least ``min_grid_dt_s``);
+each axis is differentiated (``numpy.gradient``) into a rate and its mean removed. Rates rather
+than angles: a constant angle offset (a misaligned reference) and slow drift carry no timing
+information but dominate an angle correlation; differencing whitens the slow part and weights the
+manoeuvres that do carry timing. The cross-correlations of all axes that have a reference are summed
+(:func:`scipy.signal.correlate`, FFT), normalised by the signals' energies, and searched for the
+maximum within ``+-max_lag_s``; a parabola through the peak and its neighbours refines the lag
+below one grid step.
+
+Sign. ``latency_s > 0`` means the estimate lags: ``est(t) ~ ref(t - latency_s)``.
+
+Decision: the latency is *reported only* by default. A filter's phase lag is part of its error
+(a controller sees the lagged estimate), so hiding it would flatter slow filters;
+``compensate_latency=True`` in :func:`qtrhlog.evaluate.evaluate` shifts the estimate before scoring
+(e.g. to separate a logging-clock offset of the reference from the estimator's own error).
+
+Not estimable (``latency_s = None``) when the reference barely moves (rate RMS below
+``min_rate_rms_rad_s``) or the overlap is shorter than ``4 * max_lag_s``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+from qtrhlog.conventions import EULER_NAMES, NS_PER_S
+from qtrhlog.records.evaluation import LatencyEstimate
+from qtrhlog.records.flightlog import AttitudeStream
+
+METHOD = "cross-correlation of angular rates on a uniform grid, parabolic peak refinement"
+
+
+def estimate_latency(
+    estimate: AttitudeStream,
+    reference: AttitudeStream,
+    *,
+    max_lag_s: float = 0.5,
+    min_grid_dt_s: float = 1e-3,
+    min_rate_rms_rad_s: float = 1e-3,
+) -> LatencyEstimate:
+    """Estimate how far ``estimate`` lags ``reference`` (see the module docstring)."""
+    t0 = max(int(estimate.t_ns[0]), int(reference.t_ns[0]))
+    t1 = min(int(estimate.t_ns[-1]), int(reference.t_ns[-1]))
+    dt_ref = float(np.median(np.diff(reference.t_ns))) / NS_PER_S if len(reference) > 1 else np.nan
+    dt = max(dt_ref, min_grid_dt_s) if np.isfinite(dt_ref) else min_grid_dt_s
+
+    def none(note: str, axes: tuple[str, ...] = ()) -> LatencyEstimate:
+        return LatencyEstimate(None, None, False, METHOD, max_lag_s, dt, axes, note)
+
+    span_s = (t1 - t0) / NS_PER_S
+    if span_s < 4 * max_lag_s:
+        return none(f"overlap {span_s:.3g} s is shorter than 4 x max lag ({4 * max_lag_s:g} s)")
+    n = int(span_s / dt) + 1
+    grid = np.arange(n, dtype=np.float64) * dt  # seconds from t0
+    max_k = int(round(max_lag_s / dt))
+    total = None
+    e_est = e_ref = 0.0
+    axes: list[str] = []
+    for i, name in enumerate(EULER_NAMES):
+        rates = []
+        for s in (estimate, reference):
+            v = s.euler_rad[:, i]
+            ok = np.isfinite(v)
+            if np.count_nonzero(ok) < 2:
+                break
+            ts = (s.t_ns[ok] - t0).astype(np.float64) / NS_PER_S
+            r = np.gradient(np.interp(grid, ts, np.unwrap(v[ok])), dt)
+            rates.append(r - r.mean())
+        if len(rates) < 2:
+            continue
+        r_est, r_ref = rates
+        if np.sqrt(np.mean(r_ref * r_ref)) < min_rate_rms_rad_s:
+            continue
+        c = signal.correlate(r_est, r_ref, mode="full", method="fft")
+        total = c if total is None else total + c
+        e_est += float(np.dot(r_est, r_est))
+        e_ref += float(np.dot(r_ref, r_ref))
+        axes.append(name)
+    if total is None or e_est <= 0 or e_ref <= 0:
+        return none(
+            "the reference does not move enough to correlate (rate RMS below "
+            f"{min_rate_rms_rad_s:g} rad/s on every axis)"
+        )
+    lags = signal.correlation_lags(n, n, mode="full")
+    sel = np.abs(lags) <= max_k
+    c, lg = total[sel] / np.sqrt(e_est * e_ref), lags[sel]
+    k = int(np.argmax(c))
+    frac = 0.0
+    if 0 < k < c.size - 1:
+        y0, y1, y2 = c[k - 1], c[k], c[k + 1]
+        den = y0 - 2 * y1 + y2
+        if den < 0:
+            frac = float(0.5 * (y0 - y2) / den)
+    note = ""
+    if k in (0, c.size - 1):
+        note = f"peak at the edge of the search range (+-{max_lag_s:g} s): the lag may be larger"
+    return LatencyEstimate(
+        latency_s=float((lg[k] + frac) * dt),
+        peak_correlation=float(c[k]),
+        compensated=False,
+        method=METHOD,
+        max_lag_s=max_lag_s,
+        grid_dt_s=dt,
+        axes=tuple(axes),
+        note=note,
+    )

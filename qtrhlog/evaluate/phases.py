@@ -1,0 +1,121 @@
+"""Flight phases for per-phase errors: static, flight, vibration (where they are known).
+
+* ``static``: inside the calibration's static window (the stretch before take-off that
+  :mod:`qtrhlog.calibrate` found), when the caller passes it.
+* ``flight``: motors above idle (:func:`qtrhlog.records.calibration.motor_activity`), where the log
+  has a motor stream. Without motors the flight phase is unknown and not reported -- never guessed.
+* ``vibration`` / ``no_vibration``: intervals named in the log's metadata (any record with key
+  ``vibration_intervals_s`` = ``"t0:t1,t0:t1"`` or ``vibration_start_s`` / ``vibration_end_s``),
+  else detected from the accelerometer (:func:`vibration_mask`). Reported only when a vibration
+  phase of at least ``min_vibration_s`` exists.
+
+Vibration detection: the accelerometer minus its centred ``smooth_s`` moving average (a high-pass
+that removes manoeuvres and gravity, keeping content above roughly ``1/smooth_s`` Hz) gives a
+vibration signal; its spread over centred ``window_s`` windows is compared with its own floor (the
+10th percentile over the log, i.e. the quiet parts). Vibration where the spread exceeds
+``k_vibration`` times the floor *and* ``min_spread_m_s2`` (so a perfectly quiet synthetic log does
+not call sensor noise "vibration").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from qtrhlog.conventions import NS_PER_S
+from qtrhlog.records.calibration import StaticWindow, motor_activity
+from qtrhlog.records.flightlog import FlightLog, ImuStream
+
+
+@dataclass(frozen=True)
+class VibrationParams:
+    smooth_s: float = 0.05  #: high-pass moving-average length [s] (cut-off ~ 1/smooth_s = 20 Hz)
+    window_s: float = 0.5  #: spread window [s]
+    k_vibration: float = 4.0  #: vibration when spread > k x floor [-]
+    min_spread_m_s2: float = 0.3  #: and spread above this [m/s^2]
+    min_vibration_s: float = 1.0  #: shortest vibration phase reported [s]
+
+
+def _centred_mean(x: NDArray[np.float64], w: int) -> NDArray[np.float64]:
+    n = x.shape[0]
+    w = max(1, min(w, n))
+    c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
+    start = np.clip(np.arange(n) - w // 2, 0, n - w)
+    return (c[start + w] - c[start]) / w
+
+
+def vibration_mask(imu: ImuStream, params: VibrationParams | None = None) -> NDArray[np.bool_]:
+    """Per IMU sample: is the accelerometer vibrating (see the module docstring)?"""
+    p = params or VibrationParams()
+    dt = float(np.median(np.diff(imu.t_ns))) / NS_PER_S
+    a = np.nan_to_num(np.asarray(imu.accel_m_s2), nan=0.0)
+    hp = a - _centred_mean(a, int(round(p.smooth_s / dt)))
+    w = max(3, int(round(p.window_s / dt)))
+    spread = np.sqrt(np.sum(_centred_mean(hp * hp, w) - _centred_mean(hp, w) ** 2, axis=1).clip(0))
+    floor = float(np.percentile(spread, 10.0))
+    return (spread > p.k_vibration * floor) & (spread > p.min_spread_m_s2)
+
+
+def _metadata_intervals_ns(log: FlightLog) -> list[tuple[int, int]] | None:
+    for rec in log.metadata.values():
+        if "vibration_intervals_s" in rec:
+            out = []
+            for part in str(rec["vibration_intervals_s"]).replace(";", ",").split(","):
+                if ":" in part:
+                    a, b = part.split(":")
+                    out.append((int(float(a) * NS_PER_S), int(float(b) * NS_PER_S)))
+            return out
+        if "vibration_start_s" in rec:
+            a = float(rec["vibration_start_s"])
+            b = float(rec.get("vibration_end_s", "inf"))
+            end = log.t_end_ns + 1 if not np.isfinite(b) else int(b * NS_PER_S)
+            return [(int(a * NS_PER_S), end)]
+    return None
+
+
+def vibration_on(
+    log: FlightLog, t_ns: NDArray[np.int64], params: VibrationParams | None = None
+) -> tuple[NDArray[np.bool_], str]:
+    """Vibration flag at ``t_ns`` and how it was found (metadata intervals or accelerometer)."""
+    iv = _metadata_intervals_ns(log)
+    if iv is not None:
+        m = np.zeros(t_ns.shape, dtype=bool)
+        for a, b in iv:
+            m |= (t_ns >= a) & (t_ns < b)
+        return m, "vibration intervals from the log's metadata"
+    v = vibration_mask(log.imu, params)
+    idx = np.clip(np.searchsorted(log.imu.t_ns, t_ns), 0, len(log.imu) - 1)
+    return v[idx], "accelerometer vibration detector (high-passed spread above k x floor)"
+
+
+def phase_masks(
+    log: FlightLog,
+    t_ns: NDArray[np.int64],
+    *,
+    static_window: StaticWindow | None = None,
+    vibration: bool = True,
+    vibration_params: VibrationParams | None = None,
+) -> dict[str, tuple[NDArray[np.bool_], str]]:
+    """Masks on ``t_ns`` for the phases that are known, each with how it was found."""
+    t_ns = np.asarray(t_ns, dtype=np.int64)
+    out: dict[str, tuple[NDArray[np.bool_], str]] = {}
+    if static_window is not None:
+        m = (t_ns >= static_window.t_start_ns) & (t_ns <= static_window.t_end_ns)
+        out["static"] = (
+            m,
+            f"calibration static window {static_window.t_start_s:.3f}-{static_window.t_end_s:.3f} s",
+        )
+    if log.motors is not None:
+        act = motor_activity(log.motors, t_ns)
+        if np.any(act == 1.0):
+            out["flight"] = (act == 1.0, "motors above idle")
+    if vibration:
+        p = vibration_params or VibrationParams()
+        m, how = vibration_on(log, t_ns, p)
+        dt = float(np.median(np.diff(t_ns))) / NS_PER_S if t_ns.size > 1 else 0.0
+        if np.count_nonzero(m) * dt >= p.min_vibration_s and np.count_nonzero(~m) * dt >= p.min_vibration_s:
+            out["vibration"] = (m, how)
+            out["no_vibration"] = (~m, how)
+    return out
