@@ -89,3 +89,78 @@ def _jsonable(obj: Any) -> Any:
     if isinstance(obj, Path):
         return str(obj)
     return obj
+
+
+# -- calibration option shared by every estimating command ------------------------------------------
+
+CalibrationOpt = Annotated[
+    str,
+    typer.Option(
+        "--calibration",
+        metavar="FILE|auto|none",
+        help=(
+            "IMU calibration applied before estimating: auto (default) estimates it from the static "
+            "samples before take-off (and continues uncalibrated, with a note on stderr, when there "
+            "are none); none uses the raw IMU; FILE reads a JSON written by `qtrhlog calibrate -o`."
+        ),
+    ),
+]
+
+
+def resolve_calibration(log: Any, spec: str) -> tuple[Any, Any, dict[str, Any]]:
+    """Apply ``--calibration`` to ``log``: returns (log to estimate on, Calibration or None, summary).
+
+    ``auto`` runs :func:`qtrhlog.calibrate.calibrate` on the log (level-at-rest assumption) and, when
+    no static window is found, says so on stderr and returns the log uncalibrated; ``none`` returns
+    it unchanged; anything else is a calibration JSON path (missing file: exit 3). The summary is the
+    ``calibration`` object of the commands' ``--json`` output: ``mode``, ``applied``, ``file``,
+    ``static_window_s``, ``gyro_bias_rad_s``, ``misalignment_roll_rad``, ``misalignment_pitch_rad``,
+    ``verdicts``, ``note``.
+    """
+    from qtrhlog.calibrate import NoStaticWindowError, apply_calibration, calibrate
+    from qtrhlog.errors import InputError, LogNotFoundError
+    from qtrhlog.records.calibration import Calibration
+
+    summary: dict[str, Any] = {
+        "mode": spec if spec in ("auto", "none") else "file",
+        "applied": False,
+        "file": None,
+        "static_window_s": None,
+        "gyro_bias_rad_s": None,
+        "misalignment_roll_rad": None,
+        "misalignment_pitch_rad": None,
+        "verdicts": [],
+        "note": "",
+    }
+    if spec == "none":
+        summary["note"] = "calibration disabled (--calibration none)"
+        return log, None, summary
+    if spec == "auto":
+        try:
+            calib = calibrate(log)
+        except NoStaticWindowError as exc:
+            msg = f"no static window for calibration ({exc.problem}); continuing uncalibrated"
+            typer.echo(f"qtrhlog: note: {msg}", err=True)
+            summary["note"] = msg
+            return log, None, summary
+    else:
+        path = Path(spec)
+        if not path.is_file():
+            raise LogNotFoundError("calibration file not found", path=path)
+        try:
+            calib = Calibration.from_json(path.read_text(encoding="utf-8"))
+        except InputError as exc:
+            raise InputError(exc.problem, path=path) from exc
+        summary["file"] = str(path)
+    out = apply_calibration(log, calib)
+    w = calib.static_window
+    summary.update(
+        applied=True,
+        static_window_s=None if w is None else [w.t_start_s, w.t_end_s],
+        gyro_bias_rad_s=list(calib.gyro_bias_rad_s),
+        misalignment_roll_rad=calib.misalignment_roll_rad,
+        misalignment_pitch_rad=calib.misalignment_pitch_rad,
+        verdicts=list(calib.verdicts),
+        note="accelerometer misalignment (eq. 7.1) and gyro bias applied",
+    )
+    return out, calib, summary
