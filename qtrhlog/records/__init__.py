@@ -82,3 +82,7 @@ __all__ += [
 from qtrhlog.records.vibration import AbsorberDesign, VibeVerdict, VibrationReport, WhatIf  # noqa: E402
 
 __all__ += ["AbsorberDesign", "VibeVerdict", "VibrationReport", "WhatIf"]
+
+from qtrhlog.records.cf_sweep import CfSweep  # noqa: E402
+
+__all__ += ["CfSweep"]

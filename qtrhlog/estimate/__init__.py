@@ -1,0 +1,49 @@
+"""Attitude estimators (thesis chapter 4, corrected per ERRATA): pure array kernels, a registry of
+names and one batch runner.
+
+Public API::
+
+    available_estimators() -> list[str]
+    get_estimator(name) -> EstimatorSpec
+    run_estimator(name, log, params=None, *, engine="fast") -> AttitudeEstimate
+    run_cf_sweep(log, alphas, params=None, *, t_out_ns=None) -> CfSweep
+    cf_crossover_hz(alpha, dt_s), cf_time_constant_s(alpha, dt_s)
+
+Estimators: ``accel``, ``gyro``, ``cf``, ``cf-literal``, ``kf1d``, ``ekf7``, ``ekf9``,
+``cf-thermopile`` and, when installed, the comparators ``imufusion``, ``madgwick``, ``mahony``.
+Estimators see only the IMU, magnetometer and thermopile streams (:mod:`.inputs`).
+"""
+
+from qtrhlog.estimate.cf import CfParams, cf_crossover_hz, cf_time_constant_s
+from qtrhlog.estimate.ekf_params import EkfParams
+from qtrhlog.estimate.inputs import EstimatorInputs, inputs_from_arrays, inputs_from_log
+from qtrhlog.estimate.registry import (
+    ESTIMATORS,
+    Engine,
+    EstimatorSpec,
+    available_estimators,
+    get_estimator,
+    make_params,
+    run_estimator,
+)
+from qtrhlog.estimate.sweep import DEFAULT_ALPHAS, alpha_sweep, run_cf_sweep
+
+__all__ = [
+    "DEFAULT_ALPHAS",
+    "ESTIMATORS",
+    "CfParams",
+    "EkfParams",
+    "Engine",
+    "EstimatorInputs",
+    "EstimatorSpec",
+    "alpha_sweep",
+    "available_estimators",
+    "cf_crossover_hz",
+    "cf_time_constant_s",
+    "get_estimator",
+    "inputs_from_arrays",
+    "inputs_from_log",
+    "make_params",
+    "run_cf_sweep",
+    "run_estimator",
+]

@@ -1,0 +1,269 @@
+"""``cf`` and ``cf-thermopile``: the complementary filter of section 4.2 in ERRATA's corrected form,
+and the vectorised many-alpha sweep behind ``compare-alpha``.
+
+Corrected filter (ERRATA "Complementary filter", replacing eqs. 4.14-4.19). For every sample k with
+``omega = omega_g(k)`` and ``dt = t(k) - t(k-1)``:
+
+    prediction from the *fused* estimate of step k-1 (eq. 4.15 corrected, rows obey rho' = rho x omega):
+        r31p = r31 + ( r32 wz - r33 wy) dt
+        r32p = r32 + (-r31 wz + r33 wx) dt
+        r33p = r33 + ( r31 wy - r32 wx) dt
+    fusion with alpha (eq. 4.13: H_hpf on the gyro increments plus H_lpf on the measurement):
+        rho3(k) = alpha rho3p + (1 - alpha) acc(k)/g
+    normalise the third row; roll, pitch by eq. 2.9.
+
+Heading (documented choice). ERRATA fuses only ``r21`` with ``mag_x/|m|`` and needs ``r22, r23``
+from somewhere. Here the whole second row ``rho2`` is carried, predicted the same way, fused with the
+magnetometer's tilt-compensated direction (which equals ``mag/|m|`` when the field is horizontal, as
+eq. 4.5 assumes) with ``alpha_mag``, and re-orthogonalised against the normalised third row after
+each step; ``r21`` of it is exactly ERRATA's fused ``r21``. ``yaw = atan2(r21, r11)``,
+``r11 = r22 r33 - r23 r32`` (eq. 4.7 corrected). Without a magnetometer the second row is
+gyro-only (yaw drifts with the z gyro bias) and the estimate's notes say so.
+
+``cf-thermopile`` (section 4.1): the thermopile mechanism's direct roll/pitch replaces the
+accelerometer: the measured row is ``rho3 = [-sin(pitch), sin(roll) cos(pitch), cos(roll) cos(pitch)]``
+(eq. 2.8's third row). The thermopile is interpolated onto the IMU times; where it has no sample
+the filter only predicts.
+
+Acceleration rejection (optional, off by default): with ``accel_gate_m_s2 > 0`` an accelerometer
+sample with ``| |acc| - g | > accel_gate_m_s2`` is not fused (the step is prediction only).
+
+Crossover frequency. ``H_lpf = (1-alpha)/(1 - alpha z^-1)`` and
+``H_hpf = alpha (1 - z^-1)/(1 - alpha z^-1)`` (eq. 4.13) sum to 1. Their magnitudes are equal where
+``alpha |1 - e^{-j w dt}| = 1 - alpha``, i.e. ``2 alpha sin(w dt / 2) = 1 - alpha``:
+
+    f_c = asin((1 - alpha) / (2 alpha)) / (pi dt)                                 (exact crossover)
+
+For alpha near 1 this is ``(1 - alpha)/(2 pi alpha dt)``; the LPF pole ``z = alpha`` mapped by
+``z = e^{s dt}`` gives the time constant ``tau = -dt/ln(alpha)`` and the corner ``-ln(alpha)/(2 pi dt)``.
+All three agree to first order in ``1 - alpha`` (alpha = 0.98 at 1 kHz: 3.248 Hz exact,
+3.248 Hz small-angle, 3.215 Hz from the pole); qtrhlog reports the exact magnitude crossover
+(:func:`cf_crossover_hz`) and the time constant (:func:`cf_time_constant_s`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from qtrhlog.conventions import G_M_S2
+from qtrhlog.errors import UsageError
+from qtrhlog.estimate._rows import NJIT, finite3, mag_row, orthonormalise_rows, roll_pitch, yaw_from_rows
+
+
+@dataclass(frozen=True)
+class CfParams:
+    """Parameters of ``cf`` / ``cf-thermopile`` (defaults in brackets).
+
+    alpha: weight of the gyro prediction per sample, 0 < alpha < 1 [0.995; tau = 0.2 s at 1 kHz].
+    alpha_mag: the same for the magnetometer heading row; None = alpha [None].
+    g_m_s2: gravity used to scale acc to a row of R (ERRATA: meas = acc/g) [9.81].
+    accel_gate_m_s2: acceleration rejection threshold on ``| |acc| - g |``; 0 = off [0].
+    init_samples: samples averaged for the initial attitude (see :mod:`.inputs`) [50].
+    """
+
+    alpha: float = 0.995
+    alpha_mag: float | None = None
+    g_m_s2: float = G_M_S2
+    accel_gate_m_s2: float = 0.0
+    init_samples: int = 50
+
+    def __post_init__(self) -> None:
+        for name in ("alpha", "alpha_mag"):
+            a = getattr(self, name)
+            if a is not None and not 0.0 < a < 1.0:
+                raise UsageError(f"{name} must be in (0, 1), got {a}")
+        if not self.g_m_s2 > 0:
+            raise UsageError(f"g_m_s2 must be > 0, got {self.g_m_s2}")
+
+    @property
+    def alpha_mag_resolved(self) -> float:
+        return self.alpha if self.alpha_mag is None else self.alpha_mag
+
+
+def cf_crossover_hz(alpha: ArrayLike, dt_s: float) -> NDArray[np.float64]:
+    """Exact crossover ``|H_lpf| = |H_hpf|`` of eq. 4.13: ``asin((1-alpha)/(2 alpha)) / (pi dt)``.
+
+    Defined for ``alpha > 1/3`` (below that the two magnitudes never meet below Nyquist; NaN).
+    """
+    a = np.asarray(alpha, dtype=np.float64)
+    s = (1.0 - a) / (2.0 * a)
+    with np.errstate(invalid="ignore"):
+        return np.where(s <= 1.0, np.arcsin(np.minimum(s, 1.0)) / (np.pi * dt_s), np.nan)
+
+
+def cf_time_constant_s(alpha: ArrayLike, dt_s: float) -> NDArray[np.float64]:
+    """Time constant of the LPF pole ``z = alpha``: ``tau = -dt / ln(alpha)`` (ERRATA)."""
+    return -dt_s / np.log(np.asarray(alpha, dtype=np.float64))
+
+
+def thermopile_rows(thermopile_rad: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Third rows of ``R`` (eq. 2.8) from the thermopile's roll/pitch (n, 2); NaN rows stay NaN."""
+    roll, pitch = thermopile_rad[:, 0], thermopile_rad[:, 1]
+    return np.ascontiguousarray(
+        np.stack([-np.sin(pitch), np.sin(roll) * np.cos(pitch), np.cos(roll) * np.cos(pitch)], axis=1)
+    )
+
+
+@nb.njit(**NJIT)
+def cf_kernel(
+    t_s: np.ndarray,
+    gyro: np.ndarray,
+    meas: np.ndarray,
+    meas_scale: float,
+    mag: np.ndarray,
+    alpha: float,
+    alpha_mag: float,
+    g: float,
+    gate_m_s2: float,
+    rho2_0: np.ndarray,
+    rho3_0: np.ndarray,
+    k0: int,
+    out_euler: np.ndarray,
+) -> None:
+    """The corrected complementary filter over a whole log (see module docstring).
+
+    ``meas`` (n, 3) is the gravity-row measurement times ``1/meas_scale`` (``acc`` with
+    ``meas_scale = 1/g``, or unit rows with ``meas_scale = 1``); the gate compares
+    ``| |meas| meas_scale - 1 | g`` to ``gate_m_s2``. Output NaN before ``k0``.
+    """
+    n = t_s.shape[0]
+    rho3 = rho3_0.copy()
+    rho2 = rho2_0.copy()
+    m2 = np.empty(3)
+    b = 1.0 - alpha
+    bm = 1.0 - alpha_mag
+    t_last = t_s[k0]
+    roll, pitch = roll_pitch(rho3)
+    yaw = yaw_from_rows(rho2[0], rho2[1], rho2[2], rho3)
+    for k in range(n):
+        if k < k0:
+            out_euler[k, 0] = np.nan
+            out_euler[k, 1] = np.nan
+            out_euler[k, 2] = np.nan
+            continue
+        w = gyro[k]
+        if k > k0 and finite3(w):
+            dt = t_s[k] - t_last
+            t_last = t_s[k]
+            wx = w[0] * dt
+            wy = w[1] * dt
+            wz = w[2] * dt
+            # prediction from the fused estimate (eq. 4.15 / ERRATA)
+            p0 = rho3[0] + rho3[1] * wz - rho3[2] * wy
+            p1 = rho3[1] - rho3[0] * wz + rho3[2] * wx
+            p2 = rho3[2] + rho3[0] * wy - rho3[1] * wx
+            q0 = rho2[0] + rho2[1] * wz - rho2[2] * wy
+            q1 = rho2[1] - rho2[0] * wz + rho2[2] * wx
+            q2 = rho2[2] + rho2[0] * wy - rho2[1] * wx
+            mk = meas[k]
+            use = finite3(mk)
+            if use and gate_m_s2 > 0.0:
+                nm = math.sqrt(mk[0] * mk[0] + mk[1] * mk[1] + mk[2] * mk[2]) * meas_scale
+                use = abs(nm - 1.0) * g <= gate_m_s2
+            if use:  # fusion (eq. 4.13 corrected): alpha * prediction + (1 - alpha) * measurement
+                rho3[0] = alpha * p0 + b * mk[0] * meas_scale
+                rho3[1] = alpha * p1 + b * mk[1] * meas_scale
+                rho3[2] = alpha * p2 + b * mk[2] * meas_scale
+            else:
+                rho3[0] = p0
+                rho3[1] = p1
+                rho3[2] = p2
+            rho2[0] = q0
+            rho2[1] = q1
+            rho2[2] = q2
+            # magnetometer's horizontal direction measured against the new gravity row
+            nr = math.sqrt(rho3[0] * rho3[0] + rho3[1] * rho3[1] + rho3[2] * rho3[2])
+            rho3[0] /= nr
+            rho3[1] /= nr
+            rho3[2] /= nr
+            if mag_row(mag[k], rho3, m2):
+                rho2[0] = alpha_mag * q0 + bm * m2[0]
+                rho2[1] = alpha_mag * q1 + bm * m2[1]
+                rho2[2] = alpha_mag * q2 + bm * m2[2]
+            orthonormalise_rows(rho2, rho3)
+            roll, pitch = roll_pitch(rho3)
+            yaw = yaw_from_rows(rho2[0], rho2[1], rho2[2], rho3)
+        out_euler[k, 0] = roll
+        out_euler[k, 1] = pitch
+        out_euler[k, 2] = yaw
+
+
+@nb.njit(**NJIT)
+def cf_sweep_kernel(
+    t_s: np.ndarray,
+    gyro: np.ndarray,
+    acc: np.ndarray,
+    alphas: np.ndarray,
+    g: float,
+    gate_m_s2: float,
+    rho3_0: np.ndarray,
+    k0: int,
+    rec_idx: np.ndarray,
+    out_roll: np.ndarray,
+    out_pitch: np.ndarray,
+) -> None:
+    """Roll/pitch of :func:`cf_kernel` for every alpha at once, recorded at samples ``rec_idx``.
+
+    One pass over the samples with all alphas in the inner loop (the gyro increment and the
+    measurement are shared). ``rec_idx`` must be sorted ascending; ``out_*`` are (m, len(rec_idx)).
+    """
+    n = t_s.shape[0]
+    m = alphas.shape[0]
+    S = np.empty((m, 3))
+    for i in range(m):
+        S[i, 0] = rho3_0[0]
+        S[i, 1] = rho3_0[1]
+        S[i, 2] = rho3_0[2]
+    inv_g = 1.0 / g
+    t_last = t_s[k0]
+    j = 0
+    nrec = rec_idx.shape[0]
+    while j < nrec and rec_idx[j] < k0:
+        for i in range(m):
+            out_roll[i, j] = np.nan
+            out_pitch[i, j] = np.nan
+        j += 1
+    for k in range(k0, n):
+        w = gyro[k]
+        if k > k0 and finite3(w):
+            dt = t_s[k] - t_last
+            t_last = t_s[k]
+            wx = w[0] * dt
+            wy = w[1] * dt
+            wz = w[2] * dt
+            a = acc[k]
+            use = finite3(a)
+            if use and gate_m_s2 > 0.0:
+                na = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+                use = abs(na - g) <= gate_m_s2
+            a0 = a[0] * inv_g
+            a1 = a[1] * inv_g
+            a2 = a[2] * inv_g
+            for i in range(m):
+                r0 = S[i, 0]
+                r1 = S[i, 1]
+                r2 = S[i, 2]
+                p0 = r0 + r1 * wz - r2 * wy
+                p1 = r1 - r0 * wz + r2 * wx
+                p2 = r2 + r0 * wy - r1 * wx
+                if use:
+                    al = alphas[i]
+                    be = 1.0 - al
+                    p0 = al * p0 + be * a0
+                    p1 = al * p1 + be * a1
+                    p2 = al * p2 + be * a2
+                nr = 1.0 / math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+                S[i, 0] = p0 * nr
+                S[i, 1] = p1 * nr
+                S[i, 2] = p2 * nr
+        while j < nrec and rec_idx[j] == k:
+            for i in range(m):
+                s = min(1.0, max(-1.0, -S[i, 0]))
+                out_roll[i, j] = math.atan2(S[i, 1], S[i, 2])
+                out_pitch[i, j] = math.asin(s)
+            j += 1

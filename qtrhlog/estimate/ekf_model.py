@@ -1,0 +1,312 @@
+"""Models of the EKFs ``ekf7`` and ``ekf9`` (thesis section 4.3, corrected per ERRATA "EKF"),
+shared by the fast engine (:mod:`.ekf_fast`) and the filterpy reference engine
+(:mod:`.ekf_reference`), so the two engines differ only in the Kalman algebra.
+
+``ekf7`` -- state (eq. 4.23) ``x = [r21, r31, r32, r33, bx, by, bz]``; with ``w = omega_g - b``
+(eq. 4.22 corrected: closing parenthesis, ``R(k) = R(k-1)(I3 + (omega_g^(k) - b^(k-1)) dt)``) the
+prediction is eq. 4.24 as printed:
+
+    x1+ = x1 + (r22 wz - r23 wy) dt
+    x2+ = x2 + (x3 wz - x4 wy) dt,  x3+ = x3 + (-x2 wz + x4 wx) dt,  x4+ = x4 + (x2 wy - x3 wx) dt
+    x5..x7 unchanged
+
+and its Jacobian is eq. 4.25 **corrected** (entry (row 3, column 5) is ``-x4 dt``, not ``x5 dt``;
+the f_ij are the ``w dt`` terms), with ``r22, r23`` treated as inputs:
+
+    row1 [1  0      0      0      0      r23 dt -r22 dt]
+    row2 [0  1      wz dt -wy dt  0      x4 dt  -x3 dt ]
+    row3 [0 -wz dt  1      wx dt -x4 dt  0       x2 dt ]
+    row4 [0  wy dt -wx dt  1      x3 dt -x2 dt   0     ]
+
+``r22, r23`` are not states (the thesis never says where they come from; ERRATA lists three options).
+Choice here: option 1 (the magnetometer's tilt-compensated direction, ``mag/|m|`` = second row) when
+a magnetometer sample exists, else option 2 (orthonormality with ``r21`` and the unit third row, the
+sign of the free component carried by continuity from the previous step; singular at
+``cos(pitch) = 0``). Without a magnetometer ``r21`` is never measured: yaw is gyro-only.
+
+``ekf9`` -- ERRATA option 3: ``x = [rho2 (3), rho3 (3), b (3)]``, each row predicted by
+``rho+ = rho + rho x w dt`` with
+
+    F = [[I - w^ dt, 0, -rho2^ dt], [0, I - w^ dt, -rho3^ dt], [0, 0, I]].
+
+Measurement (eq. 4.26, corrected ERRATA form): ``H`` selects states; ``z`` = tilt-compensated
+magnetometer row (``r21`` only for ekf7, the whole row for ekf9) and ``acc/g`` for the third row.
+Rows without a measurement this step are left out of ``H`` (no magnetometer; acceleration gate).
+
+Process noise (section 2.3's ``W Q W^T``): gyro white noise of density ``sigma_w``
+[rad/s/sqrt(Hz)] enters through ``W = df/dw`` (``rho^ dt`` per row) with per-sample variance
+``sigma_w^2/dt``, giving ``Q_rows = sigma_w^2 dt W' W'^T`` (``W' = rho^``); the bias is a random walk
+of density ``sigma_b`` [rad/s/sqrt(s)]: ``Q_b = sigma_b^2 dt I``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from qtrhlog.estimate._rows import NJIT, mag_row
+
+# Parameter vector layout shared by kernels and the reference engine.
+P_G, P_SIGW, P_SIGB, P_ACC, P_MAG, P_GATE, P_MAXTR = range(7)
+
+
+# --- ekf7 ------------------------------------------------------------------------------------------
+
+
+@nb.njit(**NJIT)
+def ekf7_r2_source(x: np.ndarray, mag: np.ndarray, r2_prev: np.ndarray, r2_out: np.ndarray) -> bool:
+    """``r2_out = [r21_meas, r22, r23]``; True when from the magnetometer (option 1).
+
+    Otherwise (option 2) ``r2_out[0] = x1`` and ``(r22, r23)`` solve ``rho2 . rho3 = 0``,
+    ``|rho2| = 1`` with the root nearest ``r2_prev[1:]`` (continuity).
+    """
+    rho3 = x[1:4]
+    if mag_row(mag, rho3, r2_out):
+        return True
+    r21 = x[0]
+    r31, r32, r33 = rho3[0], rho3[1], rho3[2]
+    nn = r32 * r32 + r33 * r33  # = cos^2(pitch)
+    r2_out[0] = r21
+    if nn < 1e-12:
+        r2_out[1] = r2_prev[1]
+        r2_out[2] = r2_prev[2]
+        return False
+    c = -r21 * r31 / nn  # component along (r32, r33)
+    rem = 1.0 - r21 * r21 - c * c * nn
+    s = math.sqrt(rem / nn) if rem > 0.0 else 0.0  # component along (-r33, r32)
+    a1, a2 = c * r32 - s * r33, c * r33 + s * r32
+    b1, b2 = c * r32 + s * r33, c * r33 - s * r32
+    da = (a1 - r2_prev[1]) ** 2 + (a2 - r2_prev[2]) ** 2
+    db = (b1 - r2_prev[1]) ** 2 + (b2 - r2_prev[2]) ** 2
+    if da <= db:
+        r2_out[1] = a1
+        r2_out[2] = a2
+    else:
+        r2_out[1] = b1
+        r2_out[2] = b2
+    return False
+
+
+@nb.njit(**NJIT)
+def ekf7_f(x: np.ndarray, gyro: np.ndarray, r22: float, r23: float, dt: float, out: np.ndarray) -> None:
+    """Prediction, eq. 4.24 (``out`` may not alias ``x``)."""
+    wx = gyro[0] - x[4]
+    wy = gyro[1] - x[5]
+    wz = gyro[2] - x[6]
+    out[0] = x[0] + (r22 * wz - r23 * wy) * dt
+    out[1] = x[1] + (x[2] * wz - x[3] * wy) * dt
+    out[2] = x[2] + (-x[1] * wz + x[3] * wx) * dt
+    out[3] = x[3] + (x[1] * wy - x[2] * wx) * dt
+    out[4] = x[4]
+    out[5] = x[5]
+    out[6] = x[6]
+
+
+@nb.njit(**NJIT)
+def ekf7_F(x: np.ndarray, gyro: np.ndarray, r22: float, r23: float, dt: float, F: np.ndarray) -> None:
+    """Jacobian of :func:`ekf7_f`, eq. 4.25 corrected (entry (3,5) = -x4 dt)."""
+    wx = (gyro[0] - x[4]) * dt
+    wy = (gyro[1] - x[5]) * dt
+    wz = (gyro[2] - x[6]) * dt
+    F[:, :] = 0.0
+    for i in range(7):
+        F[i, i] = 1.0
+    F[0, 5] = r23 * dt
+    F[0, 6] = -r22 * dt
+    F[1, 2] = wz
+    F[1, 3] = -wy
+    F[1, 5] = x[3] * dt
+    F[1, 6] = -x[2] * dt
+    F[2, 1] = -wz
+    F[2, 3] = wx
+    F[2, 4] = -x[3] * dt
+    F[2, 6] = x[1] * dt
+    F[3, 1] = wy
+    F[3, 2] = -wx
+    F[3, 4] = x[2] * dt
+    F[3, 5] = -x[1] * dt
+
+
+@nb.njit(**NJIT)
+def _hat(v0: float, v1: float, v2: float, M: np.ndarray, r0: int) -> None:
+    """Rows ``r0..r0+2`` of ``M[:, :3]`` = ``v^`` (cross-product matrix)."""
+    M[r0, 0] = 0.0
+    M[r0, 1] = -v2
+    M[r0, 2] = v1
+    M[r0 + 1, 0] = v2
+    M[r0 + 1, 1] = 0.0
+    M[r0 + 1, 2] = -v0
+    M[r0 + 2, 0] = -v1
+    M[r0 + 2, 1] = v0
+    M[r0 + 2, 2] = 0.0
+
+
+@nb.njit(**NJIT)
+def ekf7_Q(x: np.ndarray, r22: float, r23: float, dt: float, prm: np.ndarray, Q: np.ndarray) -> None:
+    """Process noise ``W (sigma_w^2/dt) W^T + sigma_b^2 dt I_b`` (see module docstring)."""
+    W = np.zeros((4, 3))
+    W[0, 1] = -r23
+    W[0, 2] = r22
+    _hat(x[1], x[2], x[3], W, 1)
+    qw = prm[P_SIGW] ** 2 * dt
+    Q[:, :] = 0.0
+    for i in range(4):
+        for j in range(4):
+            s = 0.0
+            for m in range(3):
+                s += W[i, m] * W[j, m]
+            Q[i, j] = qw * s
+    qb = prm[P_SIGB] ** 2 * dt
+    for i in range(4, 7):
+        Q[i, i] = qb
+
+
+@nb.njit(**NJIT)
+def ekf7_renormalise(x: np.ndarray) -> None:
+    """Unit third row ``[x2, x3, x4]`` after each update (ERRATA)."""
+    n = math.sqrt(x[1] * x[1] + x[2] * x[2] + x[3] * x[3])
+    if n > 0.0:
+        x[1] /= n
+        x[2] /= n
+        x[3] /= n
+
+
+@nb.njit(**NJIT)
+def ekf7_measurement(
+    x: np.ndarray,
+    r2: np.ndarray,
+    have_mag: bool,
+    acc: np.ndarray,
+    acc_used: bool,
+    g: float,
+    prm: np.ndarray,
+    sel: np.ndarray,
+    z: np.ndarray,
+    rdiag: np.ndarray,
+) -> int:
+    """Fill the selected states, ``z`` and ``R`` diagonal; return the number of rows."""
+    m = 0
+    if have_mag:
+        sel[m] = 0
+        z[m] = r2[0]
+        rdiag[m] = prm[P_MAG] ** 2
+        m += 1
+    if acc_used:
+        for j in range(3):
+            sel[m] = 1 + j
+            z[m] = acc[j] / g
+            rdiag[m] = prm[P_ACC] ** 2
+            m += 1
+    return m
+
+
+# --- ekf9 ------------------------------------------------------------------------------------------
+
+
+@nb.njit(**NJIT)
+def ekf9_f(x: np.ndarray, gyro: np.ndarray, dt: float, out: np.ndarray) -> None:
+    """``rho2+ = rho2 + rho2 x w dt``, ``rho3+`` likewise, ``b+ = b`` (eq. 4.22 per row)."""
+    wx = gyro[0] - x[6]
+    wy = gyro[1] - x[7]
+    wz = gyro[2] - x[8]
+    for r in range(2):
+        o = 3 * r
+        out[o] = x[o] + (x[o + 1] * wz - x[o + 2] * wy) * dt
+        out[o + 1] = x[o + 1] + (-x[o] * wz + x[o + 2] * wx) * dt
+        out[o + 2] = x[o + 2] + (x[o] * wy - x[o + 1] * wx) * dt
+    for i in range(6, 9):
+        out[i] = x[i]
+
+
+@nb.njit(**NJIT)
+def ekf9_F(x: np.ndarray, gyro: np.ndarray, dt: float, F: np.ndarray) -> None:
+    """``[[I - w^ dt, 0, -rho2^ dt], [0, I - w^ dt, -rho3^ dt], [0, 0, I]]`` (ERRATA option 3)."""
+    wx = (gyro[0] - x[6]) * dt
+    wy = (gyro[1] - x[7]) * dt
+    wz = (gyro[2] - x[8]) * dt
+    F[:, :] = 0.0
+    for i in range(9):
+        F[i, i] = 1.0
+    H = np.empty((3, 3))
+    for r in range(2):
+        o = 3 * r
+        # -w^ dt
+        F[o, o + 1] = wz
+        F[o, o + 2] = -wy
+        F[o + 1, o] = -wz
+        F[o + 1, o + 2] = wx
+        F[o + 2, o] = wy
+        F[o + 2, o + 1] = -wx
+        _hat(x[o], x[o + 1], x[o + 2], H, 0)
+        for i in range(3):
+            for j in range(3):
+                F[o + i, 6 + j] = -H[i, j] * dt
+
+
+@nb.njit(**NJIT)
+def ekf9_Q(x: np.ndarray, dt: float, prm: np.ndarray, Q: np.ndarray) -> None:
+    W = np.zeros((6, 3))
+    _hat(x[0], x[1], x[2], W, 0)
+    _hat(x[3], x[4], x[5], W, 3)
+    qw = prm[P_SIGW] ** 2 * dt
+    Q[:, :] = 0.0
+    for i in range(6):
+        for j in range(6):
+            s = 0.0
+            for m in range(3):
+                s += W[i, m] * W[j, m]
+            Q[i, j] = qw * s
+    qb = prm[P_SIGB] ** 2 * dt
+    for i in range(6, 9):
+        Q[i, i] = qb
+
+
+@nb.njit(**NJIT)
+def ekf9_renormalise(x: np.ndarray) -> None:
+    """Unit third row, second row orthogonalised against it and unit (Gram-Schmidt)."""
+    n = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5])
+    if n > 0.0:
+        x[3] /= n
+        x[4] /= n
+        x[5] /= n
+    d = x[0] * x[3] + x[1] * x[4] + x[2] * x[5]
+    x[0] -= d * x[3]
+    x[1] -= d * x[4]
+    x[2] -= d * x[5]
+    n = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+    if n > 0.0:
+        x[0] /= n
+        x[1] /= n
+        x[2] /= n
+
+
+@nb.njit(**NJIT)
+def ekf9_measurement(
+    x: np.ndarray,
+    mag: np.ndarray,
+    acc: np.ndarray,
+    acc_used: bool,
+    g: float,
+    prm: np.ndarray,
+    sel: np.ndarray,
+    z: np.ndarray,
+    rdiag: np.ndarray,
+) -> int:
+    """Magnetometer row (tilt-compensated against the predicted third row) and ``acc/g``."""
+    m = 0
+    r2 = np.empty(3)
+    if mag_row(mag, x[3:6], r2):
+        for j in range(3):
+            sel[m] = j
+            z[m] = r2[j]
+            rdiag[m] = prm[P_MAG] ** 2
+            m += 1
+    if acc_used:
+        for j in range(3):
+            sel[m] = 3 + j
+            z[m] = acc[j] / g
+            rdiag[m] = prm[P_ACC] ** 2
+            m += 1
+    return m

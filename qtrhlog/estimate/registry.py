@@ -1,0 +1,448 @@
+"""Registry of estimators by name and the one batch runner, :func:`run_estimator`.
+
+Every estimator is a pure array kernel plus a frozen parameters dataclass; the runner builds the
+parameters from a mapping, extracts the sensor inputs (never truth or reference, see
+:mod:`.inputs`), computes the initial state, calls the kernel once over the whole log and wraps the
+result in an :class:`~qtrhlog.records.AttitudeEstimate`.
+
+Engines (:class:`Engine`): ``fast`` (numba kernels, default) for every estimator; ``reference``
+(filterpy's ``ExtendedKalmanFilter``) for ``ekf7`` and ``ekf9`` only.
+
+Optional comparators (``imufusion``, ``madgwick``, ``mahony``; extra ``qtrhlog[compare]``) are
+listed by :func:`available_estimators` only when their package is installed; asking for one that is
+not raises :class:`~qtrhlog.errors.UsageError` saying what to install.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import importlib.util
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from qtrhlog.errors import MissingStreamError, UsageError
+from qtrhlog.estimate.accel import AccelParams, accel_kernel
+from qtrhlog.estimate.cf import (
+    CfParams,
+    cf_crossover_hz,
+    cf_kernel,
+    cf_time_constant_s,
+    thermopile_rows,
+)
+from qtrhlog.estimate.cf_literal import CfLiteralParams, cf_literal_kernel
+from qtrhlog.estimate.ekf_params import (
+    EKF7_STATE_NAMES,
+    EKF9_STATE_NAMES,
+    EkfParams,
+    ekf7_initial,
+    ekf9_initial,
+)
+from qtrhlog.estimate.gyro import GyroParams, gyro_kernel
+from qtrhlog.estimate.inputs import EstimatorInputs, initial_rows, inputs_from_log
+from qtrhlog.estimate.kf1d import Kf1dParams, kf1d_kernel
+from qtrhlog.records import AttitudeEstimate, AttitudeStream, FlightLog
+
+
+class Engine(enum.StrEnum):
+    """Which implementation runs an estimator."""
+
+    FAST = "fast"  #: compiled numba kernels (default)
+    REFERENCE = "reference"  #: filterpy's ExtendedKalmanFilter (ekf7, ekf9 only)
+
+
+NO_MAG_YAW_GYRO = "no magnetometer: yaw is gyro-only (starts at 0, drifts with the z gyro bias)"
+MAG_YAW = "yaw from the magnetometer: world Y is magnetic north (no declination applied)"
+
+RunFn = Callable[[EstimatorInputs, Any, Engine], AttitudeEstimate]
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    """One registered estimator: name, parameters class, runner, and what it needs."""
+
+    name: str
+    params_cls: type
+    run: RunFn
+    summary: str
+    engines: tuple[Engine, ...] = (Engine.FAST,)
+    requires: tuple[str, ...] = ()  #: importable modules (optional comparators)
+
+    def installed(self) -> bool:
+        return all(importlib.util.find_spec(m) is not None for m in self.requires)
+
+
+# --- parameters -------------------------------------------------------------------------------------
+
+
+def _coerce(value: Any, type_str: str, name: str) -> Any:
+    optional = "None" in type_str
+    if value is None or (optional and isinstance(value, str) and value.lower() in ("none", "")):
+        if optional:
+            return None
+        raise UsageError(f"parameter {name} may not be None")
+    base = type_str.replace("| None", "").strip()
+    try:
+        if base == "float":
+            return float(value)
+        if base == "int":
+            if isinstance(value, float) and not value.is_integer():
+                raise ValueError(value)
+            return int(value)
+        if base == "bool":
+            if isinstance(value, str):
+                if value.lower() in ("1", "true", "yes", "on"):
+                    return True
+                if value.lower() in ("0", "false", "no", "off"):
+                    return False
+                raise ValueError(value)
+            return bool(value)
+        return str(value)
+    except (TypeError, ValueError) as e:
+        raise UsageError(f"parameter {name}: cannot use {value!r} as {base}") from e
+
+
+def make_params(params_cls: type, params: Mapping[str, Any] | None) -> Any:
+    """``params_cls(**params)`` with values coerced to the field types (strings accepted, as from a CLI).
+
+    Unknown names raise :class:`UsageError` listing the valid ones.
+    """
+    if isinstance(params, params_cls):
+        return params
+    fields = {f.name: f for f in dataclasses.fields(params_cls)}
+    given = dict(params or {})
+    unknown = sorted(set(given) - set(fields))
+    if unknown:
+        valid = ", ".join(fields) or "(none)"
+        raise UsageError(
+            f"unknown parameter(s) {', '.join(unknown)} for {params_cls.__name__}; valid: {valid}"
+        )
+    kwargs = {k: _coerce(v, str(fields[k].type), k) for k, v in given.items()}
+    return params_cls(**kwargs)
+
+
+def _params_record(p: Any) -> dict[str, Any]:
+    return dataclasses.asdict(p)
+
+
+# --- shared wrapping ----------------------------------------------------------------------------------
+
+
+def _skip_note(inp: EstimatorInputs) -> list[str]:
+    bad = int(np.count_nonzero(~np.all(np.isfinite(inp.gyro_rad_s), axis=1)))
+    return [f"{bad} IMU sample(s) with non-finite gyro skipped (state held)"] if bad else []
+
+
+def _estimate(
+    name: str, inp: EstimatorInputs, params: Any, euler: NDArray[np.float64], notes: list[str], **kw: Any
+) -> AttitudeEstimate:
+    return AttitudeEstimate(
+        estimator=name,
+        params=kw.pop("params_record", None) or _params_record(params),
+        attitude=AttitudeStream(t_ns=inp.t_ns, euler_rad=euler, source=name),
+        notes=tuple(notes + _skip_note(inp)),
+        **kw,
+    )
+
+
+def _cf_notes(params: CfParams, inp: EstimatorInputs) -> tuple[list[str], dict[str, NDArray[np.float64]]]:
+    dt = inp.nominal_dt_s()
+    fc = float(cf_crossover_hz(params.alpha, dt))
+    tau = float(cf_time_constant_s(params.alpha, dt))
+    note = f"alpha = {params.alpha:g} at dt = {dt * 1e3:.4g} ms: crossover {fc:.4g} Hz, "
+    note += f"time constant {tau:.4g} s"
+    return [note], {"crossover_hz": np.array([fc]), "time_constant_s": np.array([tau])}
+
+
+# --- runners ------------------------------------------------------------------------------------------
+
+
+def _run_accel(inp: EstimatorInputs, p: AccelParams, engine: Engine) -> AttitudeEstimate:
+    out = np.empty((inp.n, 3))
+    accel_kernel(inp.accel_m_s2, inp.gyro_rad_s, inp.mag_or_nan(), out)
+    notes = [MAG_YAW] if inp.has_mag else ["no magnetometer: yaw not measured (NaN)"]
+    return _estimate("accel", inp, p, out, notes)
+
+
+def _run_gyro(inp: EstimatorInputs, p: GyroParams, engine: Engine) -> AttitudeEstimate:
+    rho2, rho3, k0 = initial_rows(inp, p.init_samples)
+    R0 = np.ascontiguousarray(np.stack([np.cross(rho2, rho3), rho2, rho3]))
+    out = np.empty((inp.n, 3))
+    gyro_kernel(inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, R0, k0, out)
+    notes = ["gyro integration only: roll, pitch and yaw drift with the gyro bias"]
+    notes.append("initial yaw from the magnetometer" if inp.has_mag else "initial yaw 0 (no magnetometer)")
+    return _estimate("gyro", inp, p, out, notes)
+
+
+def _cf_common(
+    name: str,
+    inp: EstimatorInputs,
+    p: CfParams,
+    meas: NDArray[np.float64],
+    scale: float,
+    gate: float,
+    rows0: tuple[NDArray[np.float64], NDArray[np.float64], int],
+    notes: list[str],
+) -> AttitudeEstimate:
+    rho2, rho3, k0 = rows0
+    out = np.empty((inp.n, 3))
+    cf_kernel(
+        inp.t_s,
+        inp.gyro_rad_s,
+        meas,
+        scale,
+        inp.mag_or_nan(),
+        p.alpha,
+        p.alpha_mag_resolved,
+        p.g_m_s2,
+        gate,
+        rho2,
+        rho3,
+        k0,
+        out,
+    )
+    more, extras = _cf_notes(p, inp)
+    notes = notes + more + [MAG_YAW if inp.has_mag else NO_MAG_YAW_GYRO]
+    rec = _params_record(p) | {"alpha_mag": p.alpha_mag_resolved}
+    return _estimate(name, inp, p, out, notes, extras=extras, params_record=rec)
+
+
+def _run_cf(inp: EstimatorInputs, p: CfParams, engine: Engine) -> AttitudeEstimate:
+    rows0 = initial_rows(inp, p.init_samples)
+    notes = ["complementary filter, corrected form (ERRATA)"]
+    if p.accel_gate_m_s2 > 0:
+        notes.append(f"acceleration rejection: | |acc| - g | > {p.accel_gate_m_s2:g} m/s^2 not fused")
+    return _cf_common("cf", inp, p, inp.accel_m_s2, 1.0 / p.g_m_s2, p.accel_gate_m_s2, rows0, notes)
+
+
+def _run_cf_thermopile(inp: EstimatorInputs, p: CfParams, engine: Engine) -> AttitudeEstimate:
+    if inp.thermopile_rad is None:
+        raise MissingStreamError(
+            "cf-thermopile needs the thermopile stream (section 4.1); the log has none",
+            path=inp.path,
+            stream="thermopile",
+        )
+    meas = thermopile_rows(inp.thermopile_rad)
+    rho2, rho3, k0 = initial_rows(inp, p.init_samples)
+    first = np.flatnonzero(np.all(np.isfinite(meas), axis=1))
+    if first.size:  # start from the thermopile's own tilt (it is the filter's gravity reference)
+        rho3 = meas[first[0]].copy()
+        rho2 = rho2 - (rho2 @ rho3) * rho3
+        rho2 /= np.linalg.norm(rho2)
+    notes = ["complementary filter with the thermopile's direct tilt in place of the accelerometer"]
+    if p.accel_gate_m_s2 > 0:
+        notes.append("accel_gate_m_s2 ignored: the accelerometer is not used")
+    return _cf_common("cf-thermopile", inp, p, meas, 1.0, 0.0, (rho2, rho3, k0), notes)
+
+
+def _run_cf_literal(inp: EstimatorInputs, p: CfLiteralParams, engine: Engine) -> AttitudeEstimate:
+    _, rho3, k0 = initial_rows(inp, p.init_samples)
+    out = np.empty((inp.n, 3))
+    cf_literal_kernel(inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, p.alpha, p.g_m_s2, rho3, k0, out)
+    notes = [
+        "eqs. 4.13-4.19 as printed (gyro increments from the high-passed states): for comparison only",
+        "yaw not computed (eq. 4.17's r21 line needs r22, r23, never defined)",
+    ]
+    return _estimate("cf-literal", inp, p, out, notes)
+
+
+def _run_kf1d(inp: EstimatorInputs, p: Kf1dParams, engine: Engine) -> AttitudeEstimate:
+    _, rho3, k0 = initial_rows(inp, p.init_samples)
+    theta0 = np.array([np.arctan2(rho3[1], rho3[2]), np.arcsin(np.clip(-rho3[0], -1, 1))])
+    prm = np.array(
+        [p.q_angle, p.q_bias, p.r_meas, p.p0_angle_rad, p.p0_bias_rad_s, p.g_m_s2, p.accel_gate_m_s2]
+    )
+    n = inp.n
+    ang, bias, var, gain = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 4)), np.empty((n, 4))
+    kf1d_kernel(inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, prm, theta0, k0, ang, bias, var, gain)
+    euler = np.column_stack([ang, np.full(n, np.nan)])
+    b3 = np.column_stack([bias, np.full(n, np.nan)])
+    notes = ["one-axis filters on roll (gyro x) and pitch (gyro y); yaw not estimated (NaN)"]
+    return _estimate(
+        "kf1d",
+        inp,
+        p,
+        euler,
+        notes,
+        gyro_bias_rad_s=b3,
+        state_cov_diag=var,
+        state_names=("roll", "bias_x_rad_s", "pitch", "bias_y_rad_s"),
+        extras={"kalman_gain": gain},
+    )
+
+
+def _ekf_notes(p: EkfParams, inp: EstimatorInputs, diverged: int) -> tuple[list[str], float | None]:
+    notes = [MAG_YAW if inp.has_mag else NO_MAG_YAW_GYRO]
+    if p.accel_gate_m_s2 > 0:
+        notes.append(f"acceleration rejection: | |acc| - g | > {p.accel_gate_m_s2:g} m/s^2 not fused")
+    at = None
+    if diverged >= 0:
+        at = float(inp.t_s[diverged])
+        notes.append(
+            f"diverged at t = {at:.3f} s (non-finite state or trace(P) > {p.max_cov_trace:g}); "
+            "estimate stopped there (NaN after)"
+        )
+    return notes, at
+
+
+def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> AttitudeEstimate:
+    rho2, rho3, k0 = initial_rows(inp, p.init_samples)
+    prm = p.vector()
+    n = inp.n
+    euler, bias, pdiag = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, nx))
+    mag = inp.mag_or_nan()
+    if nx == 7:
+        x0, P0 = ekf7_initial(p, rho2, rho3)
+        if engine is Engine.REFERENCE:
+            from qtrhlog.estimate.ekf_reference import ekf7_reference as run7
+        else:
+            from qtrhlog.estimate.ekf_fast import ekf7_kernel as run7
+        div = run7(inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, mag, prm, x0, P0, rho2, k0, euler, bias, pdiag)
+        names = EKF7_STATE_NAMES
+    else:
+        x0, P0 = ekf9_initial(p, rho2, rho3)
+        if engine is Engine.REFERENCE:
+            from qtrhlog.estimate.ekf_reference import ekf9_reference as run9
+        else:
+            from qtrhlog.estimate.ekf_fast import ekf9_kernel as run9
+        div = run9(inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, mag, prm, x0, P0, k0, euler, bias, pdiag)
+        names = EKF9_STATE_NAMES
+    notes, at = _ekf_notes(p, inp, int(div))
+    notes.insert(0, f"engine: {engine.value}")
+    return _estimate(
+        f"ekf{nx}",
+        inp,
+        p,
+        euler,
+        notes,
+        gyro_bias_rad_s=bias,
+        state_cov_diag=pdiag,
+        state_names=names,
+        diverged_at_s=at,
+    )
+
+
+def _run_ekf7(inp: EstimatorInputs, p: EkfParams, engine: Engine) -> AttitudeEstimate:
+    return _run_ekf(7, inp, p, engine)
+
+
+def _run_ekf9(inp: EstimatorInputs, p: EkfParams, engine: Engine) -> AttitudeEstimate:
+    return _run_ekf(9, inp, p, engine)
+
+
+def _comparator(name: str) -> RunFn:
+    def run(inp: EstimatorInputs, p: Any, engine: Engine) -> AttitudeEstimate:
+        from qtrhlog.estimate import comparators
+
+        euler, notes = comparators.RUNNERS[name](inp, p)
+        return _estimate(name, inp, p, euler, notes)
+
+    return run
+
+
+def _comparator_params() -> dict[str, type]:
+    from qtrhlog.estimate.comparator_params import ImufusionParams, MadgwickParams, MahonyParams
+
+    return {"imufusion": ImufusionParams, "madgwick": MadgwickParams, "mahony": MahonyParams}
+
+
+_CP = _comparator_params()
+
+ESTIMATORS: Mapping[str, EstimatorSpec] = MappingProxyType(
+    {
+        s.name: s
+        for s in (
+            EstimatorSpec(
+                "accel", AccelParams, _run_accel, "accelerometer roll/pitch (eq. 4.3), magnetometer yaw"
+            ),
+            EstimatorSpec("gyro", GyroParams, _run_gyro, "gyro integration (eq. 4.11 discrete)"),
+            EstimatorSpec("cf", CfParams, _run_cf, "complementary filter, corrected (ERRATA)"),
+            EstimatorSpec("cf-literal", CfLiteralParams, _run_cf_literal, "eqs. 4.13-4.19 as printed"),
+            EstimatorSpec("kf1d", Kf1dParams, _run_kf1d, "one-axis angle+bias Kalman (eqs. 4.20-4.21)"),
+            EstimatorSpec(
+                "ekf7",
+                EkfParams,
+                _run_ekf7,
+                "7-state EKF (eqs. 4.22-4.26 corrected)",
+                engines=(Engine.FAST, Engine.REFERENCE),
+            ),
+            EstimatorSpec(
+                "ekf9",
+                EkfParams,
+                _run_ekf9,
+                "9-state EKF (ERRATA option 3)",
+                engines=(Engine.FAST, Engine.REFERENCE),
+            ),
+            EstimatorSpec(
+                "cf-thermopile", CfParams, _run_cf_thermopile, "complementary filter on thermopile tilt"
+            ),
+            EstimatorSpec(
+                "imufusion",
+                _CP["imufusion"],
+                _comparator("imufusion"),
+                "imufusion AHRS (comparator)",
+                requires=("imufusion",),
+            ),
+            EstimatorSpec(
+                "madgwick",
+                _CP["madgwick"],
+                _comparator("madgwick"),
+                "ahrs Madgwick (comparator)",
+                requires=("ahrs",),
+            ),
+            EstimatorSpec(
+                "mahony", _CP["mahony"], _comparator("mahony"), "ahrs Mahony (comparator)", requires=("ahrs",)
+            ),
+        )
+    }
+)
+
+
+def available_estimators() -> list[str]:
+    """Names of the estimators that can run here (optional comparators only when installed)."""
+    return [name for name, spec in ESTIMATORS.items() if spec.installed()]
+
+
+def get_estimator(name: str) -> EstimatorSpec:
+    """The registered estimator ``name``; :class:`UsageError` if unknown or not installed."""
+    spec = ESTIMATORS.get(name)
+    if spec is None:
+        raise UsageError(f"unknown estimator {name!r}; available: {', '.join(available_estimators())}")
+    if not spec.installed():
+        raise UsageError(
+            f"estimator {name!r} needs {', '.join(spec.requires)}, which is not installed "
+            "(pip install 'qtrhlog[compare]')"
+        )
+    return spec
+
+
+def run_estimator(
+    name: str,
+    log: FlightLog | EstimatorInputs,
+    params: Mapping[str, Any] | Any | None = None,
+    *,
+    engine: Engine | str = Engine.FAST,
+) -> AttitudeEstimate:
+    """Run estimator ``name`` over the whole ``log`` and return its :class:`AttitudeEstimate`.
+
+    ``params`` is a mapping of parameter names to values (strings are coerced) or an instance of the
+    estimator's parameters class; missing names take the documented defaults. Only the IMU,
+    magnetometer and thermopile streams are passed on (never truth or reference).
+    """
+    spec = get_estimator(name)
+    try:
+        eng = Engine(engine)
+    except ValueError as e:
+        raise UsageError(f"unknown engine {engine!r}; choose one of {[x.value for x in Engine]}") from e
+    if eng not in spec.engines:
+        raise UsageError(
+            f"estimator {name!r} has no {eng.value!r} engine (only {[e.value for e in spec.engines]})"
+        )
+    p = make_params(spec.params_cls, params)
+    inp = log if isinstance(log, EstimatorInputs) else inputs_from_log(log)
+    return spec.run(inp, p, eng)
