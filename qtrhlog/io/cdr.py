@@ -1,0 +1,286 @@
+"""Vectorised CDR (XCDR1, little endian) encoding and decoding of ROS 2 messages with numpy.
+
+A ROS 2 message in MCAP is a CDR payload: a 4-byte encapsulation header (``00 01 00 00`` for
+little-endian CDR) followed by the fields in definition order. Each primitive is aligned to its own
+size (``float64`` to 8, ``int32``/``uint32`` and the ``uint32`` length prefix of strings and
+sequences to 4) **relative to the first byte after the encapsulation header**, not to the start of
+the payload. A string is ``uint32 length`` (including the terminating NUL) and the bytes; a
+sequence is ``uint32 count`` and the elements (the first element aligned only when there is one, as
+in Fast-CDR and mcap-ros2-support).
+
+So a message's layout, the byte offset of every field, is fixed once its strings and sequence
+counts are: every ``sensor_msgs/msg/Imu`` whose ``header.frame_id`` has the same length has the
+same layout. :func:`walk` finds the layout of one payload; :class:`Layout` records it together with
+the bytes that fix it (encapsulation, length prefixes, string contents). :func:`matches` tests, for
+a whole batch of payloads in one buffer, which ones share that layout, and :func:`f64_fields` /
+:func:`stamps_ns` then read a field for all of them with one fancy-indexing gather, without one
+Python call per message. Messages that match no layout are left to the generic decoder
+(mcap-ros2-support), which is also the oracle the tests hold this module to.
+
+Writing is the mirror image: :func:`template` serialises one message with zeroed numbers, and
+:func:`fill_rows` copies it into every row of a ``(n, size)`` byte array and writes the numbers
+column-wise through ``float64`` views.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from numpy.typing import NDArray
+
+from qtrhlog.conventions import NS_PER_S
+from qtrhlog.io.ros2_msgs import flat_fields
+
+#: Encapsulation header of little-endian plain CDR (representation id 0x0001, options 0).
+CDR_LE_HEADER = b"\x00\x01\x00\x00"
+
+_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
+
+
+class CdrLayoutError(ValueError):
+    """A payload does not fit the fixed-layout fast path (truncated, big-endian, odd encoding)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Layout:
+    """Where the fields of one message type sit in payloads of one shape.
+
+    Offsets count from the first byte of the payload (the encapsulation header included).
+    ``offsets`` has every numeric scalar and the first element of every ``float64`` array or
+    sequence; ``counts`` the element count of every array/sequence (strings arrays too);
+    ``strings`` the decoded text of every string (a tuple for string sequences). A payload has this
+    layout iff its length is ``size`` and its bytes at ``check_idx`` equal ``check_val``.
+    """
+
+    type_name: str
+    size: int
+    offsets: Mapping[str, int]
+    counts: Mapping[str, int]
+    strings: Mapping[str, str | tuple[str, ...]]
+    check_idx: NDArray[np.intp]
+    check_val: NDArray[np.uint8]
+
+    def span(self, paths: Sequence[str]) -> int:
+        """Offset of consecutive ``float64`` scalars ``paths`` (e.g. ``angular_velocity.x/y/z``)."""
+        first = self.offsets[paths[0]]
+        for i, p in enumerate(paths):
+            if self.offsets[p] != first + 8 * i:
+                raise CdrLayoutError(f"{self.type_name}: fields {', '.join(paths)} are not contiguous")
+        return first
+
+
+def _u32(data: bytes | memoryview, pos: int) -> int:
+    return int.from_bytes(data[pos : pos + 4], "little")
+
+
+def walk(type_name: str, payload: bytes | memoryview) -> Layout:
+    """The layout of one little-endian CDR payload of ``type_name``; raises :class:`CdrLayoutError`."""
+    data = memoryview(payload).cast("B") if not isinstance(payload, bytes) else payload
+    n = len(data)
+    if n < 4:
+        raise CdrLayoutError(f"payload of {n} bytes has no encapsulation header")
+    if data[0] != 0 or data[1] != 1:
+        raise CdrLayoutError(f"encapsulation {bytes(data[:2]).hex()} is not little-endian plain CDR")
+    checks: list[tuple[int, int]] = [(0, 0), (1, 1)]
+    offsets: dict[str, int] = {}
+    counts: dict[str, int] = {}
+    strings: dict[str, str | tuple[str, ...]] = {}
+    pos = 4
+
+    def align(size: int) -> int:
+        return pos + (-(pos - 4)) % size
+
+    def need(end: int) -> None:
+        if end > n:
+            raise CdrLayoutError(f"payload of {n} bytes ends inside a field (needs {end})")
+
+    def read_string() -> str:
+        nonlocal pos
+        pos = align(4)
+        need(pos + 4)
+        length = _u32(data, pos)
+        need(pos + 4 + length)
+        checks.extend((pos + i, data[pos + i]) for i in range(4 + length))
+        raw = bytes(data[pos + 4 : pos + 4 + length])
+        pos += 4 + length
+        try:
+            return raw.rstrip(b"\x00").decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise CdrLayoutError(f"string is not UTF-8: {exc}") from exc
+
+    for item in flat_fields(type_name):
+        if item.kind == "string":
+            if item.array is None:
+                strings[item.path] = read_string()
+                continue
+            if item.array >= 0:
+                raise CdrLayoutError(f"fixed string arrays ({item.path}) are not supported")
+            pos = align(4)
+            need(pos + 4)
+            count = _u32(data, pos)
+            checks.extend((pos + i, data[pos + i]) for i in range(4))
+            pos += 4
+            strings[item.path] = tuple(read_string() for _ in range(count))
+            counts[item.path] = count
+            continue
+        size = 8 if item.kind == "float64" else 4
+        if item.array is None:
+            pos = align(size)
+            need(pos + size)
+            offsets[item.path] = pos
+            pos += size
+            continue
+        if item.kind != "float64":
+            raise CdrLayoutError(f"arrays of {item.kind} ({item.path}) are not supported")
+        if item.array >= 0:
+            count = item.array
+        else:
+            pos = align(4)
+            need(pos + 4)
+            count = _u32(data, pos)
+            checks.extend((pos + i, data[pos + i]) for i in range(4))
+            pos += 4
+        if count:
+            pos = align(8)
+        need(pos + 8 * count)
+        offsets[item.path] = pos
+        counts[item.path] = count
+        pos += 8 * count
+    idx = np.array([c[0] for c in checks], dtype=np.intp)
+    val = np.array([c[1] for c in checks], dtype=np.uint8)
+    return Layout(type_name, n, offsets, counts, strings, idx, val)
+
+
+def template(
+    type_name: str,
+    strings: Mapping[str, str | Sequence[str]] | None = None,
+    counts: Mapping[str, int] | None = None,
+) -> tuple[bytes, Layout]:
+    """One payload of ``type_name`` with the given strings and sequence counts, numbers all zero.
+
+    Missing strings are empty (written as length 1 and a NUL, as rclcpp does); missing sequence
+    counts are 0. Returns the bytes and their :class:`Layout`.
+    """
+    strings = strings or {}
+    counts = counts or {}
+    out = bytearray(CDR_LE_HEADER)
+
+    def pad(size: int) -> None:
+        out.extend(b"\x00" * ((-(len(out) - 4)) % size))
+
+    def put_string(s: str) -> None:
+        pad(4)
+        raw = s.encode("utf-8") + b"\x00"
+        out.extend(len(raw).to_bytes(4, "little"))
+        out.extend(raw)
+
+    for item in flat_fields(type_name):
+        if item.kind == "string":
+            value = strings.get(item.path, () if item.array is not None else "")
+            if item.array is None:
+                assert isinstance(value, str)
+                put_string(value)
+            else:
+                values = [value] if isinstance(value, str) else list(value)
+                pad(4)
+                out.extend(len(values).to_bytes(4, "little"))
+                for s in values:
+                    put_string(s)
+            continue
+        size = 8 if item.kind == "float64" else 4
+        if item.array is None:
+            pad(size)
+            out.extend(b"\x00" * size)
+            continue
+        count = item.array if item.array >= 0 else int(counts.get(item.path, 0))
+        if item.array < 0:
+            pad(4)
+            out.extend(count.to_bytes(4, "little"))
+        if count:
+            pad(8)
+        out.extend(b"\x00" * (8 * count))
+    payload = bytes(out)
+    return payload, walk(type_name, payload)
+
+
+# -- vectorised decoding ----------------------------------------------------------------------------
+
+
+def gather(buf: NDArray[np.uint8], starts: NDArray[np.int64], nbytes: int) -> NDArray[np.uint8]:
+    """Rows ``buf[s : s + nbytes]`` for every ``s`` in ``starts``, as one ``(n, nbytes)`` copy.
+
+    Uses a sliding-window view, so the index array is ``n`` long, not ``n * nbytes``.
+    """
+    if nbytes == 0 or starts.size == 0:
+        return np.zeros((starts.size, nbytes), dtype=np.uint8)
+    return sliding_window_view(buf, nbytes)[starts]
+
+
+def matches(
+    layout: Layout, buf: NDArray[np.uint8], starts: NDArray[np.int64], lengths: NDArray[np.int64]
+) -> NDArray[np.bool_]:
+    """Which payloads (at ``starts`` in ``buf``, ``lengths`` long) have exactly ``layout``."""
+    ok = lengths == layout.size
+    if np.any(ok):
+        cand = np.flatnonzero(ok)
+        got = buf[starts[cand, None] + layout.check_idx[None, :]]
+        ok[cand] = np.all(got == layout.check_val[None, :], axis=1)
+    return ok
+
+
+def f64_fields(
+    buf: NDArray[np.uint8], starts: NDArray[np.int64], offset: int, count: int
+) -> NDArray[np.float64]:
+    """``count`` little-endian float64 at ``starts + offset``: shape ``(n, count)``."""
+    return gather(buf, starts + offset, 8 * count).view("<f8").astype(np.float64, copy=False)
+
+
+def stamps_ns(buf: NDArray[np.uint8], starts: NDArray[np.int64]) -> NDArray[np.int64]:
+    """``header.stamp`` (int32 sec, uint32 nanosec at payload offset 4) as int64 nanoseconds.
+
+    Every supported type starts with ``std_msgs/Header``, so the stamp is always at offset 4.
+    """
+    raw = gather(buf, starts + 4, 8)
+    sec = np.ascontiguousarray(raw[:, :4]).view("<i4")[:, 0].astype(np.int64)
+    nsec = np.ascontiguousarray(raw[:, 4:]).view("<u4")[:, 0].astype(np.int64)
+    return sec * NS_PER_S + nsec
+
+
+# -- vectorised encoding ----------------------------------------------------------------------------
+
+
+def stamp_parts(t_ns: NDArray[np.int64]) -> tuple[NDArray[np.int32], NDArray[np.uint32]]:
+    """``builtin_interfaces/Time`` of ``t_ns``: ``sec = floor(t / 1e9)``, ``nanosec = t - sec * 1e9``.
+
+    Flooring keeps ``nanosec`` in [0, 1e9) for negative times too, as ROS requires. Raises
+    ``OverflowError`` when a time does not fit the int32 seconds (about +-68 years from the epoch).
+    """
+    t = np.asarray(t_ns, dtype=np.int64)
+    sec = np.floor_divide(t, NS_PER_S)
+    nsec = t - sec * NS_PER_S
+    if sec.size and (sec.min() < _INT32_MIN or sec.max() > _INT32_MAX):
+        raise OverflowError("timestamps do not fit builtin_interfaces/Time (int32 seconds)")
+    return sec.astype("<i4"), nsec.astype("<u4")
+
+
+def fill_rows(
+    out: NDArray[np.uint8],
+    payload: bytes,
+    layout: Layout,
+    t_ns: NDArray[np.int64],
+    values: Mapping[int, NDArray[np.float64]],
+) -> None:
+    """Write ``len(t_ns)`` payloads into the rows of ``out`` (shape ``(n, layout.size)``, may be a view).
+
+    ``values`` maps a payload offset to an ``(n, k)`` float64 block written there.
+    """
+    out[...] = np.frombuffer(payload, dtype=np.uint8)
+    sec, nsec = stamp_parts(t_ns)
+    out[:, 4:8].view("<i4")[:, 0] = sec
+    out[:, 8:12].view("<u4")[:, 0] = nsec
+    for offset, v in values.items():
+        v2 = np.asarray(v, dtype=np.float64).reshape(len(t_ns), -1)
+        out[:, offset : offset + 8 * v2.shape[1]].view("<f8")[...] = v2

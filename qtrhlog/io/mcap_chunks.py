@@ -1,0 +1,599 @@
+"""MCAP at the record level: a linear reader that hands out whole chunks, and a chunk writer.
+
+Both sides work a chunk at a time instead of a message at a time (DESIGN.md "Performance by
+design": the ``mcap`` reader spends 4-5 us per message before any decoding, its writer about as
+much per ``add_message``). The record layouts follow the MCAP specification; the non-message
+records (header, schema, channel, metadata, chunk index, statistics, summary offsets, footer) are
+serialised and parsed with the ``mcap`` package's own record classes.
+
+Reading (:class:`LinearScan`)
+    The file is read front to back without seeking and without the summary section (a linear,
+    non-seeking read with no time ordering; callers sort per stream). Each chunk is decompressed
+    once; the Message records in it are located with the chunk's Message Index records (which
+    follow the chunk in the data section) and verified against the chunk bytes with numpy; the
+    stretches the index does not cover (schema and channel records, unindexed messages) and chunks
+    without index are walked record by record. A :class:`MessageBatch` then describes every
+    message of the chunk as arrays (channel id, log time, payload start and length) into the
+    decompressed buffer, ready for :mod:`qtrhlog.io.cdr`.
+
+    Damage: the scan stops at the first record that is cut short or has an invalid opcode or
+    length, keeps every complete chunk before it, recovers the complete messages at the start of a
+    cut zstd (or uncompressed) chunk, and reports in :attr:`LinearScan.warnings` how many bytes
+    could not be read. A file that ends after Data End but without a complete summary or footer
+    loses no messages and gets a milder warning.
+
+Writing (:class:`ChunkedMcapWriter`)
+    A context manager (``finish()`` on a clean exit writes Data End, the summary with schemas,
+    channels, statistics, chunk and metadata indexes, summary offsets, footer and closing magic).
+    Callers hand it the uncompressed records of a whole chunk plus, per channel, the log times and
+    offsets of its messages; it compresses with zstd and writes the chunk and its Message Index
+    records. Schemas and channels are written at the top level of the data section (before any
+    chunk that uses them) and repeated in the summary.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import zlib
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from io import BytesIO
+from typing import BinaryIO
+
+import numpy as np
+from mcap.data_stream import ReadDataStream, RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Channel,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+from numpy.typing import NDArray
+
+MAGIC = b"\x89MCAP0\r\n"
+_RECORD_HEAD = 9  # opcode u8 + length u64
+_MESSAGE_HEAD = 22  # channel u16, sequence u32, log_time u64, publish_time u64
+_KNOWN_OPCODES = frozenset(int(o) for o in Opcode)
+_Q = struct.Struct("<Q")
+_CHUNK_FIXED = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression length
+
+
+def _parse(record_cls: type, body: bytes) -> object:
+    return record_cls.read(ReadDataStream(BytesIO(body)))  # type: ignore[attr-defined]
+
+
+@dataclass
+class MessageBatch:
+    """The messages of one chunk (or of a run of unchunked messages), as arrays into ``buf``."""
+
+    buf: NDArray[np.uint8]
+    channel_id: NDArray[np.int64]
+    log_time: NDArray[np.int64]
+    payload_start: NDArray[np.int64]
+    payload_len: NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return int(self.channel_id.size)
+
+
+@dataclass
+class _ChunkWalk:
+    offsets: list[int] = field(default_factory=list)
+    end: int = 0  # where the walk stopped (== region end when every record was complete)
+
+
+class LinearScan:
+    """Front-to-back read of one MCAP file; iterate :meth:`batches` once.
+
+    After (and during) the iteration, :attr:`schemas`, :attr:`channels`, :attr:`metadata`,
+    :attr:`header` hold what the file declared so far, :attr:`warnings` the damage found and
+    :attr:`message_count` the number of messages handed out.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, validate_crcs: bool = False) -> None:
+        self.path = os.fspath(path)
+        self.validate_crcs = validate_crcs
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.metadata: list[tuple[str, dict[str, str]]] = []
+        self.header: Header | None = None
+        self.warnings: list[str] = []
+        self.message_count = 0
+        self.bytes_lost = 0
+        self.size = os.path.getsize(self.path)
+
+    # -- record parsing inside chunks --------------------------------------------------------------
+
+    def _walk(self, data: bytes, start: int, end: int) -> _ChunkWalk:
+        """Walk records in ``data[start:end]``; register schemas/channels, collect message offsets."""
+        out = _ChunkWalk(end=start)
+        p = start
+        unpack = _Q.unpack_from
+        offsets = out.offsets
+        while p + _RECORD_HEAD <= end:
+            op = data[p]
+            (length,) = unpack(data, p + 1)
+            q = p + _RECORD_HEAD + length
+            if q > end:
+                break
+            if op == Opcode.MESSAGE:
+                if length < _MESSAGE_HEAD:
+                    break
+                offsets.append(p)
+            elif op == Opcode.SCHEMA:
+                s = _parse(Schema, data[p + _RECORD_HEAD : q])
+                self.schemas[s.id] = s  # type: ignore[attr-defined]
+            elif op == Opcode.CHANNEL:
+                c = _parse(Channel, data[p + _RECORD_HEAD : q])
+                self.channels[c.id] = c  # type: ignore[attr-defined]
+            p = q
+        out.end = p
+        return out
+
+    def _batch(self, data: bytes, offsets: NDArray[np.int64]) -> MessageBatch:
+        buf = np.frombuffer(data, dtype=np.uint8)
+        offsets = np.asarray(offsets, dtype=np.int64)
+        if offsets.size:
+            head = np.lib.stride_tricks.sliding_window_view(buf, _RECORD_HEAD + _MESSAGE_HEAD)[offsets]
+            length = np.ascontiguousarray(head[:, 1:9]).view("<u8")[:, 0].astype(np.int64)
+            channel = np.ascontiguousarray(head[:, 9:11]).view("<u2")[:, 0].astype(np.int64)
+            log_time = np.ascontiguousarray(head[:, 15:23]).view("<u8")[:, 0].astype(np.int64)
+        else:
+            length = channel = log_time = np.zeros(0, dtype=np.int64)
+        start = offsets + _RECORD_HEAD + _MESSAGE_HEAD
+        self.message_count += int(offsets.size)
+        return MessageBatch(buf, channel, log_time, start, length - _MESSAGE_HEAD)
+
+    def _indexed_offsets(self, data: bytes, index: list[bytes]) -> NDArray[np.int64] | None:
+        """Message offsets from the chunk's Message Index records, verified; None if unusable."""
+        parts = []
+        for body in index:
+            if len(body) < 6:
+                return None
+            (n_bytes,) = struct.unpack_from("<I", body, 2)
+            if n_bytes % 16 or 6 + n_bytes > len(body):
+                return None
+            pairs = np.frombuffer(body, dtype="<u8", count=n_bytes // 8, offset=6).reshape(-1, 2)
+            parts.append(pairs[:, 1])
+        if not parts:
+            return None
+        off = np.sort(np.concatenate(parts)).astype(np.int64)
+        size = len(data)
+        if off.size == 0 or off[-1] + _RECORD_HEAD + _MESSAGE_HEAD > size:
+            return None
+        buf = np.frombuffer(data, dtype=np.uint8)
+        if np.any(buf[off] != Opcode.MESSAGE):
+            return None
+        length = np.ascontiguousarray(
+            np.lib.stride_tricks.sliding_window_view(buf, _RECORD_HEAD)[off][:, 1:]
+        ).view("<u8")[:, 0]
+        if np.any(length < _MESSAGE_HEAD) or np.any(length > size):
+            return None
+        end = off + _RECORD_HEAD + length.astype(np.int64)
+        if end[-1] > size or np.any(end[:-1] > off[1:]):
+            return None
+        # Walk what the index does not cover: the head, the gaps between indexed records, the tail.
+        gap_starts = np.concatenate([[0], end])
+        gap_ends = np.concatenate([off, [size]])
+        extra: list[int] = []
+        for a, b in zip(
+            gap_starts[gap_starts < gap_ends].tolist(), gap_ends[gap_starts < gap_ends].tolist(), strict=True
+        ):
+            w = self._walk(data, a, b)
+            if w.end != b:
+                return None
+            extra.extend(w.offsets)
+        if extra:
+            off = np.sort(np.concatenate([off, np.asarray(extra, dtype=np.int64)]))
+        return off
+
+    def _chunk_batch(self, body: bytes, index: list[bytes], chunk_offset: int) -> MessageBatch | None:
+        start_t = end_t = 0
+        compression = "?"
+        try:
+            start_t, end_t, usize, crc, clen = _CHUNK_FIXED.unpack_from(body, 0)
+            compression = body[_CHUNK_FIXED.size : _CHUNK_FIXED.size + clen].decode()
+            p = _CHUNK_FIXED.size + clen
+            (dlen,) = _Q.unpack_from(body, p)
+            raw = body[p + 8 : p + 8 + dlen]
+            data = _decompress(compression, raw, usize)
+        except Exception as exc:  # noqa: BLE001 - any codec failure is damage in this chunk
+            self.warnings.append(
+                f"chunk at byte {chunk_offset} cannot be decompressed ({compression}: {exc}); "
+                f"its messages (log time {start_t / 1e9:.3f}-{end_t / 1e9:.3f} s) are lost"
+            )
+            return None
+        if self.validate_crcs and crc and zlib.crc32(data) != crc:
+            self.warnings.append(
+                f"chunk at byte {chunk_offset} fails its CRC; its messages "
+                f"(log time {start_t / 1e9:.3f}-{end_t / 1e9:.3f} s) are skipped"
+            )
+            return None
+        off = self._indexed_offsets(data, index) if index else None
+        if off is None:
+            w = self._walk(data, 0, len(data))
+            if w.end != len(data):
+                self.warnings.append(
+                    f"chunk at byte {chunk_offset} is damaged after {w.end} of {len(data)} bytes; "
+                    f"kept its first {len(w.offsets)} messages"
+                )
+            off = np.asarray(w.offsets, dtype=np.int64)
+        return self._batch(data, off)
+
+    def _partial_chunk(self, body: bytes, chunk_offset: int) -> tuple[MessageBatch | None, str]:
+        """Recover the complete messages at the start of a chunk record cut short by truncation."""
+        if len(body) < _CHUNK_FIXED.size:
+            return None, "the chunk header is cut"
+        start_t, end_t, usize, _crc, clen = _CHUNK_FIXED.unpack_from(body, 0)
+        p = _CHUNK_FIXED.size + clen + 8
+        if len(body) < p:
+            return None, "the chunk header is cut"
+        compression = body[_CHUNK_FIXED.size : _CHUNK_FIXED.size + clen].decode(errors="replace")
+        raw = body[p:]
+        try:
+            if compression == "zstd":
+                import zstandard
+
+                data = zstandard.ZstdDecompressor().decompressobj().decompress(raw)
+            elif compression == "":
+                data = raw
+            else:
+                return None, f"a cut {compression} chunk cannot be partly decompressed"
+        except Exception as exc:  # noqa: BLE001
+            return None, f"the cut chunk cannot be decompressed ({exc})"
+        w = self._walk(data, 0, len(data))
+        batch = self._batch(data, np.asarray(w.offsets, dtype=np.int64))
+        last = float(batch.log_time.max()) / 1e9 if len(batch) else start_t / 1e9
+        note = (
+            f"recovered {len(batch)} messages from the cut chunk ({w.end} of {usize} bytes); "
+            f"its messages after log time {last:.3f} s (up to {end_t / 1e9:.3f} s) are lost"
+        )
+        return batch, note
+
+    # -- the file ----------------------------------------------------------------------------------
+
+    def batches(self) -> Iterator[MessageBatch]:
+        """Every message of the file, one batch per chunk, in file order."""
+        with open(self.path, "rb") as f:
+            magic = f.read(len(MAGIC))
+            if magic != MAGIC:
+                raise ValueError("bad magic")
+            pos = len(MAGIC)
+            pending: tuple[bytes, int] | None = None  # a chunk waiting for its message indexes
+            pending_index: list[bytes] = []
+            loose = bytearray()  # unchunked message records
+            data_end = False
+            while True:
+                head = f.read(_RECORD_HEAD)
+                if len(head) < _RECORD_HEAD:
+                    if head or not data_end:
+                        self._lost(pos, "the file ends inside a record header" if head else "the file ends")
+                    break
+                op = head[0]
+                (length,) = _Q.unpack_from(head, 1)
+                if op not in _KNOWN_OPCODES and op < 0x80:
+                    self._lost(pos, f"invalid record opcode 0x{op:02x}")
+                    break
+                if length > self.size - pos - _RECORD_HEAD:
+                    # Cut short: keep what precedes; try to salvage the start of a cut chunk.
+                    note = ""
+                    if op == Opcode.CHUNK:
+                        if pending is not None:
+                            b = self._chunk_batch(pending[0], pending_index, pending[1])
+                            pending = None
+                            if b is not None:
+                                yield b
+                        batch, note = self._partial_chunk(f.read(), pos)
+                        if batch is not None and len(batch):
+                            yield batch
+                    self._lost(pos, f"a record of {length} bytes is cut short", note)
+                    break
+                body = f.read(length)
+                if op != Opcode.MESSAGE_INDEX and pending is not None:
+                    b = self._chunk_batch(pending[0], pending_index, pending[1])
+                    pending, pending_index = None, []
+                    if b is not None:
+                        yield b
+                if op == Opcode.CHUNK:
+                    if loose:
+                        yield self._loose_batch(loose)
+                        loose = bytearray()
+                    pending = (body, pos)
+                elif op == Opcode.MESSAGE_INDEX:
+                    if pending is not None:
+                        pending_index.append(body)
+                elif op == Opcode.MESSAGE:
+                    loose += head + body
+                    if len(loose) > (4 << 20):
+                        yield self._loose_batch(loose)
+                        loose = bytearray()
+                elif op == Opcode.SCHEMA:
+                    s = _parse(Schema, body)
+                    self.schemas[s.id] = s  # type: ignore[attr-defined]
+                elif op == Opcode.CHANNEL:
+                    c = _parse(Channel, body)
+                    self.channels[c.id] = c  # type: ignore[attr-defined]
+                elif op == Opcode.METADATA:
+                    m = _parse(Metadata, body)
+                    self.metadata.append((m.name, dict(m.metadata)))  # type: ignore[attr-defined]
+                elif op == Opcode.HEADER:
+                    self.header = _parse(Header, body)  # type: ignore[assignment]
+                elif op == Opcode.DATA_END:
+                    data_end = True
+                    pos += _RECORD_HEAD + length
+                    if loose:
+                        yield self._loose_batch(loose)
+                        loose = bytearray()
+                    self._check_summary(f, pos)
+                    break
+                elif op == Opcode.FOOTER:
+                    break
+                pos += _RECORD_HEAD + length
+            if pending is not None:
+                b = self._chunk_batch(pending[0], pending_index, pending[1])
+                if b is not None:
+                    yield b
+            if loose:
+                yield self._loose_batch(loose)
+
+    def _loose_batch(self, loose: bytearray) -> MessageBatch:
+        data = bytes(loose)
+        w = self._walk(data, 0, len(data))
+        return self._batch(data, np.asarray(w.offsets, dtype=np.int64))
+
+    def _lost(self, pos: int, why: str, note: str = "") -> None:
+        lost = self.size - pos
+        self.bytes_lost = lost
+        if lost == 0:
+            self.warnings.append(
+                "MCAP file ends without Data End, summary and footer (its writer did not finish); "
+                f"0 bytes lost, every record ({self.message_count} messages) was read"
+            )
+            return
+        msg = (
+            f"truncated or damaged MCAP: {why} at byte {pos} of {self.size}; the last {lost} bytes "
+            f"({lost / max(self.size, 1):.1%}) could not be read; every complete chunk before them was "
+            f"kept ({self.message_count} messages read)"
+        )
+        if note:
+            msg += f"; {note}"
+        msg += "; summary and footer are missing"
+        self.warnings.append(msg)
+
+    def _check_summary(self, f: BinaryIO, pos: int) -> None:
+        """After Data End: skip the summary records and check the footer and closing magic."""
+        while True:
+            head = f.read(_RECORD_HEAD)
+            if len(head) < _RECORD_HEAD:
+                break
+            (length,) = _Q.unpack_from(head, 1)
+            if length > self.size - pos - _RECORD_HEAD:
+                break
+            f.seek(length, os.SEEK_CUR)
+            pos += _RECORD_HEAD + length
+            if head[0] == Opcode.FOOTER:
+                if f.read(len(MAGIC)) == MAGIC:
+                    return
+                break
+        self.warnings.append(
+            f"MCAP summary or footer is incomplete (file ends at byte {self.size}); every message "
+            "was read, but other tools may need the summary: rewrite with `qtrhlog convert`"
+        )
+
+
+def _decompress(compression: str, raw: bytes, usize: int) -> bytes:
+    if compression == "":
+        return raw
+    if compression == "zstd":
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(raw, max_output_size=usize)
+    if compression == "lz4":
+        import lz4.frame  # type: ignore[import-not-found]
+
+        return lz4.frame.decompress(raw)  # type: ignore[no-any-return]
+    raise ValueError(f"unknown compression {compression!r}")
+
+
+# -- writing ----------------------------------------------------------------------------------------
+
+
+class ChunkedMcapWriter:
+    """Writes an indexed, zstd-chunked MCAP file chunk by chunk; use as a context manager."""
+
+    def __init__(
+        self,
+        stream: BinaryIO,
+        *,
+        profile: str = "ros2",
+        library: str = "qtrhlog",
+        zstd_level: int = 3,
+        enable_crcs: bool = True,
+    ) -> None:
+        import zstandard
+
+        self._stream = stream
+        self._pos = 0
+        self._profile = profile
+        self._library = library
+        self._compressor = zstandard.ZstdCompressor(level=zstd_level)
+        self._crcs = enable_crcs
+        self._schemas: dict[int, Schema] = {}
+        self._channels: dict[int, Channel] = {}
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._counts: dict[int, int] = {}
+        self._t_min: int | None = None
+        self._t_max = 0
+        self._started = False
+        self._finished = False
+
+    def __enter__(self) -> ChunkedMcapWriter:
+        self.start()
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc_type is None:
+            self.finish()
+
+    def _write(self, data: bytes | memoryview) -> None:
+        self._stream.write(data)
+        self._pos += len(data)
+
+    def _write_record(self, record: object) -> int:
+        rb = RecordBuilder()
+        record.write(rb)  # type: ignore[attr-defined]
+        data = rb.end()
+        start = self._pos
+        self._write(data)
+        return start
+
+    def start(self) -> None:
+        if not self._started:
+            self._write(MAGIC)
+            self._write_record(Header(profile=self._profile, library=self._library))
+            self._started = True
+
+    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = len(self._schemas) + 1
+        schema = Schema(id=sid, data=data, encoding=encoding, name=name)
+        self._schemas[sid] = schema
+        self._write_record(schema)
+        return sid
+
+    def add_channel(
+        self, topic: str, message_encoding: str, schema_id: int, metadata: Mapping[str, str]
+    ) -> int:
+        cid = len(self._channels) + 1
+        channel = Channel(
+            id=cid,
+            topic=topic,
+            message_encoding=message_encoding,
+            metadata=dict(metadata),
+            schema_id=schema_id,
+        )
+        self._channels[cid] = channel
+        self._counts[cid] = 0
+        self._write_record(channel)
+        return cid
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        rb = RecordBuilder()
+        Metadata(name=name, metadata=dict(data)).write(rb)
+        raw = rb.end()
+        self._metadata_indexes.append(MetadataIndex(offset=self._pos, length=len(raw), name=name))
+        self._write(raw)
+
+    def add_chunk(
+        self,
+        data: NDArray[np.uint8],
+        index: Mapping[int, tuple[NDArray[np.int64], NDArray[np.int64]]],
+    ) -> None:
+        """Write one chunk: ``data`` holds complete Message records; ``index`` maps channel id to the
+        (log times, offsets in ``data``) of its messages."""
+        times = [t for t, _ in index.values() if len(t)]
+        if not times:
+            return
+        t_start = int(min(int(t.min()) for t in times))
+        t_end = int(max(int(t.max()) for t in times))
+        raw = memoryview(np.ascontiguousarray(data)).cast("B")
+        compressed = self._compressor.compress(raw)
+        crc = zlib.crc32(raw) if self._crcs else 0
+        compression = b"zstd"
+        chunk_start = self._pos
+        body_len = _CHUNK_FIXED.size + len(compression) + 8 + len(compressed)
+        self._write(struct.pack("<BQ", Opcode.CHUNK, body_len))
+        self._write(_CHUNK_FIXED.pack(t_start, t_end, len(raw), crc, len(compression)) + compression)
+        self._write(_Q.pack(len(compressed)))
+        self._write(compressed)
+        chunk_length = self._pos - chunk_start
+        index_start = self._pos
+        index_offsets: dict[int, int] = {}
+        for cid, (t, off) in index.items():
+            if not len(t):
+                continue
+            pairs = np.empty((len(t), 2), dtype="<u8")
+            pairs[:, 0] = t
+            pairs[:, 1] = off
+            entries = pairs.tobytes()
+            index_offsets[cid] = self._pos
+            self._write(struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + len(entries), cid, len(entries)))
+            self._write(entries)
+            self._counts[cid] += len(t)
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=t_start,
+                message_end_time=t_end,
+                chunk_start_offset=chunk_start,
+                chunk_length=chunk_length,
+                message_index_offsets=index_offsets,
+                message_index_length=self._pos - index_start,
+                compression="zstd",
+                compressed_size=len(compressed),
+                uncompressed_size=len(raw),
+            )
+        )
+        self._t_min = t_start if self._t_min is None else min(self._t_min, t_start)
+        self._t_max = max(self._t_max, t_end)
+
+    def finish(self) -> None:
+        """Data End, summary, summary offsets, footer and closing magic."""
+        if self._finished:
+            return
+        self._finished = True
+        self._write_record(DataEnd(data_section_crc=0))
+        summary_start = self._pos
+        rb = RecordBuilder()
+        offsets: list[SummaryOffset] = []
+
+        def group(opcode: Opcode, records: list[object]) -> None:
+            if not records:
+                return
+            start = rb.count
+            for r in records:
+                r.write(rb)  # type: ignore[attr-defined]
+            offsets.append(
+                SummaryOffset(
+                    group_opcode=opcode, group_start=summary_start + start, group_length=rb.count - start
+                )
+            )
+
+        stats = Statistics(
+            attachment_count=0,
+            channel_count=len(self._channels),
+            channel_message_counts=dict(self._counts),
+            chunk_count=len(self._chunk_indexes),
+            message_count=sum(self._counts.values()),
+            metadata_count=len(self._metadata_indexes),
+            message_start_time=self._t_min or 0,
+            message_end_time=self._t_max,
+            schema_count=len(self._schemas),
+        )
+        group(Opcode.SCHEMA, list(self._schemas.values()))
+        group(Opcode.CHANNEL, list(self._channels.values()))
+        group(Opcode.STATISTICS, [stats])
+        group(Opcode.CHUNK_INDEX, list(self._chunk_indexes))
+        group(Opcode.METADATA_INDEX, list(self._metadata_indexes))
+        summary_offset_start = summary_start + rb.count
+        for o in offsets:
+            o.write(rb)
+        summary = rb.end()
+        crc = 0
+        if self._crcs:
+            crc = zlib.crc32(summary)
+            crc = zlib.crc32(
+                struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc
+            )
+        self._write(summary)
+        self._write_record(
+            Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc)
+        )
+        self._write(MAGIC)

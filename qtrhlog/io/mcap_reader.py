@@ -1,0 +1,657 @@
+"""Read MCAP files with ROS 2 messages (qtrhlog's own and foreign ROS 2 bags) into a FlightLog.
+
+Topics and types: see :mod:`qtrhlog.io.ros_mapping`. The file is read once, front to back, by
+:class:`qtrhlog.io.mcap_chunks.LinearScan` (no seeking, no summary needed), a chunk at a time.
+
+Fast path
+    Every channel of a known type (:data:`qtrhlog.io.ros2_msgs.KNOWN_TYPES`, ``cdr`` encoding) is
+    decoded a whole chunk at a time with numpy (:mod:`qtrhlog.io.cdr`): the first message of each
+    distinct shape (frame_id length, sequence counts, strings) is walked once in Python to find its
+    field offsets; every message of the chunk with the same bytes at the shape-fixing positions is
+    then read by one gather per field. Messages that fit no shape (big-endian CDR, damaged
+    payloads, more than :data:`MAX_LAYOUTS` shapes on one channel) go to mcap-ros2-support's
+    generic decoder, one by one; it is also the oracle the tests hold the fast path to.
+
+Choosing streams in foreign bags (by message type, whatever the topic)
+    ================ ========================================================== ==================
+    stream           candidate channels                                         option
+    ================ ========================================================== ==================
+    imu              ``sensor_msgs/msg/Imu``                                    ``imu_topic``
+    mag              ``sensor_msgs/msg/MagneticField``                          ``mag_topic``
+    reference        ``qtrhlog_msgs/msg/EulerAttitude``, else                   ``reference_topic``
+                     ``geometry_msgs/msg/QuaternionStamped`` / ``PoseStamped`` /
+                     ``PoseWithCovarianceStamped``, else ``nav_msgs/msg/Odometry``
+                     (not ``/thermopile``, ``/estimate/*`` or ``/truth/*`` unless
+                     named by the option)
+    thermopile       ``qtrhlog_msgs/msg/EulerAttitude`` on ``/thermopile``
+    motors           ``sensor_msgs/msg/JointState`` on ``/motors``, else on a topic
+                     containing "motor" or "rotor"
+    truth            ``nav_msgs/msg/Odometry`` on ``/truth/odometry`` (+ ``/truth/gyro_bias``)
+    ================ ========================================================== ==================
+
+    When several channels match and no option names one, the reader picks qtrhlog's own topic
+    (``/imu``, ``/mag``, ``/reference/attitude``) if present, else the channel with the most
+    messages (ties: the topic that sorts first), and adds a warning that lists the alternatives
+    and the option to choose another: reading on with a named choice serves ``qtrhlog info`` and
+    one-off looks better than refusing, and the warning makes the choice visible. An option that
+    names no matching channel is a :class:`~qtrhlog.errors.UsageError` listing the choices.
+
+    Limits: a foreign ``Imu`` message's frame cannot be checked: qtrhlog assumes REP-103 (body
+    frame FLU, specific force, rad/s) and cannot detect an IMU published in FRD or with gravity
+    removed. Quaternion references are taken as ``R_WB`` in an ENU world frame (REP-103) and
+    converted to ZYX Euler angles. ``MagneticField`` must be in tesla (its definition); a median
+    magnitude above 1 mT (Earth's field is ~50 uT) gets a warning that the unit looks wrong.
+
+Time
+    Each message's time is its ``header.stamp``; a channel whose stamps are all zero falls back to
+    MCAP ``log_time`` (with a warning). Then the time-order policy of
+    :func:`qtrhlog.records.flightlog.sort_and_dedup_time` applies per stream, with warnings.
+
+Damage
+    A truncated or partly corrupt file yields every message before the damage plus a warning with
+    the bytes lost (see :class:`~qtrhlog.io.mcap_chunks.LinearScan`). An empty file, a file that is
+    not MCAP, a file without IMU channel or without IMU messages raise one-line
+    :class:`~qtrhlog.errors.InputError` subclasses naming the file, the stream and the problem.
+    The input is only opened for reading.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from qtrhlog.errors import (
+    CorruptLogError,
+    LogNotFoundError,
+    MissingStreamError,
+    UnsupportedFormatError,
+    UsageError,
+)
+from qtrhlog.io import cdr
+from qtrhlog.io import ros2_msgs as m
+from qtrhlog.io import ros_mapping as rm
+from qtrhlog.io.atomic import sha256_file
+from qtrhlog.io.mcap_chunks import MAGIC, LinearScan, MessageBatch
+from qtrhlog.records import (
+    AttitudeStream,
+    FlightLog,
+    ImuStream,
+    LogSource,
+    MagStream,
+    MotorStream,
+    ThermopileStream,
+    TruthStream,
+    interpolate_onto,
+    sort_and_dedup_time,
+)
+
+#: Distinct payload shapes per channel decoded by the fast path before the rest go generic.
+MAX_LAYOUTS = 32
+
+#: What to extract per type: name -> consecutive float64 scalar paths (tuple) or a float64
+#: sequence path (str).
+EXTRACT: dict[str, dict[str, tuple[str, ...] | str]] = {
+    m.IMU: {"gyro": rm.GYRO, "accel": rm.ACCEL},
+    m.MAGNETIC_FIELD: {"mag": rm.MAG},
+    m.EULER_ATTITUDE: {"euler": rm.EULER},
+    m.VECTOR3_STAMPED: {"vector": rm.VECTOR},
+    m.JOINT_STATE: {"velocity": "velocity", "effort": "effort"},
+    m.ODOMETRY: {
+        "position": rm.ODOM_POSITION,
+        "quat": rm.ODOM_QUAT,
+        "linear": rm.ODOM_LINEAR,
+        "angular": rm.ODOM_ANGULAR,
+    },
+    m.POSE_STAMPED: {"quat": rm.POSE_QUAT},
+    m.POSE_COV_STAMPED: {"quat": rm.POSE_COV_QUAT},
+    m.QUATERNION_STAMPED: {"quat": rm.QUATERNION_QUAT},
+}
+#: Strings that carry meaning (kept per message); frame ids only fix the layout.
+STRINGS: dict[str, tuple[str, ...]] = {m.EULER_ATTITUDE: ("source",), m.JOINT_STATE: ("name",)}
+
+
+@dataclass(eq=False)
+class ChannelData:
+    """Decoded messages of one channel, in file order."""
+
+    topic: str
+    type_name: str
+    metadata: dict[str, str]
+    stamp_ns: NDArray[np.int64]
+    log_time_ns: NDArray[np.int64]
+    fields: dict[str, NDArray[np.float64]]
+    strings: list[dict[str, Any]]  # distinct string sets
+    string_id: NDArray[np.int64]  # per message, index into ``strings``
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.size)
+
+
+@dataclass(eq=False)
+class _Acc:
+    topic: str
+    type_name: str
+    metadata: dict[str, str]
+    schema: Any
+    layouts: list[cdr.Layout] = field(default_factory=list)
+    parts: list[
+        tuple[NDArray[np.int64], NDArray[np.int64], dict[str, NDArray[np.float64]], NDArray[np.int64]]
+    ] = field(default_factory=list)
+    strings: list[dict[str, Any]] = field(default_factory=list)
+    layout_string_id: list[int] = field(default_factory=list)
+    decoder: Any = None
+    generic_count: int = 0
+    failed: int = 0
+
+    def string_index(self, s: dict[str, Any]) -> int:
+        for i, known in enumerate(self.strings):
+            if known == s:
+                return i
+        self.strings.append(s)
+        return len(self.strings) - 1
+
+
+# -- decoding ---------------------------------------------------------------------------------------
+
+
+def _layout_fields(lay: cdr.Layout, spec: Mapping[str, tuple[str, ...] | str]) -> dict[str, tuple[int, int]]:
+    out = {}
+    for name, key in spec.items():
+        if isinstance(key, tuple):
+            out[name] = (lay.span(key), len(key))
+        else:
+            out[name] = (lay.offsets[key], lay.counts[key])
+    return out
+
+
+def _attr(obj: Any, path: str) -> Any:
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def decoded_values(type_name: str, msg: Any) -> tuple[int, dict[str, NDArray[np.float64]], dict[str, Any]]:
+    """Stamp [ns], fields and meaningful strings of one message decoded by mcap-ros2-support."""
+    stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    vals: dict[str, NDArray[np.float64]] = {}
+    for name, key in EXTRACT[type_name].items():
+        if isinstance(key, tuple):
+            vals[name] = np.array([float(_attr(msg, p)) for p in key], dtype=np.float64)
+        else:
+            vals[name] = np.asarray(list(_attr(msg, key)), dtype=np.float64)
+    strs = {}
+    for key in STRINGS.get(type_name, ()):
+        v = _attr(msg, key)
+        strs[key] = tuple(v) if isinstance(v, list | tuple) else str(v)
+    return stamp, vals, strs
+
+
+def _generic_decoder(acc: _Acc) -> Any:
+    if acc.decoder is None:
+        if acc.schema is None or acc.schema.encoding != "ros2msg":
+            acc.decoder = False
+        else:
+            from mcap_ros2._dynamic import generate_dynamic
+
+            try:
+                acc.decoder = generate_dynamic(acc.schema.name, acc.schema.data.decode())[acc.schema.name]
+            except Exception:  # noqa: BLE001 - an unparsable schema means no fallback
+                acc.decoder = False
+    return acc.decoder
+
+
+def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None:
+    """Decode the messages ``idx`` of ``batch`` (all on ``acc``'s channel) and append them."""
+    buf = batch.buf
+    starts = batch.payload_start[idx]
+    lens = batch.payload_len[idx]
+    log_t = batch.log_time[idx]
+    n = idx.size
+    spec = EXTRACT[acc.type_name]
+    todo = np.ones(n, dtype=bool)
+    groups: list[tuple[NDArray[np.intp], NDArray[np.int64], dict[str, NDArray[np.float64]], int]] = []
+
+    def take(li: int) -> None:
+        lay = acc.layouts[li]
+        ok = cdr.matches(lay, buf, starts, lens) & todo
+        if not ok.any():
+            return
+        sel = np.flatnonzero(ok)
+        s = starts[sel]
+        vals = {
+            name: cdr.f64_fields(buf, s, off, cnt) for name, (off, cnt) in _layout_fields(lay, spec).items()
+        }
+        groups.append((sel, cdr.stamps_ns(buf, s), vals, acc.layout_string_id[li]))
+        todo[sel] = False
+
+    for li in range(len(acc.layouts)):
+        if not todo.any():
+            break
+        take(li)
+    generic: list[int] = []
+    while todo.any():
+        i = int(np.argmax(todo))
+        if len(acc.layouts) >= MAX_LAYOUTS:
+            generic.extend(np.flatnonzero(todo).tolist())
+            break
+        try:
+            lay = cdr.walk(acc.type_name, buf[starts[i] : starts[i] + lens[i]].tobytes())
+            _layout_fields(lay, spec)
+        except (cdr.CdrLayoutError, KeyError):
+            generic.append(i)
+            todo[i] = False
+            continue
+        acc.layouts.append(lay)
+        acc.layout_string_id.append(
+            acc.string_index({k: lay.strings[k] for k in STRINGS.get(acc.type_name, ())})
+        )
+        take(len(acc.layouts) - 1)
+    if generic:
+        dec = _generic_decoder(acc)
+        ok_rows, stamps, rows, sids = [], [], [], []
+        for i in generic:
+            try:
+                if dec is False:
+                    raise ValueError("no generic decoder")
+                stamp, vals, strs = decoded_values(
+                    acc.type_name, dec(buf[starts[i] : starts[i] + lens[i]].tobytes())
+                )
+            except Exception:  # noqa: BLE001 - a message that no decoder reads is counted and skipped
+                acc.failed += 1
+                continue
+            ok_rows.append(i)
+            stamps.append(stamp)
+            rows.append(vals)
+            sids.append(acc.string_index(strs))
+        acc.generic_count += len(ok_rows)
+        for i, stamp, vals, sid in zip(ok_rows, stamps, rows, sids, strict=True):
+            groups.append(
+                (
+                    np.array([i]),
+                    np.array([stamp], dtype=np.int64),
+                    {k: v[None, :] for k, v in vals.items()},
+                    sid,
+                )
+            )
+    if not groups:
+        return
+    pos = np.concatenate([g[0] for g in groups])
+    order = np.argsort(pos, kind="stable")
+    stamp_all = np.concatenate([g[1] for g in groups])[order]
+    sid_all = np.concatenate([np.full(g[0].size, g[3], dtype=np.int64) for g in groups])[order]
+    fields_all = {name: _stack([g[2][name] for g in groups])[order] for name in spec}
+    acc.parts.append((stamp_all, log_t[pos[order]], fields_all, sid_all))
+
+
+def _stack(parts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+    """Concatenate row blocks; blocks with fewer columns (variable-length sequences) pad with NaN."""
+    k = max(p.shape[1] for p in parts)
+    if all(p.shape[1] == k for p in parts):
+        return np.concatenate(parts)
+    return np.concatenate([np.pad(p, ((0, 0), (0, k - p.shape[1])), constant_values=np.nan) for p in parts])
+
+
+def _check_file(path: Path) -> None:
+    if not path.exists():
+        raise LogNotFoundError("no such file", path=path)
+    if not path.is_file():
+        raise LogNotFoundError("is not a file", path=path)
+    size = path.stat().st_size
+    if size == 0:
+        raise CorruptLogError("is empty (0 bytes)", path=path)
+    with open(path, "rb") as f:
+        head = f.read(len(MAGIC))
+    if head != MAGIC:
+        raise UnsupportedFormatError(
+            "is not an MCAP file (it does not start with the MCAP magic bytes)", path=path
+        )
+
+
+def scan_channels(path: str | os.PathLike[str]) -> tuple[LinearScan, list[ChannelData]]:
+    """Read every channel of a known type; returns the scan (metadata, warnings) and the channels."""
+    p = Path(path)
+    _check_file(p)
+    scan = LinearScan(p)
+    accs: dict[int, _Acc | None] = {}
+    for batch in scan.batches():
+        if not len(batch):
+            continue
+        ids = np.unique(batch.channel_id)
+        for cid in ids.tolist():
+            if cid not in accs:
+                accs[cid] = _new_acc(scan, cid)
+            acc = accs[cid]
+            if acc is None:
+                continue
+            _decode_batch(acc, batch, np.flatnonzero(batch.channel_id == cid))
+    out = []
+    for _cid, acc in sorted(accs.items()):
+        if acc is None or not acc.parts:
+            continue
+        if acc.failed:
+            scan.warnings.append(
+                f"{acc.topic}: {acc.failed} message(s) could not be decoded and were skipped"
+            )
+        out.append(
+            ChannelData(
+                acc.topic,
+                acc.type_name,
+                acc.metadata,
+                np.concatenate([pt[0] for pt in acc.parts]),
+                np.concatenate([pt[1] for pt in acc.parts]),
+                {name: _stack([pt[2][name] for pt in acc.parts]) for name in EXTRACT[acc.type_name]},
+                acc.strings,
+                np.concatenate([pt[3] for pt in acc.parts]),
+            )
+        )
+    return scan, out
+
+
+def _new_acc(scan: LinearScan, cid: int) -> _Acc | None:
+    ch = scan.channels.get(cid)
+    if ch is None or ch.message_encoding != "cdr":
+        return None
+    schema = scan.schemas.get(ch.schema_id)
+    if schema is None:
+        return None
+    type_name = m.canonical_name(schema.name)
+    if type_name not in EXTRACT:
+        return None
+    return _Acc(ch.topic, type_name, dict(ch.metadata), schema)
+
+
+# -- streams ----------------------------------------------------------------------------------------
+
+
+def _times(ch: ChannelData, warnings: list[str]) -> NDArray[np.int64]:
+    if len(ch) and not np.any(ch.stamp_ns):
+        warnings.append(f"{ch.topic}: every header.stamp is zero; using the MCAP log_time instead")
+        return ch.log_time_ns
+    return ch.stamp_ns
+
+
+def _ordered(name: str, ch: ChannelData, warnings: list[str]) -> tuple[NDArray[np.int64], NDArray[np.intp]]:
+    t, order, w = sort_and_dedup_time(_times(ch, warnings), name)
+    warnings.extend(f"{x} (topic {ch.topic})" for x in w)
+    return t, order
+
+
+def _choose(
+    stream: str,
+    candidates: list[ChannelData],
+    requested: str | None,
+    option: str,
+    preferred: str | None,
+    warnings: list[str],
+    everything: list[ChannelData],
+) -> ChannelData | None:
+    if requested is not None:
+        for c in everything:
+            if c.topic == requested and c in candidates:
+                return c
+        choices = ", ".join(f"{c.topic} ({c.type_name})" for c in candidates) or "none in this file"
+        raise UsageError(
+            f"{option} {requested}: no such {stream} channel; choose one of: {choices}", stream=stream
+        )
+    if not candidates:
+        return None
+    if len(candidates) == 1:
+        return candidates[0]
+    chosen = next((c for c in candidates if c.topic == preferred), None)
+    if chosen is None:
+        chosen = sorted(candidates, key=lambda c: (-len(c), c.topic))[0]
+    others = ", ".join(f"{c.topic} ({c.type_name}, {len(c)} msgs)" for c in candidates if c is not chosen)
+    warnings.append(
+        f"{stream}: several channels match; using {chosen.topic}, not {others}; choose with {option}"
+    )
+    return chosen
+
+
+def _source_string(ch: ChannelData, order: NDArray[np.intp], warnings: list[str]) -> str:
+    if ch.type_name != m.EULER_ATTITUDE:
+        return f"{ch.type_name} {ch.topic}"
+    ids = ch.string_id[order]
+    if ids.size == 0:
+        return ""
+    distinct = [ch.strings[i]["source"] for i in np.unique(ids).tolist()]
+    first = ch.strings[int(ids[0])]["source"]
+    if len(set(distinct)) > 1:
+        warnings.append(
+            f"{ch.topic}: the source changes within the stream "
+            f"({', '.join(map(repr, distinct))}); using {first!r}"
+        )
+    return str(first)
+
+
+def _euler(ch: ChannelData, order: NDArray[np.intp]) -> NDArray[np.float64]:
+    if "euler" in ch.fields:
+        return ch.fields["euler"][order]
+    from qtrhlog.conventions import euler_from_quat_xyzw
+
+    q = ch.fields["quat"][order]
+    out = np.full((q.shape[0], 3), np.nan)
+    ok = np.all(np.isfinite(q), axis=1) & (np.linalg.norm(q, axis=1) > 0)
+    if ok.any():
+        out[ok] = euler_from_quat_xyzw(q[ok])
+    return out
+
+
+def _attitude(ch: ChannelData, name: str, cls: type[AttitudeStream], warnings: list[str]) -> AttitudeStream:
+    t, order = _ordered(name, ch, warnings)
+    return cls(t, _euler(ch, order), source=_source_string(ch, order, warnings))
+
+
+def _motors(ch: ChannelData, warnings: list[str]) -> MotorStream:
+    t, order = _ordered("motors", ch, warnings)
+    ids = ch.string_id[order]
+    names = tuple(ch.strings[int(ids[0])].get("name", ())) if ids.size else ()
+    if len(np.unique(ids)) > 1:
+        warnings.append(f"{ch.topic}: the joint names change within the stream; using {list(names)}")
+    vel = ch.fields["velocity"][order]
+    eff = ch.fields["effort"][order]
+    k = max(vel.shape[1], eff.shape[1], len(names))
+    if vel.shape[1] == 0:
+        vel = np.full((t.size, k), np.nan)
+    if vel.shape[1] < k:
+        vel = np.pad(vel, ((0, 0), (0, k - vel.shape[1])), constant_values=np.nan)
+    effort = None
+    if eff.shape[1]:
+        effort = (
+            np.pad(eff, ((0, 0), (0, k - eff.shape[1])), constant_values=np.nan) if eff.shape[1] < k else eff
+        )
+    if len(names) != k:
+        names = ()
+    unit = ch.metadata.get("effort_unit", "unknown")
+    return MotorStream(t, vel, effort, effort_unit=unit, names=names)
+
+
+def _truth(ch: ChannelData, bias: ChannelData | None, warnings: list[str]) -> TruthStream:
+    t, order = _ordered("truth", ch, warnings)
+    q = ch.fields["quat"][order]
+    v_W = rm.rotate_by_quat(q, ch.fields["linear"][order])
+    gyro_bias = None
+    if bias is not None:
+        tb, ob = _ordered("truth gyro bias", bias, warnings)
+        b = bias.fields["vector"][ob]
+        if tb.size == t.size and np.array_equal(tb, t):
+            gyro_bias = b
+        else:
+            warnings.append(
+                f"{bias.topic}: timestamps differ from {ch.topic}; gyro bias interpolated onto them"
+            )
+            gyro_bias = np.column_stack([interpolate_onto(t, tb, b[:, i]) for i in range(3)])
+    return TruthStream(
+        t,
+        position_W_m=ch.fields["position"][order],
+        velocity_W_m_s=v_W,
+        quat_WB_xyzw=q,
+        angular_velocity_B_rad_s=ch.fields["angular"][order],
+        gyro_bias_rad_s=gyro_bias,
+    )
+
+
+def _is_special(topic: str) -> bool:
+    return topic == rm.TOPIC_THERMOPILE or topic.startswith(rm.ESTIMATE_PREFIX) or topic.startswith("/truth/")
+
+
+def read_mcap(
+    path: str | os.PathLike[str],
+    *,
+    imu_topic: str | None = None,
+    mag_topic: str | None = None,
+    reference_topic: str | None = None,
+) -> FlightLog:
+    """Read an MCAP file into a :class:`~qtrhlog.records.FlightLog` (see the module docstring)."""
+    p = Path(path)
+    scan, chans = scan_channels(p)
+    warnings = [f"{p}: {w}" for w in scan.warnings]
+    by_type: dict[str, list[ChannelData]] = {}
+    for c in chans:
+        by_type.setdefault(c.type_name, []).append(c)
+
+    imu_ch = _choose("imu", by_type.get(m.IMU, []), imu_topic, "--imu-topic", rm.TOPIC_IMU, warnings, chans)
+    if imu_ch is None:
+        listing = ", ".join(f"{c['topic']} ({c['schema']})" for c in _channel_list(scan)) or "none"
+        if scan.bytes_lost:
+            raise CorruptLogError(
+                f"no IMU message could be read before the damage; {scan.warnings[-1]}", path=p, stream="imu"
+            )
+        raise MissingStreamError(f"no {m.IMU} messages (channels: {listing})", path=p, stream="imu")
+    mag_ch = _choose(
+        "mag", by_type.get(m.MAGNETIC_FIELD, []), mag_topic, "--mag-topic", rm.TOPIC_MAG, warnings, chans
+    )
+    attitude = [c for c in chans if c.type_name in rm.ATTITUDE_FIELDS]
+    tiers = (
+        [m.EULER_ATTITUDE],
+        [m.QUATERNION_STAMPED, m.POSE_STAMPED, m.POSE_COV_STAMPED],
+        [m.ODOMETRY],
+    )
+    if reference_topic is not None:
+        ref_ch = _choose("reference", attitude, reference_topic, "--reference-topic", None, warnings, chans)
+    else:
+        ref_ch = None
+        pool = [c for c in attitude if not _is_special(c.topic)]
+        for tier in tiers:
+            cands = [c for c in pool if c.type_name in tier]
+            if cands:
+                ref_ch = _choose(
+                    "reference", cands, None, "--reference-topic", rm.TOPIC_REFERENCE, warnings, chans
+                )
+                rest = [c for c in pool if c not in cands]
+                if rest:
+                    warnings.append(
+                        f"reference: using {ref_ch.topic}; other attitude channels ignored: "  # type: ignore[union-attr]
+                        + ", ".join(f"{c.topic} ({c.type_name})" for c in rest)
+                        + "; choose with --reference-topic"
+                    )
+                break
+    thermo_ch = next((c for c in by_type.get(m.EULER_ATTITUDE, []) if c.topic == rm.TOPIC_THERMOPILE), None)
+    joints = by_type.get(m.JOINT_STATE, [])
+    motor_ch = next((c for c in joints if c.topic == rm.TOPIC_MOTORS), None)
+    if motor_ch is None:
+        named = [c for c in joints if "motor" in c.topic.lower() or "rotor" in c.topic.lower()]
+        motor_ch = _choose("motors", named, None, "(rename the topic to /motors)", None, warnings, chans)
+    truth_ch = next((c for c in by_type.get(m.ODOMETRY, []) if c.topic == rm.TOPIC_TRUTH), None)
+    bias_ch = next((c for c in by_type.get(m.VECTOR3_STAMPED, []) if c.topic == rm.TOPIC_GYRO_BIAS), None)
+
+    t, order = _ordered("imu", imu_ch, warnings)
+    imu = ImuStream(t, imu_ch.fields["gyro"][order], imu_ch.fields["accel"][order])
+    mag = None
+    if mag_ch is not None:
+        tm, om = _ordered("mag", mag_ch, warnings)
+        mag = MagStream(tm, mag_ch.fields["mag"][om])
+        norm = np.linalg.norm(mag.mag_T, axis=1)
+        norm = norm[np.isfinite(norm)]
+        if norm.size and float(np.median(norm)) > 1e-3:
+            warnings.append(
+                f"mag: median |B| = {float(np.median(norm)):.3g} T on {mag_ch.topic}; Earth's field is about "
+                "5e-5 T: the publisher probably used gauss or microtesla, not tesla"
+            )
+    reference = _attitude(ref_ch, "reference", AttitudeStream, warnings) if ref_ch is not None else None
+    thermopile = (
+        _attitude(thermo_ch, "thermopile", ThermopileStream, warnings) if thermo_ch is not None else None
+    )
+    motors = _motors(motor_ch, warnings) if motor_ch is not None else None
+    truth = _truth(truth_ch, bias_ch, warnings) if truth_ch is not None else None
+
+    metadata: dict[str, dict[str, str]] = {}
+    for name, rec in scan.metadata:
+        metadata.setdefault(name, {}).update(rec)
+    return FlightLog(
+        imu=imu,
+        mag=mag,
+        reference=reference,
+        motors=motors,
+        thermopile=thermopile,  # type: ignore[arg-type]
+        truth=truth,
+        metadata=metadata,
+        source=LogSource(str(p), "mcap", sha256_file(p)),
+        warnings=tuple(warnings),
+    )
+
+
+def read_mcap_estimates(path: str | os.PathLike[str]) -> dict[str, AttitudeStream]:
+    """The ``/estimate/<name>`` channels of a qtrhlog MCAP file, by estimate name."""
+    scan, chans = scan_channels(path)
+    warnings: list[str] = []
+    out = {}
+    for c in chans:
+        if c.type_name == m.EULER_ATTITUDE and c.topic.startswith(rm.ESTIMATE_PREFIX):
+            name = c.metadata.get("estimate_name", c.topic[len(rm.ESTIMATE_PREFIX) :])
+            out[name] = _attitude(c, "estimate", AttitudeStream, warnings)
+    return out
+
+
+def _channel_list(scan: LinearScan, counts: Mapping[int, int] | None = None) -> list[dict[str, Any]]:
+    out = []
+    for cid, ch in sorted(scan.channels.items()):
+        schema = scan.schemas.get(ch.schema_id)
+        out.append(
+            {
+                "id": cid,
+                "topic": ch.topic,
+                "schema": schema.name if schema is not None else "",
+                "message_encoding": ch.message_encoding,
+                "count": None if counts is None else int(counts.get(cid, 0)),
+            }
+        )
+    return out
+
+
+def list_mcap_channels(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """Every channel of an MCAP file: ``id``, ``topic``, ``schema`` (type name), ``message_encoding``,
+    ``count`` (messages). Uses the summary when the file has one, else counts in a linear read."""
+    p = Path(path)
+    _check_file(p)
+    try:
+        from mcap.reader import make_reader
+
+        with open(p, "rb") as f:
+            summary = make_reader(f).get_summary()
+        if summary is not None and summary.statistics is not None:
+            counts = summary.statistics.channel_message_counts
+            return [
+                {
+                    "id": cid,
+                    "topic": ch.topic,
+                    "schema": summary.schemas[ch.schema_id].name if ch.schema_id in summary.schemas else "",
+                    "message_encoding": ch.message_encoding,
+                    "count": int(counts.get(cid, 0)),
+                }
+                for cid, ch in sorted(summary.channels.items())
+            ]
+    except Exception:  # noqa: BLE001 - no usable summary (truncated file): count by scanning
+        pass
+    scan = LinearScan(p)
+    counts: dict[int, int] = {}
+    for batch in scan.batches():
+        ids, n = np.unique(batch.channel_id, return_counts=True)
+        for cid, k in zip(ids.tolist(), n.tolist(), strict=True):
+            counts[cid] = counts.get(cid, 0) + k
+    return _channel_list(scan, counts)
