@@ -63,10 +63,29 @@ def _register() -> None:
 _register()
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; return the exit code. All errors pass through this one boundary."""
+def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:
+    """(Exit, Abort, ClickException) classes of click and of the click copy typer >= 0.2x vendors.
+
+    typer raises its own copies (``typer._click.exceptions``, ``typer.Exit``), which are not
+    subclasses of click's, so the boundary catches both.
+    """
     import click
 
+    exits: list[type[BaseException]] = [click.exceptions.Exit, typer.Exit]
+    aborts: list[type[BaseException]] = [click.exceptions.Abort, typer.Abort]
+    usage: list[type[BaseException]] = [click.ClickException]
+    try:
+        from typer._click import exceptions as vendored  # private, present in typer >= 0.20
+    except ImportError:
+        pass
+    else:
+        usage.append(vendored.ClickException)
+    return tuple(exits), tuple(aborts), tuple(usage)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; return the exit code. All errors pass through this one boundary."""
+    exits, aborts, usage_errors = _click_exceptions()
     args = sys.argv[1:] if argv is None else argv
     _state["debug"] = "--debug" in args
     try:
@@ -78,13 +97,14 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         typer.echo(f"qtrhlog: error: {exc.one_line()}", err=True)
         return int(exc.exit_code)
-    except click.exceptions.Exit as exc:
-        return int(exc.exit_code)
-    except click.exceptions.Abort:
+    except exits as exc:
+        return int(getattr(exc, "exit_code", 0))
+    except aborts:
         typer.echo("qtrhlog: aborted", err=True)
         return 130
-    except click.ClickException as exc:
-        exc.show()
+    except usage_errors as exc:
+        if type(exc).__name__ != "NoArgsIsHelpError":  # the help text is already printed
+            exc.show()  # type: ignore[attr-defined]
         return int(ExitCode.USAGE)
     except KeyboardInterrupt:
         typer.echo("qtrhlog: interrupted", err=True)
