@@ -1,14 +1,18 @@
 """Put a stream on a uniform time grid for spectral analysis.
 
-Spectra need uniform sampling. The rate is the median sampling rate ``fs = 1 / median(dt)`` (robust
-to dropouts, which inflate the mean interval). Criterion: if every timestamp lies within a tenth
-of a sample period of the uniform grid ``t0 + i / fs`` (``max |t_i - t0 - i/fs| <= 0.1/fs``), the
-samples are used as they are -- the largest phase error is then 0.1 * 2 pi f / fs, at most 0.31 rad
-at Nyquist and 0.06 rad at fs/10. Otherwise (jitter, drift of the mean rate against the median,
-dropouts) the stream is resampled onto the uniform grid at ``fs`` over its time span by linear
-interpolation (:func:`numpy.interp`, O(n)); linear interpolation is itself a mild low-pass (gain
-``sinc^2(f/fs)``: -3.9 dB at Nyquist, -0.14 dB at fs/10). Gaps longer than 5 median intervals are
-counted and reported: across a gap the interpolant is a straight line, which adds no vibration.
+Spectra need uniform sampling. The rate is the median sampling rate ``fs = 1 / median(dt)``, robust
+to dropouts, which inflate the mean interval; when the stream has no gap (no interval above
+:data:`GAP_PERIODS` median intervals) the mean rate ``(n - 1) / span`` is used instead: it equals the
+median for clean streams and is far less noisy under timestamp jitter.
+
+Criterion: if every timestamp lies within a tenth of a sample period of the uniform grid
+``t0 + i / fs`` (``max |t_i - t0 - i/fs| <= 0.1/fs``), the samples are used as they are; the largest
+phase error is then 0.1 * 2 pi f / fs, at most 0.31 rad at Nyquist and 0.06 rad at fs/10.
+Otherwise (jitter, drift of the mean rate against the median, dropouts) the stream is resampled
+onto the uniform grid at ``fs`` over its time span by linear interpolation (:func:`numpy.interp`,
+O(n)); linear interpolation is itself a mild low-pass (gain ``sinc^2(f/fs)``: -3.9 dB at Nyquist,
+-0.14 dB at fs/10). Gaps longer than 5 median intervals are counted and reported: across a gap the
+interpolant is a straight line, which adds no vibration.
 """
 
 from __future__ import annotations
@@ -45,10 +49,12 @@ def uniform(
     t_rel = (t_ns - t_ns[0]).astype(np.float64) / NS_PER_S
     dt = np.diff(t_rel)
     dt_med = float(np.median(dt))
+    n_gaps = int(np.count_nonzero(dt > GAP_PERIODS * dt_med))
+    if n_gaps == 0:
+        dt_med = float(t_rel[-1]) / (t_rel.size - 1)
     fs = 1.0 / dt_med
     grid_err = t_rel - np.arange(t_rel.size) * dt_med
     max_err = float(np.max(np.abs(grid_err)))
-    n_gaps = int(np.count_nonzero(dt > GAP_PERIODS * dt_med))
     notes = []
     if n_bad:
         notes.append(f"{n_bad} non-finite sample(s) dropped")
@@ -63,7 +69,8 @@ def uniform(
     for j in range(flat.shape[1]):
         out[:, j] = np.interp(t_u, t_rel, flat[:, j])
     notes.append(
-        f"resampled to {fs:.6g} Hz (median rate) by linear interpolation; timestamps were up to "
+        f"resampled to {fs:.6g} Hz ({'mean' if n_gaps == 0 else 'median'} rate) by linear interpolation; "
+        "timestamps were up to "
         f"{max_err * fs:.3g} periods off the uniform grid"
     )
     if n_gaps:
