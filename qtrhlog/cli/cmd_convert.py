@@ -1,11 +1,13 @@
-"""Convert a flight log from any readable format (MCAP, PX4 ULog, CSV) to MCAP or CSV, chosen by
-OUT's suffix (.mcap or .csv). The input is never modified; the output is written atomically.
+"""Convert a log (MCAP, PX4 ULog, CSV) to MCAP or CSV, chosen by OUT's suffix.
 
-CSV output puts every stream on the IMU time base in one file: the other streams are
-interpolated linearly onto the IMU timestamps inside their own time span and left empty outside
-it (exact values where a stream has a sample at an IMU timestamp); the truth stream is left out.
---per-stream writes one file per stream instead, OUT.imu.csv, OUT.mag.csv, ... each with its own
-t_s and exact samples; qtrhlog reads such a set back when given any of its files (or OUT.csv).
+The input is never modified; the output is written atomically.
+
+CSV output is one file with every stream on the IMU time base: each other stream is interpolated
+linearly onto the IMU timestamps inside its own first..last sample and left empty outside it
+(exact values where it has a sample at an IMU timestamp). The truth stream is left out.
+
+--per-stream writes one file per stream instead (OUT.imu.csv, OUT.mag.csv, ...), each with its own t_s.
+qtrhlog reads such a set back when given any of its files, or OUT.csv.
 
 Example: qtrhlog convert flight.ulg flight.mcap
 """

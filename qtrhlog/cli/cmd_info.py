@@ -1,15 +1,15 @@
-"""Summarise a flight log: per stream the sample count, median rate, jitter, time span, gaps and
-non-finite samples, plus the reader's warnings.
+"""Summarise a log: per stream count, rate, jitter, time span, gaps, non-finite samples.
 
-Rate is 1 / median interval (mean_rate_hz: count over span). Jitter is std(interval) / median
-interval over the intervals that are not gaps (0 = a perfect clock). A gap is an interval longer
-than 3x the median. Non-finite counts samples with NaN/inf in a column that is logged at all
-(columns that are entirely NaN are listed as not logged).
+The reader's warnings (repaired timestamps, lost data) are printed on stderr.
 
---json prints one object: {"path", "format", "streams": {"imu": {"count", "rate_hz", "t_start_s",
-"t_end_s", "gaps", "nonfinite", "jitter", "largest_gap_s", ...}, ...}, "warnings": [...]}.
-Times are seconds since the log's epoch (ULog: the log start; MCAP: the log time zero; CSV: the
-file's zero).
+Rate: 1 / median sampling interval (mean_rate_hz: samples over span).
+Jitter: std(interval) / median interval, over intervals that are not gaps (0 = a perfect clock).
+Gap: an interval longer than 3x the median.
+Non-finite: samples with NaN/inf in a logged column (all-NaN columns are reported as not logged).
+Times: seconds since the log's epoch (ULog: log start; MCAP: time zero of the log; CSV: the file's zero).
+
+--json prints one object: {"path", "format", "streams": {"imu": {"count", "rate_hz", "t_start_s", "t_end_s",
+"gaps", "nonfinite", "jitter", "largest_gap_s", ...}, ...}, "warnings": [...]}.
 
 Example: qtrhlog info flight.ulg --json
 """
