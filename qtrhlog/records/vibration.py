@@ -330,6 +330,8 @@ class AbsorberDesign:
     transmissibility_pad_only: NDArray[np.float64]  # (n_f, 3)
     whatif: WhatIf | None = None
     notes: tuple[str, ...] = ()
+    psd_accel: NDArray[np.float64] | None = None  # (n_f, 3) the log's accel PSD on f_hz, for figures
+    spread_hz: NDArray[np.float64] | None = None  # (3, 2) p5, p95 of the dominant frequency per axis
 
     def to_dict(self, arrays: bool = False) -> dict[str, Any]:
         per_axis: dict[str, Any] = {}

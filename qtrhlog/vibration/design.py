@@ -173,4 +173,6 @@ def design_absorber(
         transmissibility=t_m,
         transmissibility_pad_only=t_p,
         notes=tuple(notes),
+        psd_accel=report.psd.accel,
+        spread_hz=np.stack([report.dominant.p5_hz, report.dominant.p95_hz], axis=1),
     )

@@ -1,0 +1,195 @@
+"""Figures of the vibration analysis and the absorber design, drawn from their records only.
+
+:func:`vibration_figures` (a :class:`~qtrhlog.records.vibration.VibrationReport`): the Welch PSD of
+accel and gyro, the spectrogram over the whole log, the rotor-speed- (or command-) indexed spectrum
+and the VIBE-style level against ArduPilot's guidance. :func:`absorber_figures` (an
+:class:`~qtrhlog.records.vibration.AbsorberDesign`): per axis the mount's transmissibility with
+and without the absorber over the log's PSD and the spread of the dominant frequency.
+
+Each returns ``[(key, title, caption, matplotlib Figure), ...]``; :func:`write_pngs` saves them
+atomically. Spectrogram frames beyond :data:`MAX_FRAMES` are averaged in blocks for display (power
+averages, never every-Nth sampling).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from qtrhlog.io.atomic import atomic_file
+from qtrhlog.records.vibration import AbsorberDesign, VibrationReport
+from qtrhlog.report.style import AXIS_COLOURS, png_bytes, styled
+
+AXES = ("x", "y", "z")
+MAX_FRAMES = 1500
+GUIDANCE_M_S2 = ((15.0, "normal < 15"), (30.0, "acceptable < 30"), (60.0, "problem > 60"))
+
+FigureItem = tuple[str, str, str, Figure]
+
+
+def _db(p: np.ndarray) -> np.ndarray:
+    return 10.0 * np.log10(np.maximum(p, 1e-20))
+
+
+def _block_mean(t: np.ndarray, s: np.ndarray, max_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    n = t.size
+    if n <= max_frames:
+        return t, s
+    k = -(-n // max_frames)
+    m = n // k
+    return t[: m * k].reshape(m, k).mean(axis=1), s[: m * k].reshape(m, k, *s.shape[1:]).mean(axis=1)
+
+
+def fig_psd(rep: VibrationReport) -> FigureItem:
+    fig = Figure(figsize=(8.0, 5.2), layout="constrained")
+    ax_a, ax_g = fig.subplots(2, 1, sharex=True)
+    f = rep.psd.f_hz
+    for i, a in enumerate(AXES):
+        ax_a.semilogy(f[1:], rep.psd.accel[1:, i], color=AXIS_COLOURS[i], label=f"accel {a}")
+        ax_g.semilogy(f[1:], rep.psd.gyro[1:, i], color=AXIS_COLOURS[i], label=f"gyro {a}")
+        ax_a.axvline(rep.dominant.peak_hz[i], color=AXIS_COLOURS[i], lw=0.6, ls=":")
+    ax_a.set_ylabel("PSD [(m/s²)²/Hz]")
+    ax_g.set_ylabel("PSD [(rad/s)²/Hz]")
+    ax_g.set_xlabel("frequency [Hz]")
+    ax_a.legend(ncols=3)
+    ax_g.legend(ncols=3)
+    caption = (
+        f"Welch PSD, one-sided density; {rep.psd.window} window, {rep.psd.nperseg} samples per segment "
+        f"({rep.sampling.fs_hz / rep.psd.nperseg:.3g} Hz resolution), overlap {rep.psd.noverlap}. "
+        "Dotted: dominant accelerometer frequency per axis (above "
+        f"{rep.dominant.f_min_hz:g} Hz)."
+    )
+    return "vibration_psd", "Vibration spectrum (PSD)", caption, fig
+
+
+def fig_spectrogram(rep: VibrationReport) -> FigureItem:
+    sp = rep.spectrogram
+    t, acc = _block_mean(sp.t_s, sp.accel.sum(axis=2), MAX_FRAMES)
+    _, gyr = _block_mean(sp.t_s, sp.gyro.sum(axis=2), MAX_FRAMES)
+    fig = Figure(figsize=(8.0, 5.2), layout="constrained")
+    ax_a, ax_g = fig.subplots(2, 1, sharex=True)
+    for ax, s, label in ((ax_a, acc, "accel [dB (m/s²)²/Hz]"), (ax_g, gyr, "gyro [dB (rad/s)²/Hz]")):
+        z = _db(s.T)
+        lo, hi = np.percentile(z, [5.0, 99.9])
+        m = ax.pcolormesh(t, sp.f_hz, z, shading="auto", vmin=lo, vmax=hi, cmap="viridis", rasterized=True)
+        ax.set_ylabel("frequency [Hz]")
+        fig.colorbar(m, ax=ax, label=label)
+    ax_g.set_xlabel("time [s]")
+    caption = (
+        f"Spectrogram over the whole log (sum over the three axes), {sp.nperseg}-sample Hann frames, "
+        f"{sp.noverlap} overlap."
+    )
+    return "vibration_spectrogram", "Vibration spectrogram", caption, fig
+
+
+def fig_rotor_indexed(rep: VibrationReport) -> FigureItem | None:
+    ri = rep.rotor_indexed
+    if ri is None or not np.any(ri.counts > 0):
+        return None
+    fig = Figure(figsize=(9.0, 3.6), layout="constrained")
+    axs = fig.subplots(1, 3, sharey=True)
+    have = ri.counts > 0
+    x = ri.index_centres[have]
+    for i, ax in enumerate(axs):
+        z = _db(ri.accel[have, :, i].T)
+        lo, hi = np.percentile(z, [5.0, 99.9])
+        m = ax.pcolormesh(x, ri.f_hz, z, shading="auto", vmin=lo, vmax=hi, cmap="viridis", rasterized=True)
+        if ri.index_kind == "rotor_speed":
+            for k in (1, 2, 3):
+                ax.plot(x, k * x, color="white", lw=0.7, ls="--")
+            ax.set_ylim(ri.f_hz[0], ri.f_hz[-1])
+        ax.set_title(f"accel {AXES[i]}")
+        ax.set_xlabel(
+            "rotor frequency [Hz]" if ri.index_kind == "rotor_speed" else f"motor command [{ri.index_unit}]"
+        )
+    axs[0].set_ylabel("frequency [Hz]")
+    fig.colorbar(m, ax=axs, label="dB (m/s²)²/Hz")
+    if ri.index_kind == "rotor_speed":
+        caption = "Spectrum against mean rotor frequency; dashed: 1×, 2×, 3× the rotor frequency."
+    else:
+        caption = "Spectrum against mean motor command (the log has no rotor speeds)."
+    return "vibration_rotor_indexed", "Spectrum against rotor speed", caption, fig
+
+
+def fig_vibe(rep: VibrationReport) -> FigureItem:
+    v = rep.vibe
+    fig = Figure(figsize=(8.0, 2.8), layout="constrained")
+    ax = fig.subplots()
+    for i, a in enumerate(AXES):
+        ax.plot(v.t_s, v.level_m_s2[:, i], color=AXIS_COLOURS[i], label=f"VIBE {a}")
+    top = float(np.nanmax(v.level_m_s2)) if v.level_m_s2.size else 1.0
+    for y, label in GUIDANCE_M_S2:
+        if y < 1.5 * top:
+            ax.axhline(y, color="#999999", lw=0.7, ls="--")
+            ax.text(v.t_s[0], y, " " + label, va="bottom", fontsize=7.5, color="#666666")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("level [m/s²]")
+    ax.legend(ncols=3)
+    caption = (
+        "ArduPilot VIBE-style level (accel minus its 5 Hz low-pass, squared, 2 Hz low-pass, square root), "
+        f"at 10 Hz. Verdict: {v.verdict.value} (largest axis p95 {float(np.max(v.p95_m_s2)):.3g} m/s²)."
+    )
+    return "vibration_vibe", "Vibration level (VIBE-style)", caption, fig
+
+
+def vibration_figures(rep: VibrationReport) -> list[FigureItem]:
+    """The figures of one vibration report (see the module docstring)."""
+    out = [fig_psd(rep), fig_spectrogram(rep)]
+    ri = fig_rotor_indexed(rep)
+    if ri is not None:
+        out.append(ri)
+    out.append(fig_vibe(rep))
+    return out
+
+
+def fig_transmissibility(design: AbsorberDesign) -> FigureItem:
+    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
+    axs = fig.subplots(1, 3, sharey=True)
+    f = design.f_hz
+    m = f > 0
+    for i, ax in enumerate(axs):
+        ax.loglog(f[m], design.transmissibility[m, i], color=AXIS_COLOURS[i], label="pad + absorber")
+        ax.loglog(f[m], design.transmissibility_pad_only[m, i], color="#777777", ls="--", label="pad only")
+        ax.axhline(1.0, color="#bbbbbb", lw=0.6)
+        if design.spread_hz is not None:
+            lo, hi = design.spread_hz[i]
+            if np.isfinite(lo) and np.isfinite(hi):
+                ax.axvspan(lo, hi, color="#e8edf3", zorder=0, label="p5–p95 dominant")
+        if design.psd_accel is not None:
+            p = design.psd_accel[m, i]
+            ax2 = ax.twinx()
+            ax2.semilogy(f[m], p, color="#cccccc", lw=0.6)
+            ax2.set_yticks([])
+        ax.set_title(f"axis {AXES[i]}: {design.axes[AXES[i]].target_hz:.4g} Hz")
+        ax.set_xlabel("frequency [Hz]")
+    axs[0].set_ylabel("|X1/Y| (chassis / frame)")
+    axs[0].legend(loc="lower left")
+    r = ", ".join(f"{a} {design.axes[a].ratio_tracked:.3g}" for a in AXES)
+    caption = (
+        "Base-excited transmissibility of the three-axis mount (section 4.5), mass ratio "
+        f"{design.mass_ratio:g}, {design.method} tuning, damping {design.damping}. Grey: the log's accel "
+        f"PSD. Predicted RMS ratio over the log's dominant-frequency spread: {r}."
+    )
+    return "absorber_transmissibility", "Absorber transmissibility", caption, fig
+
+
+def absorber_figures(design: AbsorberDesign) -> list[FigureItem]:
+    """The figures of one absorber design."""
+    return [fig_transmissibility(design)]
+
+
+def write_pngs(items: list[FigureItem], out_dir: str | Path) -> list[Path]:
+    """Save each figure as ``<out_dir>/<key>.png`` (atomically); returns the paths.
+
+    Build the figures inside :func:`qtrhlog.report.style.styled` for the report's look."""
+    out = Path(out_dir)
+    paths = []
+    with styled():
+        for key, _title, _caption, fig in items:
+            target = out / f"{key}.png"
+            with atomic_file(target) as tmp:
+                tmp.write_bytes(png_bytes(fig))
+            paths.append(target)
+    return paths
