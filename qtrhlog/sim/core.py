@@ -1,0 +1,632 @@
+"""The compiled closed loop: plant (chapter 3), controllers (chapter 5), actuator lag, RK4.
+
+Everything that runs per physics step is here, in numba-compiled functions (``cache=True``) that
+take one packed float64 parameter vector, so each function has a single compiled signature.
+:mod:`qtrhlog.sim.loop` packs the parameters and drives the loop in chunks (for a progress bar).
+
+State vector ``x`` (22 entries)::
+
+    x[0:3]   position p_W [m]               x[3:6]   velocity v_W [m/s]
+    x[6:15]  R_WB row-major (rigid_body)    or x[6:9] Euler [φ, θ, ψ] (small_angle)
+    x[15:18] body rate ω_B [rad/s]          or Euler rates [φ̇, θ̇, ψ̇] (small_angle)
+    x[18:22] actual rotor thrusts T_i [N]   (first-order lag toward the command, eq. 3.9)
+
+Plant (see :mod:`qtrhlog.sim.geometry` for the rotor layout and the vector sums):
+
+* translational, eq. 3.5 generalised: ``m·a_W = m·[0, 0, −g] + R·Σ T'_i p_i + F_drag``;
+* rotational, rigid body: ``I ω̇ = −ω × Iω + τ`` (eqs. 3.2/3.3) with ``Ṙ = R ω̂`` (eq. 4.11) and
+  re-orthonormalisation after every step; small angle: eq. 3.7 (yaw coupling ``φ̇θ̇``, corrected),
+  which is the same equation with the Euler rates in place of ω;
+* ``τ = Σ r_i × (T'_i p_i) − Σ s_i (d/b) T_i p_i − ω × Σ J s_i Ω_i p_i`` (eqs. 3.14-3.17, 3.1);
+* velocity-lift coupling (section 3.3, sign corrected per ERRATA): ``ΔL_i = k_l·Ω_i·(−V_B·p_i)``,
+  either added to the thrust (``full``) or applied as torque only (``torque``, eq. 6.1);
+* actuator lag ``Ṫ_i = (T_ref,i − T_i)/τ_d`` (eq. 3.9, applied per rotor; the thesis applies it
+  to ``u_i``, which is the same linear filter up to saturation); ``Ω_i = √(T_i/b)``;
+* ground contact (only when enabled): a vehicle at ``z ≤ 0`` whose thrust cannot lift it rests
+  level and motionless; it leaves the ground when the vertical thrust exceeds ``m·g``.
+
+Control is evaluated once per IMU sample and held (zero-order hold) over the physics sub-steps.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+NX = 22
+
+# -- packed parameter vector indices ---------------------------------------------------------------
+P_MASS = 0
+P_G = 1
+P_IXX = 2
+P_IYY = 3
+P_IZZ = 4
+P_J = 5
+P_TAU = 6
+P_B = 7
+P_D = 8
+P_KL = 9
+P_COUPLING = 10  # 0 off, 1 full, 2 torque
+P_DRAG1 = 11
+P_DRAG2 = 12
+P_MODEL = 13  # 0 rigid body, 1 small angle
+P_TMAX = 14
+P_GROUND = 15
+P_LAW = 20  # 0 pd, 1 fl, 2 lyapunov, 3 accel feedback
+P_GAIN_UNITS = 21  # 0 torque, 1 acceleration
+P_KP = 22
+P_KD = 23
+P_YKP = 24
+P_YKD = 25
+P_KDD = 26
+P_LYAP_R = 27
+P_LYAP_KD = 28
+P_POS_KP = 29
+P_POS_KD = 30
+P_TILT_MAX = 31
+P_ALT_KP = 32
+P_ALT_KD = 33
+P_FEEDBACK = 34  # 0 truth, 1 estimate
+P_CF_ALPHA = 35
+P_OMEGA_H = 36
+P_DT_IMU = 37
+P_NSUB = 38
+P_VIB = 42
+P_T_HOVER = 43
+P_SP_DT = 44
+NP = 48
+
+# -- setpoint table columns -------------------------------------------------------------------------
+SP_MODE = 0  # 0 motors off, 1 open-loop thrust fraction, 2 attitude + altitude, 3 position
+SP_FRAC = 1
+SP_POS = 2
+SP_VEL = 5
+SP_ACC = 8
+SP_ROLL = 11
+SP_PITCH = 12
+SP_YAW = 13
+SP_YAW_RATE = 14
+NSP = 15
+
+# -- work vector (controller / estimator / ground state carried between chunks) ---------------------
+W_R3 = 0  # 3: estimated third row of R
+W_YAW = 3
+W_PREV_GYRO = 4  # 3
+W_ANG_ACC = 7  # 3: estimated angular acceleration
+W_BIAS = 10  # 3: in-loop gyro bias (truth of the on-board model)
+W_PHASE = 13  # 4: rotor phases for the in-loop vibration
+W_ON_GROUND = 17
+W_OMEGA_DOT = 18  # 3: last true angular acceleration (for eq. 5.4 with truth feedback)
+W_TREF = 21  # 4: held thrust command
+W_CF_INIT = 25
+NW = 28
+
+
+@njit(cache=True)
+def wrap(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def R_from_euler(roll, pitch, yaw, out):
+    """``R_WB = Rz(ψ) Ry(θ) Rx(φ)`` (eq. 2.8, corrected), row-major into ``out[0:9]``."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    out[0] = cy * cp
+    out[1] = cy * sp * sr - sy * cr
+    out[2] = cy * sp * cr + sy * sr
+    out[3] = sy * cp
+    out[4] = sy * sp * sr + cy * cr
+    out[5] = sy * sp * cr - cy * sr
+    out[6] = -sp
+    out[7] = cp * sr
+    out[8] = cp * cr
+
+
+@njit(cache=True)
+def body_rate_from_euler_rates(roll, pitch, droll, dpitch, dyaw, out):
+    """ZYX kinematics: ``ω_B = [φ̇ − ψ̇ sθ, θ̇ cφ + ψ̇ sφ cθ, −θ̇ sφ + ψ̇ cφ cθ]``."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    out[0] = droll - dyaw * sp
+    out[1] = dpitch * cr + dyaw * sr * cp
+    out[2] = -dpitch * sr + dyaw * cr * cp
+
+
+@njit(cache=True)
+def euler_rates_from_body_rate(roll, pitch, w, out):
+    """Inverse of :func:`body_rate_from_euler_rates` (singular at θ = ±90°)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp = max(math.cos(pitch), 1e-6)
+    tp = math.sin(pitch) / cp
+    out[0] = w[0] + (w[1] * sr + w[2] * cr) * tp
+    out[1] = w[1] * cr - w[2] * sr
+    out[2] = (w[1] * sr + w[2] * cr) / cp
+
+
+@njit(cache=True)
+def attitude_of(x, P, R, w_B):
+    """``R_WB`` (row-major, into ``R``) and body rate (into ``w_B``) of state ``x``."""
+    if P[P_MODEL] == 0.0:
+        for k in range(9):
+            R[k] = x[6 + k]
+        for k in range(3):
+            w_B[k] = x[15 + k]
+    else:
+        R_from_euler(x[6], x[7], x[8], R)
+        body_rate_from_euler_rates(x[6], x[7], x[15], x[16], x[17], w_B)
+
+
+@njit(cache=True)
+def deriv(x, Tref, P, rpos, raxes, spins, on_ground, out):
+    """``ẋ = f(x, T_ref)``; see the module docstring. Writes ``out`` (length NX)."""
+    m = P[P_MASS]
+    g = P[P_G]
+    b = P[P_B]
+    d_over_b = P[P_D] / b
+    J = P[P_J]
+    kl = P[P_KL]
+    coupling = P[P_COUPLING]
+    small = P[P_MODEL] != 0.0
+
+    R = np.empty(9)
+    if small:
+        R_from_euler(x[6], x[7], x[8], R)
+    else:
+        for k in range(9):
+            R[k] = x[6 + k]
+    w0, w1, w2 = x[15], x[16], x[17]  # ω_B (rigid body) or Euler rates (small angle, eq. 3.7)
+    vx, vy, vz = x[3], x[4], x[5]
+    # body-frame velocity V_B = Rᵀ v_W
+    vbx = R[0] * vx + R[3] * vy + R[6] * vz
+    vby = R[1] * vx + R[4] * vy + R[7] * vz
+    vbz = R[2] * vx + R[5] * vy + R[8] * vz
+
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    hx = 0.0
+    hy = 0.0
+    hz = 0.0
+    for i in range(4):
+        T = max(x[18 + i], 0.0)
+        om = math.sqrt(T / b)
+        px, py, pz = raxes[i, 0], raxes[i, 1], raxes[i, 2]
+        rx, ry, rz = rpos[i, 0], rpos[i, 1], rpos[i, 2]
+        dL = 0.0
+        if coupling != 0.0 and kl != 0.0:
+            # section 3.3, corrected: X_Ni = −V_B·p_i, ΔL_i = k_l Ω_i X_Ni (eq. 3.24 per rotor)
+            dL = kl * om * (-(vbx * px + vby * py + vbz * pz))
+        Tf = T + dL if coupling == 1.0 else T
+        Tt = T + dL  # thrust producing the lever-arm torque
+        fx += Tf * px
+        fy += Tf * py
+        fz += Tf * pz
+        # r_i × (T_i p_i) (eq. 3.14) and drag reaction −s_i Q_i p_i (eq. 3.15), Q_i = (d/b) T_i
+        tx += Tt * (ry * pz - rz * py) - spins[i] * d_over_b * T * px
+        ty += Tt * (rz * px - rx * pz) - spins[i] * d_over_b * T * py
+        tz += Tt * (rx * py - ry * px) - spins[i] * d_over_b * T * pz
+        # rotor angular momentum Σ J s_i Ω_i p_i
+        hx += J * spins[i] * om * px
+        hy += J * spins[i] * om * py
+        hz += J * spins[i] * om * pz
+    # gyroscopic torque −ω × h (eq. 3.1's B terms, eq. 3.16)
+    tx -= w1 * hz - w2 * hy
+    ty -= w2 * hx - w0 * hz
+    tz -= w0 * hy - w1 * hx
+
+    # translational dynamics (eq. 3.5 / 3.32 with the horizontal thrust components kept)
+    ax = (R[0] * fx + R[1] * fy + R[2] * fz) / m
+    ay = (R[3] * fx + R[4] * fy + R[5] * fz) / m
+    az = (R[6] * fx + R[7] * fy + R[8] * fz) / m - g
+    c1 = P[P_DRAG1]
+    c2 = P[P_DRAG2]
+    if c1 != 0.0 or c2 != 0.0:
+        sp = math.sqrt(vx * vx + vy * vy + vz * vz)
+        k = (c1 + c2 * sp) / m
+        ax -= k * vx
+        ay -= k * vy
+        az -= k * vz
+
+    Ix, Iy, Iz = P[P_IXX], P[P_IYY], P[P_IZZ]
+    # eq. 3.2/3.3 (rigid body) — or eq. 3.7 (small angle, corrected) with Euler rates
+    dw0 = (w1 * w2 * (Iy - Iz) + tx) / Ix
+    dw1 = (w0 * w2 * (Iz - Ix) + ty) / Iy
+    dw2 = (w0 * w1 * (Ix - Iy) + tz) / Iz
+
+    if on_ground:
+        for k in range(18):
+            out[k] = 0.0
+    else:
+        out[0] = vx
+        out[1] = vy
+        out[2] = vz
+        out[3] = ax
+        out[4] = ay
+        out[5] = az
+        if small:
+            out[6] = w0
+            out[7] = w1
+            out[8] = w2
+            for k in range(9, 15):
+                out[k] = 0.0
+        else:
+            # Ṙ = R ω̂ (eq. 4.11): column j of R ω̂ is R (ω × e_j)
+            for r in range(3):
+                a0, a1, a2 = R[3 * r], R[3 * r + 1], R[3 * r + 2]
+                out[6 + 3 * r] = a1 * w2 - a2 * w1
+                out[6 + 3 * r + 1] = a2 * w0 - a0 * w2
+                out[6 + 3 * r + 2] = a0 * w1 - a1 * w0
+        out[15] = dw0
+        out[16] = dw1
+        out[17] = dw2
+    tau = P[P_TAU]
+    for i in range(4):
+        out[18 + i] = (Tref[i] - x[18 + i]) / tau
+
+
+@njit(cache=True)
+def orthonormalise_inplace(x):
+    """Re-orthonormalise ``x[6:15]`` by two Newton steps of the polar decomposition,
+    ``R ← R·(3I − RᵀR)/2`` (quadratic convergence; RK4 drift per step is ~1e-15)."""
+    R = np.empty((3, 3))
+    S = np.empty((3, 3))
+    for _ in range(2):
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = x[6 + 3 * i + j]
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += R[k, i] * R[k, j]
+                S[i, j] = (3.0 if i == j else 0.0) - acc
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += R[i, k] * S[k, j]
+                x[6 + 3 * i + j] = 0.5 * acc
+
+
+@njit(cache=True)
+def rk4_step(x, Tref, P, rpos, raxes, spins, on_ground, dt, k1, k2, k3, k4, tmp):
+    """Classic fixed-step RK4 with the command held over the step."""
+    deriv(x, Tref, P, rpos, raxes, spins, on_ground, k1)
+    for k in range(NX):
+        tmp[k] = x[k] + 0.5 * dt * k1[k]
+    deriv(tmp, Tref, P, rpos, raxes, spins, on_ground, k2)
+    for k in range(NX):
+        tmp[k] = x[k] + 0.5 * dt * k2[k]
+    deriv(tmp, Tref, P, rpos, raxes, spins, on_ground, k3)
+    for k in range(NX):
+        tmp[k] = x[k] + dt * k3[k]
+    deriv(tmp, Tref, P, rpos, raxes, spins, on_ground, k4)
+    for k in range(NX):
+        x[k] += dt / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
+    if P[P_MODEL] == 0.0:
+        orthonormalise_inplace(x)
+
+
+@njit(cache=True)
+def setpoint_at(table, t, P, out):
+    """Linear interpolation of the setpoint table at time t (mode column: zero-order hold)."""
+    dt = P[P_SP_DT]
+    n = table.shape[0]
+    f = t / dt
+    i = int(math.floor(f))
+    if i < 0:
+        i = 0
+        f = 0.0
+    if i >= n - 1:
+        for c in range(NSP):
+            out[c] = table[n - 1, c]
+        return
+    a = f - i
+    for c in range(NSP):
+        out[c] = (1.0 - a) * table[i, c] + a * table[i + 1, c]
+    out[SP_MODE] = table[i, SP_MODE]
+
+
+@njit(cache=True)
+def attitude_torque(P, e, rates, ang_acc, omega_r):
+    """Torques ``[u2, u3, u4]`` [N·m] of the chosen attitude law.
+
+    ``e`` = angle errors ``[φ − φ_ref, θ − θ_ref, wrap(ψ − ψ_ref)]``; ``rates`` = ``[φ̇, θ̇, ψ̇ − ψ̇_ref]``
+    (ζ2, ζ4, ζ6 of eq. 5.9); ``omega_r`` = ``Σ s_i Ω_i``.
+
+    * PD (eq. 5.20): ``u = −Kp·e − Kd·ζ̇``.
+    * Feedback linearisation (eq. 5.16): cancel ``ζ4ζ6(Iy − Iz) − Jζ4Ω_r`` etc., then
+      ``−G·(kp·e + kd·ζ̇)`` with ``G = I`` (``gain_units = acceleration``, as eq. 5.16 is written) or
+      ``G = 1`` (``torque``, the printed N·m/rad units of section 6.2).
+    * Lyapunov (eq. 5.13, corrected: no ``u3`` on its own right side, ``Iz`` on ``(k5/k6)ζ5``):
+      ``u2 = −((k1/k2)·Ix·e1 + ζ4ζ6(Iy − Iz) − Jζ4Ω_r) − kd·ζ2`` and likewise (thesis: kd = 1).
+    * Angular-acceleration feedback (eq. 5.4): ``u = −Kp·e − Kd·ζ̇ − Kdd·ζ̈``.
+    """
+    Ix, Iy, Iz, J = P[P_IXX], P[P_IYY], P[P_IZZ], P[P_J]
+    kp, kd = P[P_KP], P[P_KD]
+    ykp, ykd = P[P_YKP], P[P_YKD]
+    law = P[P_LAW]
+    z2, z4, z6 = rates[0], rates[1], rates[2]
+    u = np.empty(3)
+    if law == 1.0:
+        gx, gy, gz = (Ix, Iy, Iz) if P[P_GAIN_UNITS] == 1.0 else (1.0, 1.0, 1.0)
+        u[0] = -z4 * z6 * (Iy - Iz) + J * z4 * omega_r - gx * (kp * e[0] + kd * z2)
+        u[1] = -z2 * z6 * (Iz - Ix) - J * z2 * omega_r - gy * (kp * e[1] + kd * z4)
+        u[2] = -z2 * z4 * (Ix - Iy) - gz * (ykp * e[2] + ykd * z6)
+    elif law == 2.0:
+        r = P[P_LYAP_R]
+        lkd = P[P_LYAP_KD]
+        u[0] = -(r * Ix * e[0] + z4 * z6 * (Iy - Iz) - J * z4 * omega_r) - lkd * z2
+        u[1] = -(r * Iy * e[1] + z2 * z6 * (Iz - Ix) + J * z2 * omega_r) - lkd * z4
+        u[2] = -(r * Iz * e[2] + z2 * z4 * (Ix - Iy)) - lkd * z6
+    else:
+        u[0] = -kp * e[0] - kd * z2
+        u[1] = -kp * e[1] - kd * z4
+        u[2] = -ykp * e[2] - ykd * z6
+        if law == 3.0:
+            kdd = P[P_KDD]
+            u[0] -= kdd * ang_acc[0]
+            u[1] -= kdd * ang_acc[1]
+            u[2] -= kdd * ang_acc[2]
+    return u
+
+
+@njit(cache=True)
+def control(x, sp, P, Ainv, spins, att_euler, att_rates, ang_acc, Tref):
+    """Thrust commands ``T_ref`` for one control period.
+
+    Attitude (``att_euler``, ``att_rates`` = Euler rates) comes from truth or the on-board estimate;
+    position and altitude always from truth (as from motion capture). Modes: 0 motors off, 1 open
+    loop (each rotor at ``frac`` of hover thrust), 2 attitude references from the table with the
+    altitude loop, 3 position loop (eq. 5.26, corrected: ``θ_ref = −(KpX·X + KdX·Ẋ)``,
+    ``φ_ref = +(KpY·Y + KdY·Ẏ)``, errors taken in the heading frame, plus the feedforward tilt of the
+    reference acceleration) feeding the attitude law. Altitude loop (not in the thesis):
+    ``u1 = m·(g + a_z,ff − kp_z·(z − z_ref) − kd_z·(ż − ż_ref)) / (cos φ cos θ)``, ``cos φ cos θ ≥ 0.5``.
+    """
+    mode = sp[SP_MODE]
+    if mode == 0.0:
+        for i in range(4):
+            Tref[i] = 0.0
+        return
+    if mode == 1.0:
+        for i in range(4):
+            Tref[i] = sp[SP_FRAC] * P[P_T_HOVER]
+        return
+    m, g = P[P_MASS], P[P_G]
+    roll, pitch, yaw = att_euler[0], att_euler[1], att_euler[2]
+    ex = x[0] - sp[SP_POS]
+    ey = x[1] - sp[SP_POS + 1]
+    ez = x[2] - sp[SP_POS + 2]
+    evx = x[3] - sp[SP_VEL]
+    evy = x[4] - sp[SP_VEL + 1]
+    evz = x[5] - sp[SP_VEL + 2]
+    if mode == 3.0:
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        # world errors into the heading frame (Rz(−ψ)); at ψ = 0 this is eq. 5.26 exactly
+        exh = cy * ex + sy * ey
+        eyh = -sy * ex + cy * ey
+        evxh = cy * evx + sy * evy
+        evyh = -sy * evx + cy * evy
+        axh = cy * sp[SP_ACC] + sy * sp[SP_ACC + 1]
+        ayh = -sy * sp[SP_ACC] + cy * sp[SP_ACC + 1]
+        gz_ = g + sp[SP_ACC + 2]
+        pitch_ff = math.atan2(axh, gz_)
+        roll_ff = math.atan2(-ayh * math.cos(pitch_ff), gz_)
+        kp, kd = P[P_POS_KP], P[P_POS_KD]
+        pitch_ref = -(kp * exh + kd * evxh) + pitch_ff
+        roll_ref = (kp * eyh + kd * evyh) + roll_ff
+        tmax = P[P_TILT_MAX]
+        pitch_ref = min(max(pitch_ref, -tmax), tmax)
+        roll_ref = min(max(roll_ref, -tmax), tmax)
+    else:
+        pitch_ref = sp[SP_PITCH]
+        roll_ref = sp[SP_ROLL]
+    e = np.empty(3)
+    e[0] = roll - roll_ref
+    e[1] = pitch - pitch_ref
+    e[2] = wrap(yaw - sp[SP_YAW])
+    rates = np.empty(3)
+    rates[0] = att_rates[0]
+    rates[1] = att_rates[1]
+    rates[2] = att_rates[2] - sp[SP_YAW_RATE]
+    omega_r = 0.0
+    b = P[P_B]
+    for i in range(4):
+        omega_r += spins[i] * math.sqrt(max(x[18 + i], 0.0) / b)
+    u = attitude_torque(P, e, rates, ang_acc, omega_r)
+    tilt = max(math.cos(roll) * math.cos(pitch), 0.5)
+    u1 = m * (g + sp[SP_ACC + 2] - P[P_ALT_KP] * ez - P[P_ALT_KD] * evz) / tilt
+    u1 = max(u1, 0.0)
+    tmax_r = P[P_TMAX]
+    for i in range(4):
+        T = Ainv[i, 0] * u1 + Ainv[i, 1] * u[0] + Ainv[i, 2] * u[1] + Ainv[i, 3] * u[2]
+        Tref[i] = min(max(T, 0.0), tmax_r)
+
+
+@njit(cache=True)
+def run_chunk(
+    x,
+    work,
+    k0,
+    k1,
+    P,
+    rpos,
+    raxes,
+    spins,
+    Ainv,
+    table,
+    gyro_noise,
+    accel_noise,
+    bias_steps,
+    out_pos,
+    out_vel,
+    out_R,
+    out_w,
+    out_acc,
+    out_rotor,
+    out_cmd,
+    out_est,
+):
+    """Run IMU samples ``k0 .. k1-1``: sample truth, control, integrate ``n_sub`` RK4 steps each.
+
+    Truth at sample k is the state at ``t_k = k·dt_imu`` (before the step); the kinematic
+    acceleration ``a_W`` is ``f(x)`` there (zero on the ground). With ``feedback = estimate`` an
+    in-loop IMU (``gyro = ω + b + n``, ``acc = Rᵀ(a − g) + n + vibration``, noise pre-drawn by the
+    caller from the scenario's Generator) feeds the complementary filter of section 4.2 in the
+    ERRATA form (third row predicted with the gyro, fused with acc/g by α, renormalised; yaw
+    integrated from the gyro alone; angular acceleration by a low-passed gyro difference).
+    """
+    dt_imu = P[P_DT_IMU]
+    nsub = int(P[P_NSUB])
+    h = dt_imu / nsub
+    g = P[P_G]
+    k1v = np.empty(NX)
+    k2v = np.empty(NX)
+    k3v = np.empty(NX)
+    k4v = np.empty(NX)
+    tmp = np.empty(NX)
+    dx = np.empty(NX)
+    sp = np.empty(NSP)
+    R = np.empty(9)
+    wB = np.empty(3)
+    eul = np.empty(3)
+    rates = np.empty(3)
+    acc_ang = np.empty(3)
+    gyro = np.empty(3)
+    Tref = np.empty(4)
+    for i in range(4):
+        Tref[i] = work[W_TREF + i]
+    ground_enabled = P[P_GROUND] != 0.0
+    estimate = P[P_FEEDBACK] != 0.0
+    for k in range(k0, k1):
+        t = k * dt_imu
+        on_ground = work[W_ON_GROUND] != 0.0
+        deriv(x, Tref, P, rpos, raxes, spins, on_ground, dx)
+        attitude_of(x, P, R, wB)
+        for c in range(3):
+            out_pos[k, c] = x[c]
+            out_vel[k, c] = x[3 + c]
+            out_w[k, c] = wB[c]
+            out_acc[k, c] = dx[3 + c]
+        for c in range(9):
+            out_R[k, c] = R[c]
+        b = P[P_B]
+        for i in range(4):
+            out_rotor[k, i] = math.sqrt(max(x[18 + i], 0.0) / b)
+
+        # --- what the attitude controller sees ---------------------------------------------------
+        if not estimate:
+            eul[1] = math.asin(min(max(-R[6], -1.0), 1.0))
+            eul[0] = math.atan2(R[7], R[8])
+            eul[2] = math.atan2(R[3], R[0])
+            if P[P_MODEL] == 0.0:
+                euler_rates_from_body_rate(eul[0], eul[1], wB, rates)
+            else:
+                eul[0], eul[1], eul[2] = x[6], x[7], x[8]
+                rates[0], rates[1], rates[2] = x[15], x[16], x[17]
+            for c in range(3):
+                acc_ang[c] = dx[15 + c]
+        else:
+            # in-loop IMU
+            for c in range(3):
+                work[W_BIAS + c] += bias_steps[k, c]
+                gyro[c] = wB[c] + work[W_BIAS + c] + gyro_noise[k, c]
+            fx_ = dx[3]
+            fy_ = dx[4]
+            fz_ = dx[5] + g
+            acc_b = np.empty(3)
+            acc_b[0] = R[0] * fx_ + R[3] * fy_ + R[6] * fz_
+            acc_b[1] = R[1] * fx_ + R[4] * fy_ + R[7] * fz_
+            acc_b[2] = R[2] * fx_ + R[5] * fy_ + R[8] * fz_
+            for i in range(4):
+                om = out_rotor[k, i]
+                work[W_PHASE + i] += om * dt_imu
+                s = P[P_VIB] * (om / P[P_OMEGA_H]) ** 2
+                ph = work[W_PHASE + i]
+                acc_b[0] += s * math.sin(ph + 0.3 * i)
+                acc_b[1] += s * math.sin(ph + 1.1 + 0.7 * i)
+                acc_b[2] += s * math.sin(ph + 2.3 + 0.2 * i)
+            for c in range(3):
+                acc_b[c] += accel_noise[k, c]
+            r3 = work[W_R3 : W_R3 + 3]
+            if work[W_CF_INIT] == 0.0:
+                nrm = math.sqrt(acc_b[0] ** 2 + acc_b[1] ** 2 + acc_b[2] ** 2)
+                for c in range(3):
+                    r3[c] = acc_b[c] / nrm
+                work[W_YAW] = math.atan2(R[3], R[0])
+                for c in range(3):
+                    work[W_PREV_GYRO + c] = gyro[c]
+                work[W_CF_INIT] = 1.0
+            wx, wy, wz = gyro[0], gyro[1], gyro[2]
+            # ERRATA section 4.2 prediction (each row ρ obeys ρ̇ = ρ × ω), then fusion with acc/g
+            p31 = r3[0] + (r3[1] * wz - r3[2] * wy) * dt_imu
+            p32 = r3[1] + (-r3[0] * wz + r3[2] * wx) * dt_imu
+            p33 = r3[2] + (r3[0] * wy - r3[1] * wx) * dt_imu
+            al = P[P_CF_ALPHA]
+            r3[0] = al * p31 + (1.0 - al) * acc_b[0] / g
+            r3[1] = al * p32 + (1.0 - al) * acc_b[1] / g
+            r3[2] = al * p33 + (1.0 - al) * acc_b[2] / g
+            nrm = math.sqrt(r3[0] ** 2 + r3[1] ** 2 + r3[2] ** 2)
+            for c in range(3):
+                r3[c] /= nrm
+            eul[1] = math.asin(min(max(-r3[0], -1.0), 1.0))
+            eul[0] = math.atan2(r3[1], r3[2])
+            euler_rates_from_body_rate(eul[0], eul[1], gyro, rates)
+            work[W_YAW] = wrap(work[W_YAW] + rates[2] * dt_imu)
+            eul[2] = work[W_YAW]
+            for c in range(3):
+                raw = (gyro[c] - work[W_PREV_GYRO + c]) / dt_imu
+                work[W_ANG_ACC + c] = 0.9 * work[W_ANG_ACC + c] + 0.1 * raw
+                work[W_PREV_GYRO + c] = gyro[c]
+                acc_ang[c] = work[W_ANG_ACC + c]
+        for c in range(3):
+            out_est[k, c] = eul[c]
+
+        setpoint_at(table, t, P, sp)
+        control(x, sp, P, Ainv, spins, eul, rates, acc_ang, Tref)
+        for i in range(4):
+            out_cmd[k, i] = Tref[i]
+
+        # --- integrate ---------------------------------------------------------------------------
+        for _ in range(nsub):
+            rk4_step(x, Tref, P, rpos, raxes, spins, on_ground, h, k1v, k2v, k3v, k4v, tmp)
+            if ground_enabled:
+                attitude_of(x, P, R, wB)
+                lift = 0.0
+                for i in range(4):
+                    T = max(x[18 + i], 0.0)
+                    lift += T * (R[6] * raxes[i, 0] + R[7] * raxes[i, 1] + R[8] * raxes[i, 2])
+                if on_ground:
+                    if lift > P[P_MASS] * g:
+                        on_ground = False
+                elif x[2] <= 0.0 and lift <= P[P_MASS] * g:
+                    # touchdown: rest level, motionless, keep heading
+                    on_ground = True
+                    yaw = math.atan2(R[3], R[0])
+                    x[2] = 0.0
+                    for c in range(3, 6):
+                        x[c] = 0.0
+                    for c in range(15, 18):
+                        x[c] = 0.0
+                    if P[P_MODEL] == 0.0:
+                        R_from_euler(0.0, 0.0, yaw, R)
+                        for c in range(9):
+                            x[6 + c] = R[c]
+                    else:
+                        x[6] = 0.0
+                        x[7] = 0.0
+                        x[8] = yaw
+                if x[2] < 0.0:
+                    x[2] = 0.0
+                    if x[5] < 0.0:
+                        x[5] = 0.0
+        work[W_ON_GROUND] = 1.0 if on_ground else 0.0
+    for i in range(4):
+        work[W_TREF + i] = Tref[i]
