@@ -58,6 +58,10 @@ def _register() -> None:
 
     app.command("info", help=cmd_info.__doc__, epilog=EXIT_CODES_HELP)(cmd_info.info)
     app.command("convert", help=cmd_convert.__doc__, epilog=EXIT_CODES_HELP)(cmd_convert.convert)
+    from qtrhlog.cli import cmd_analyse, cmd_report
+
+    app.command("analyse", help=cmd_analyse.__doc__, epilog=EXIT_CODES_HELP)(cmd_analyse.analyse)
+    app.command("report", help=cmd_report.__doc__, epilog=EXIT_CODES_HELP)(cmd_report.report)
 
 
 _register()

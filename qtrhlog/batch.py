@@ -1,0 +1,163 @@
+"""``qtrhlog report``: analyse many logs through an executor, one report each, plus an index page.
+
+Inputs are files, folders (searched recursively for ``.mcap``, ``.ulg``, ``.csv``) and globs,
+expanded in sorted order. Each log gets a report folder named after its stem (the parent folder's
+name is prefixed when two stems collide). Work runs through an executor:
+
+* a local :class:`concurrent.futures.ProcessPoolExecutor` with ``workers`` processes (default;
+  ``workers=1`` runs in-process, serially);
+* Dask distributed when ``dask_address`` is given (``pip install 'qtrhlog[dist]'``): each log is
+  one task; workers must see the input and output paths (a shared filesystem).
+
+The output folder is assembled in a temporary sibling and renamed into place
+(:func:`qtrhlog.io.atomic.atomic_dir`). Results are gathered in input order, so the index page and
+every ``metrics.json`` are the same whatever the executor.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from qtrhlog.errors import LogNotFoundError, UsageError
+from qtrhlog.records import AnalysisConfig
+
+LOG_SUFFIXES = (".mcap", ".ulg", ".csv")
+
+
+@dataclass(frozen=True)
+class BatchItem:
+    """One log of a batch: the path as given/expanded and the report folder name."""
+
+    path: str
+    name: str
+
+
+def expand_inputs(inputs: Sequence[str]) -> list[BatchItem]:
+    """Files, folders (recursive) and globs -> sorted, de-duplicated logs with unique report names."""
+    paths: list[str] = []
+    for raw in inputs:
+        p = Path(raw)
+        if p.is_dir():
+            found = sorted(
+                q.as_posix() for q in p.rglob("*") if q.is_file() and q.suffix.lower() in LOG_SUFFIXES
+            )
+            if not found:
+                raise LogNotFoundError("folder contains no .mcap, .ulg or .csv logs", path=raw)
+            paths += found
+        elif p.is_file():
+            paths.append(p.as_posix())
+        else:
+            matches = sorted(m for m in glob.glob(raw, recursive=True) if Path(m).is_file())
+            if not matches:
+                raise LogNotFoundError("no such file, folder or matching glob", path=raw)
+            paths += [Path(m).as_posix() for m in matches]
+    seen: set[str] = set()
+    unique = [p for p in paths if not (p in seen or seen.add(p))]
+    stems: dict[str, int] = {}
+    for p in unique:
+        stems[Path(p).stem] = stems.get(Path(p).stem, 0) + 1
+    items = []
+    for p in unique:
+        stem = Path(p).stem
+        name = stem if stems[stem] == 1 else f"{Path(p).parent.name}-{stem}"
+        items.append(BatchItem(path=p, name=name))
+    if len({i.name for i in items}) != len(items):
+        raise UsageError("two inputs would get the same report name; rename one of them")
+    return items
+
+
+def analyse_to_folder(
+    path: str, out_dir: str, config: AnalysisConfig, command_line: Sequence[str], figures: bool
+) -> dict[str, Any]:
+    """Analyse one log and write its report folder; returns its metrics dict (the executor task)."""
+    from qtrhlog.pipeline import analyse_path, write_report
+
+    analysis = analyse_path(path, config, command_line=command_line)
+    write_report(analysis, out_dir, figures=figures)
+    return json.loads(analysis.result.to_json_bytes())
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    out_dir: Path
+    items: tuple[BatchItem, ...]
+    metrics: dict[str, dict[str, Any]]
+
+
+def run_batch(
+    inputs: Sequence[str],
+    out_dir: str | Path,
+    config: AnalysisConfig,
+    *,
+    workers: int = 1,
+    dask_address: str | None = None,
+    command_line: Sequence[str] = (),
+    figures: bool = True,
+    on_done: Callable[[BatchItem], None] | None = None,
+) -> BatchResult:
+    """Analyse every input into ``out_dir/<name>/`` and write ``out_dir/index.html`` and ``summary.md``."""
+    from qtrhlog.io.atomic import atomic_dir
+    from qtrhlog.report.index_page import render_index_html, render_index_md
+
+    items = expand_inputs(inputs)
+    if workers < 1:
+        raise UsageError("--workers must be at least 1")
+    out_dir = Path(out_dir)
+    metrics: dict[str, dict[str, Any]] = {}
+    with atomic_dir(out_dir) as tmp:
+        args = [(i.path, str(tmp / i.name), config, list(command_line), figures) for i in items]
+        if dask_address:
+            results = _run_dask(dask_address, args, items, on_done)
+        elif workers == 1 or len(items) == 1:
+            results = []
+            for item, a in zip(items, args, strict=True):
+                results.append(analyse_to_folder(*a))
+                if on_done:
+                    on_done(item)
+        else:
+            results = _run_pool(workers, args, items, on_done)
+        for item, m in zip(items, results, strict=True):
+            metrics[item.name] = m
+        (tmp / "index.html").write_text(render_index_html(metrics), encoding="utf-8")
+        (tmp / "summary.md").write_text(render_index_md(metrics), encoding="utf-8")
+    return BatchResult(out_dir=out_dir, items=tuple(items), metrics=metrics)
+
+
+def _run_pool(workers: int, args: list[tuple[Any, ...]], items: list[BatchItem], on_done: Any) -> list[Any]:
+    import multiprocessing
+
+    # forkserver/spawn: no inherited locks or thread pools from the parent (numba, BLAS).
+    ctx = multiprocessing.get_context("forkserver" if os.name == "posix" else "spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=ctx) as pool:
+        futures = [pool.submit(analyse_to_folder, *a) for a in args]
+        results = []
+        for item, f in zip(items, futures, strict=True):
+            results.append(f.result())
+            if on_done:
+                on_done(item)
+    return results
+
+
+def _run_dask(address: str, args: list[tuple[Any, ...]], items: list[BatchItem], on_done: Any) -> list[Any]:
+    try:
+        from distributed import Client
+    except ImportError as exc:
+        raise UsageError("--dask needs the optional extra: pip install 'qtrhlog[dist]'") from exc
+    with Client(address, set_as_default=False) as client:
+        futures = [
+            client.submit(analyse_to_folder, *a, key=f"qtrhlog-analyse-{i}-{item.name}", pure=False)
+            for i, (a, item) in enumerate(zip(args, items, strict=True))
+        ]
+        results = []
+        for item, f in zip(items, futures, strict=True):
+            results.append(f.result())
+            if on_done:
+                on_done(item)
+    return results

@@ -1,0 +1,156 @@
+"""Analyse one flight log end to end and write a report folder.
+
+Runs read -> info -> calibrate -> every chosen estimator -> evaluate against the reference (and
+simulation truth) -> vibration -> absorber suggestion, then writes DIR (default reports/<log
+stem>/) atomically: index.html (self-contained: open it offline, on a laptop or a phone),
+one PNG per figure, metrics.json (every number, stable keys: docs/metrics.md) and summary.md (for
+a CI job summary). Sections the log cannot support are listed as skipped, with the reason.
+
+--calibration auto estimates the IMU calibration from the static samples before take-off; none
+skips it; a path reads a calibration JSON (qtrhlog calibrate's output).
+--write-estimates OUT.mcap writes the input's streams plus /estimate/<name> channels, to view the
+estimates beside the raw data in Foxglove or PlotJuggler. --json prints metrics.json on stdout.
+
+Example: qtrhlog analyse datasets/hover.mcap -o reports/hover
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from qtrhlog.cli.common import (
+    AccelUnits,
+    GyroUnits,
+    ImuTopic,
+    LogArg,
+    MagTopic,
+    ReferenceTopic,
+    print_warnings,
+)
+
+OutDir = Annotated[
+    Path | None,
+    typer.Option("-o", "--out", help="Report folder (default: reports/<log stem>/).", show_default=False),
+]
+Estimators = Annotated[
+    str | None,
+    typer.Option("--estimators", help="Comma-separated estimator names (default: every available one)."),
+]
+Alpha = Annotated[
+    float | None,
+    typer.Option("--alpha", help="Complementary-filter alpha in (0, 1) (default: the filter's)."),
+]
+CalibrationOpt = Annotated[
+    str, typer.Option("--calibration", help="auto (estimate from the log), none, or a calibration JSON file.")
+]
+WriteEstimates = Annotated[
+    Path | None,
+    typer.Option("--write-estimates", help="Also write the log plus /estimate/<name> channels to this MCAP."),
+]
+NoFigures = Annotated[
+    bool, typer.Option("--no-figures", help="Skip figure rendering (metrics and HTML only).")
+]
+JsonOut = Annotated[bool, typer.Option("--json", help="Print metrics.json on stdout.")]
+
+
+def parse_config(estimators: str | None, alpha: float | None, calibration: str, figures: bool):  # noqa: ANN201
+    """The :class:`~qtrhlog.records.AnalysisConfig` of the shared analyse/report options."""
+    from qtrhlog.errors import UsageError
+    from qtrhlog.records import AnalysisConfig, CalibrationMode
+
+    names = tuple(n.strip() for n in estimators.split(",") if n.strip()) if estimators else ()
+    if alpha is not None and not 0.0 < alpha < 1.0:
+        raise UsageError(f"--alpha must be in (0, 1), got {alpha}")
+    if calibration in ("auto", "none"):
+        mode, file = CalibrationMode(calibration), None
+    else:
+        mode, file = CalibrationMode.FILE, calibration
+    return AnalysisConfig(
+        estimators=names, alpha=alpha, calibration=mode, calibration_file=file, figures=figures
+    )
+
+
+def analyse(
+    log: LogArg,
+    out: OutDir = None,
+    estimators: Estimators = None,
+    alpha: Alpha = None,
+    calibration: CalibrationOpt = "auto",
+    write_estimates: WriteEstimates = None,
+    no_figures: NoFigures = False,
+    json: JsonOut = False,
+    imu_topic: ImuTopic = None,
+    mag_topic: MagTopic = None,
+    reference_topic: ReferenceTopic = None,
+    gyro_units: GyroUnits = None,
+    accel_units: AccelUnits = None,
+) -> None:
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from qtrhlog.pipeline import analyse_path, default_report_dir, write_report
+
+    config = parse_config(estimators, alpha, calibration, not no_figures)
+    out_dir = out if out is not None else default_report_dir(log)
+    read_options = dict(
+        imu_topic=imu_topic,
+        mag_topic=mag_topic,
+        reference_topic=reference_topic,
+        gyro_units=gyro_units,
+        accel_units=accel_units,
+    )
+    console = Console(stderr=True)
+    with Progress(
+        TextColumn("[bold]{task.description:<24}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+        disable=not console.is_terminal,
+    ) as bar:
+        task = bar.add_task("analyse", total=None)
+
+        def progress(step: str, done: int, total: int) -> None:
+            bar.update(task, description=step, completed=done, total=total)
+
+        analysis = analyse_path(
+            log, config, progress=progress, command_line=["qtrhlog", *sys.argv[1:]], read_options=read_options
+        )
+        bar.update(task, description="write report")
+        write_report(analysis, out_dir, figures=config.figures)
+        if write_estimates is not None:
+            bar.update(task, description="write estimates")
+            from qtrhlog.io.mcap_writer import write_mcap
+
+            estimates = {name: e.attitude for name, e in analysis.products.estimates.items()}
+            write_mcap(analysis.products.log, write_estimates, estimates=estimates)
+    print_warnings(analysis.result.warnings)
+    if json:
+        sys.stdout.buffer.write(analysis.result.to_json_bytes())
+        sys.stdout.flush()
+        return
+    _print_summary(console, analysis, out_dir, write_estimates)
+
+
+def _print_summary(console, analysis, out_dir: Path, write_estimates: Path | None) -> None:  # noqa: ANN001
+    from qtrhlog.report.numbers import fmt
+
+    m = analysis.result.to_dict()
+    best = m["best_estimator"]
+    done = sum(1 for s in m["sections"] if s["state"] == "done")
+    line = f"report: {out_dir.as_posix()}/index.html ({done}/{len(m['sections'])} sections)"
+    if best["name"]:
+        line += (
+            f"; best estimator {best['name']}: tilt RMS {fmt(best['tilt_rms_deg'])} deg vs {best['against']}"
+        )
+    vibe = (m.get("vibration") or {}).get("vibe") or {}
+    if vibe.get("verdict"):
+        line += f"; vibration {vibe['verdict']}"
+    typer.echo(line)
+    if write_estimates is not None:
+        typer.echo(f"estimates: {write_estimates.as_posix()}")

@@ -1,0 +1,111 @@
+"""Analyse many logs (files, folders, globs) for CI: one report per log plus an index page.
+
+Writes DIR/<log name>/ (the same folder as qtrhlog analyse) for every log, DIR/index.html comparing
+them (key metrics per log and estimator) and DIR/summary.md (for a CI job summary).
+
+--check THRESHOLDS.toml: [[threshold]] rules with metric (fnmatch over dotted metrics.json keys),
+max / min / equals, optional logs (fnmatch over report names) and required (default true: a rule
+that matches nothing fails). Exit 1 with the list of failures.
+--golden DIR: compare each metrics.json with DIR/<log name>/metrics.json within the tolerances of
+DIR/tolerances.toml (default: rel 1e-6, provenance ignored); exit 1 on any difference.
+--update-golden writes the new metrics.json files into the --golden folder instead.
+Work runs in a local process pool (--workers N) or on a Dask cluster (--dask ADDRESS, needs
+pip install 'qtrhlog[dist]'; workers must see the same paths). Same inputs give byte-identical
+metrics.json whatever the executor.
+
+Example: qtrhlog report datasets/ -o out/ --check reports/thresholds.toml --golden reports/golden
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from qtrhlog.cli.cmd_analyse import Alpha, CalibrationOpt, Estimators, NoFigures, parse_config
+
+Inputs = Annotated[list[str], typer.Argument(help="Log files, folders (searched recursively) or globs.")]
+OutDir = Annotated[Path, typer.Option("-o", "--out", help="Output folder (replaced atomically).")]
+Check = Annotated[Path | None, typer.Option("--check", help="Thresholds TOML; exit 1 when a rule fails.")]
+Golden = Annotated[
+    Path | None,
+    typer.Option("--golden", help="Folder of golden metrics (<name>/metrics.json); exit 1 on differences."),
+]
+UpdateGolden = Annotated[
+    bool,
+    typer.Option(
+        "--update-golden", help="Write the new metrics into the --golden folder instead of comparing."
+    ),
+]
+Workers = Annotated[int, typer.Option("--workers", help="Local worker processes (1 = serial, in-process).")]
+Dask = Annotated[
+    str | None,
+    typer.Option("--dask", help="Dask scheduler address (tcp://host:port) to run the analyses on."),
+]
+
+
+def report(
+    inputs: Inputs,
+    out: OutDir,
+    check: Check = None,
+    golden: Golden = None,
+    update_golden: UpdateGolden = False,
+    workers: Workers = 1,
+    dask: Dask = None,
+    estimators: Estimators = None,
+    alpha: Alpha = None,
+    calibration: CalibrationOpt = "auto",
+    no_figures: NoFigures = False,
+) -> None:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from qtrhlog.batch import expand_inputs, run_batch
+    from qtrhlog.errors import CheckFailedError, UsageError
+    from qtrhlog.report import check as checks
+
+    config = parse_config(estimators, alpha, calibration, not no_figures)
+    rules = checks.load_thresholds(check) if check is not None else None
+    if update_golden and golden is None:
+        raise UsageError("--update-golden needs --golden DIR")
+    n = len(expand_inputs(inputs))
+    console = Console(stderr=True)
+    with Progress(
+        TextColumn("[bold]analyse"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+        disable=not console.is_terminal,
+    ) as bar:
+        task = bar.add_task("logs", total=n)
+        result = run_batch(
+            inputs,
+            out,
+            config,
+            workers=workers,
+            dask_address=dask,
+            command_line=["qtrhlog", *sys.argv[1:]],
+            figures=config.figures,
+            on_done=lambda _item: bar.advance(task),
+        )
+    typer.echo(f"reports: {out.as_posix()}/index.html ({len(result.items)} logs)")
+    failures: list[str] = []
+    if rules is not None:
+        bad = checks.check_thresholds(result.metrics, rules)
+        typer.echo(f"check: {len(rules)} rule(s), {len(bad)} failure(s)")
+        failures += [f"check: {b}" for b in bad]
+    if golden is not None and update_golden:
+        written = checks.write_golden(result.out_dir, result.metrics, golden)
+        typer.echo(f"golden: wrote {written} metrics.json file(s) to {golden.as_posix()}")
+    elif golden is not None:
+        diffs = checks.compare_with_golden(result.metrics, golden)
+        typer.echo(f"golden: {len(diffs)} difference(s) against {golden.as_posix()}")
+        failures += [f"golden: {d}" for d in diffs]
+    if failures:
+        for f in failures:
+            typer.echo(f"  FAIL {f}", err=True)
+        raise CheckFailedError(f"{len(failures)} check(s) failed (listed above)")

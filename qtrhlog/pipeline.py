@@ -1,0 +1,720 @@
+"""The composition module: the one library place that wires the stages together for ``analyse``.
+
+::
+
+    read -> info stats -> calibrate -> every chosen estimator -> evaluate (reference, truth)
+         -> vibration -> absorber suggestion -> chapter-7 derived series -> AnalysisResult -> report
+
+:func:`analyse_log` runs the stages on a :class:`~qtrhlog.records.FlightLog` and returns an
+:class:`Analysis`: the serialisable :class:`~qtrhlog.records.AnalysisResult` (``metrics.json``)
+and the in-memory :class:`~qtrhlog.records.AnalysisProducts` the figures are drawn from.
+:func:`analyse_path` reads the file first; :func:`write_report` renders the report folder.
+
+Choices written down here:
+
+* **Deterministic.** No clocks, no global RNG, no absolute paths in the result; the input path is
+  recorded as given. Seeds come from the log's metadata (the simulator writes them).
+* **Memory.** Streams are read-only arrays shared by every stage; the only whole-log copy is the
+  calibrated IMU stream (the calibration's output). Estimators return their own (n, 3) outputs.
+* **Honest sections.** A step whose input the log lacks (no reference, no motors, no truth) is
+  listed as skipped with the reason; a stage that raises a :class:`~qtrhlog.errors.QtrhlogError`
+  is skipped with the error's message and a warning, so one bad estimator does not lose the
+  report. Anything else is a bug and propagates.
+* **Derived series.** Two small series of chapter 7 are not any stage's output, so they are
+  computed here from the calibrated IMU: the low-passed accelerometer of fig. 7.9 (the complementary
+  filter's ``H_lpf = (1 - alpha) / (1 - alpha z^-1)``, eq. 4.13, alpha = 0.98 as in section 7.2), and
+  the accelerometer-only tilt of fig. 7.10 from it (eqs. 4.2-4.3: ``theta = asin(-acc_x/g)``,
+  ``phi = atan2(acc_y, acc_z)``; eq. 4.21 corrected per ERRATA to the same ``asin(-acc/g)`` form).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import math
+import shlex
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qtrhlog.conventions import G_M_S2, NS_PER_S
+from qtrhlog.errors import QtrhlogError, UsageError
+from qtrhlog.records import (
+    AnalysisConfig,
+    AnalysisProducts,
+    AnalysisResult,
+    AttitudeEstimate,
+    CalibrationMode,
+    FlightLog,
+    SectionState,
+    SectionStatus,
+)
+
+#: ``progress(step_description, steps_done, steps_total)``; called before each step and at the end.
+ProgressCallback = Callable[[str, int, int], None]
+
+#: The low-pass alpha of fig. 7.9 (section 7.2: "a relatively high frequency LPF with alpha = 0.98").
+FIG79_LPF_ALPHA = 0.98
+
+#: Libraries whose versions go into the provenance.
+PROVENANCE_LIBRARIES = ("numpy", "scipy", "pandas", "numba", "filterpy", "mcap", "matplotlib", "pyulog")
+
+
+@dataclass(frozen=True, eq=False)
+class Analysis:
+    """What :func:`analyse_log` returns: the serialisable result and the products figures use."""
+
+    result: AnalysisResult
+    products: AnalysisProducts
+
+
+def _noop(_step: str, _done: int, _total: int) -> None:
+    return None
+
+
+# -- public entry points ---------------------------------------------------------------------------
+
+
+def analyse_path(
+    path: str | Path,
+    config: AnalysisConfig | None = None,
+    *,
+    progress: ProgressCallback | None = None,
+    command_line: Sequence[str] | None = None,
+    read_options: Mapping[str, Any] | None = None,
+) -> Analysis:
+    """Read ``path`` with :func:`qtrhlog.io.read_log` and run :func:`analyse_log` on it."""
+    from qtrhlog.io import read_log
+
+    config = config or AnalysisConfig()
+    progress = progress or _noop
+    progress("read log", 0, _n_steps(config))
+    log = read_log(path, **dict(read_options or {}))
+    return analyse_log(log, config, progress=progress, command_line=command_line, _step0=1)
+
+
+def analyse_log(
+    log: FlightLog,
+    config: AnalysisConfig | None = None,
+    *,
+    progress: ProgressCallback | None = None,
+    command_line: Sequence[str] | None = None,
+    _step0: int = 0,
+) -> Analysis:
+    """Run every stage on ``log`` and return the :class:`Analysis` (deterministic)."""
+    config = config or AnalysisConfig()
+    progress = progress or _noop
+    total = _n_steps(config)
+    step = _step0
+    warnings: list[str] = list(log.warnings)
+    sections: list[SectionStatus] = []
+    metrics: dict[str, Any] = {}
+
+    def tick(what: str) -> None:
+        nonlocal step
+        progress(what, step, total)
+        step += 1
+
+    # 1. info ----------------------------------------------------------------------------------
+    tick("log statistics")
+    metrics["log"] = log_metrics(log)
+
+    # 2. calibrate ------------------------------------------------------------------------------
+    tick("calibrate")
+    calibration, calibrated, calib_metrics, calib_skip = _calibrate(log, config, warnings)
+    metrics["calibration"] = calib_metrics
+
+    # 3. estimate -------------------------------------------------------------------------------
+    names = _estimator_names(log, config, warnings)
+    estimates: dict[str, AttitudeEstimate] = {}
+    est_metrics: dict[str, Any] = {}
+    for name in names:
+        tick(f"estimate {name}")
+        est, m = _estimate(name, calibrated, config, warnings)
+        est_metrics[name] = m
+        if est is not None:
+            estimates[name] = est
+
+    # 4. evaluate -------------------------------------------------------------------------------
+    tick("evaluate")
+    evaluations, error_series, eval_skip = _evaluate(
+        calibrated, calibration, estimates, est_metrics, warnings
+    )
+    metrics["estimators"] = est_metrics
+    metrics["best_estimator"] = best_estimator(est_metrics)
+
+    # 5. vibration and absorber ---------------------------------------------------------------------
+    tick("vibration")
+    vibration, vib_metrics, vib_skip = _vibration(log, warnings)
+    metrics["vibration"] = vib_metrics
+    tick("absorber suggestion")
+    absorber, abs_metrics, abs_skip = _absorber(vibration, warnings)
+    metrics["absorber"] = abs_metrics
+
+    # 6. alpha sweep (rig logs with a reference) --------------------------------------------------
+    tick("alpha sweep")
+    alpha_sweep, alpha_metrics, alpha_skip = _alpha_sweep(calibrated, calibration, warnings)
+    metrics["alpha_sweep"] = alpha_metrics
+
+    # 7. chapter-7 derived series, take-off, position ------------------------------------------------
+    tick("derived series")
+    derived, derived_t_ns, takeoff = _derived(log, calibrated, calibration)
+    metrics["flight"] = takeoff
+    metrics["position"] = position_metrics(log)
+
+    products = AnalysisProducts(
+        log=log,
+        calibrated=calibrated,
+        calibration=calibration,
+        estimates=estimates,
+        evaluations=evaluations,
+        vibration=vibration,
+        absorber=absorber,
+        alpha_sweep=alpha_sweep,
+        derived=derived,
+        derived_t_ns=derived_t_ns,
+        extras={"error_series": error_series},
+    )
+    skips = {
+        "calibration": calib_skip,
+        "evaluation": eval_skip,
+        "vibration": vib_skip,
+        "absorber": abs_skip,
+        "alpha_sweep": alpha_skip,
+    }
+    sections = plan_sections(products, metrics, skips)
+    provenance = build_provenance(log, config, command_line)
+    progress("done", total, total)
+    result = AnalysisResult(
+        metrics=metrics, sections=tuple(sections), warnings=tuple(warnings), provenance=provenance
+    )
+    return Analysis(result=result, products=products)
+
+
+def write_report(analysis: Analysis, out_dir: str | Path, *, figures: bool = True) -> Path:
+    """Render the report folder (atomically) and return its path."""
+    from qtrhlog.report.folder import write_report_folder
+
+    return write_report_folder(analysis.result, analysis.products, Path(out_dir), figures=figures)
+
+
+def default_report_dir(log_path: str | Path) -> Path:
+    """``reports/<log stem>/`` (the default of ``qtrhlog analyse -o``)."""
+    return Path("reports") / Path(log_path).stem
+
+
+# -- steps ---------------------------------------------------------------------------------------
+
+
+def _n_steps(config: AnalysisConfig) -> int:
+    n_est = len(config.estimators) if config.estimators else len(DEFAULT_ESTIMATORS)
+    return 1 + 1 + 1 + n_est + 5 + 1
+
+
+def _stage(module: str, *attrs: str) -> Any | None:
+    """Import a stage module; None when this build lacks it or any of ``attrs`` (its section is skipped)."""
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name and (exc.name == module or module.startswith(exc.name + ".")):
+            return None
+        raise
+    if all(hasattr(mod, a) for a in attrs):
+        return mod
+    return None
+
+
+def log_metrics(log: FlightLog) -> dict[str, Any]:
+    """Name, format, sha256, duration and per-stream statistics (``qtrhlog info``'s summary)."""
+    from qtrhlog.io.summary import summarize
+
+    info = summarize(log)
+    streams = canonical_stats(info["streams"])
+    return {
+        "name": Path(log.source.path).stem if log.source.path else "",
+        "path": log.source.path,
+        "format": log.source.format,
+        "sha256": log.source.sha256,
+        "duration_s": log.duration_s,
+        "imu_rate_hz": streams["imu"].get("rate_hz"),
+        "streams": streams,
+        "scenario": _metadata_value(log, "scenario", "name") or _metadata_value(log, "scenario", "scenario"),
+        "vehicle": _metadata_value(log, "vehicle", "name") or _metadata_value(log, "vehicle", "kind"),
+    }
+
+
+def canonical_stats(streams: Mapping[str, Any]) -> dict[str, Any]:
+    return {name: _scalars(st) for name, st in streams.items()}
+
+
+def _rate_hz(t_ns: np.ndarray) -> float:
+    if t_ns.size < 2:
+        return float("nan")
+    dt = np.median(np.diff(t_ns)) / NS_PER_S
+    return float(1.0 / dt) if dt > 0 else float("nan")
+
+
+def _metadata_value(log: FlightLog, record: str, key: str) -> str:
+    for name, kv in log.metadata.items():
+        if name == record or name.endswith("/" + record) or name.startswith(record):
+            if key in kv:
+                return str(kv[key])
+    return ""
+
+
+def _calibrate(
+    log: FlightLog, config: AnalysisConfig, warnings: list[str]
+) -> tuple[Any, FlightLog, dict[str, Any], str]:
+    if config.calibration == CalibrationMode.NONE:
+        return None, log, {"applied": False}, "calibration disabled (--calibration none)"
+    cal = _stage("qtrhlog.calibrate", "calibrate", "apply_calibration")
+    if cal is None:
+        return None, log, {"applied": False}, "the calibrate stage is not available in this build"
+    try:
+        if config.calibration == CalibrationMode.FILE:
+            if not config.calibration_file:
+                raise UsageError("--calibration FILE needs a file")
+            calibration = _load_calibration(config.calibration_file)
+        else:
+            calibration = cal.calibrate(log)
+        calibrated = cal.apply_calibration(log, calibration)
+    except QtrhlogError as exc:
+        if isinstance(exc, UsageError):
+            raise
+        warnings.append(f"calibration skipped: {exc.one_line()}")
+        return None, log, {"applied": False}, f"calibration failed: {exc.problem}"
+    m = record_scalars(calibration)
+    m["summary"] = {
+        "misalignment_roll_deg": math.degrees(calibration.misalignment_roll_rad),
+        "misalignment_pitch_deg": math.degrees(calibration.misalignment_pitch_rad),
+        "gyro_bias_deg_s": [math.degrees(b) for b in calibration.gyro_bias_rad_s],
+    }
+    m["applied"] = True
+    m["source"] = "file" if config.calibration == CalibrationMode.FILE else "estimated from the log"
+    return calibration, calibrated, m, ""
+
+
+def _load_calibration(path: str) -> Any:
+    from qtrhlog.errors import InputError
+    from qtrhlog.records.calibration import Calibration
+
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"cannot read the calibration file: {exc.strerror}", path=path) from exc
+    try:
+        return Calibration.from_json(text)
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"not a qtrhlog calibration file: {exc}", path=path) from exc
+
+
+#: Estimators run when ``--estimators`` is not given: the thesis's filters and the two one-sensor
+#: baselines (the comparators -- imufusion, ahrs -- are opt-in: slower, and not the thesis's).
+DEFAULT_ESTIMATORS = ("cf", "ekf7", "ekf9", "kf1d", "accel", "gyro")
+
+
+def _estimator_names(log: FlightLog, config: AnalysisConfig, warnings: list[str]) -> list[str]:
+    est = _stage("qtrhlog.estimate", "available_estimators", "run_estimator")
+    if est is None:
+        if config.estimators:
+            warnings.append("the estimate stage is not available in this build: no estimators ran")
+        return []
+    available = list(est.available_estimators())
+    if not config.estimators:
+        names = [n for n in DEFAULT_ESTIMATORS if n in available]
+        if log.thermopile is not None and "cf-thermopile" in available:
+            names.append("cf-thermopile")
+        return names
+    unknown = [n for n in config.estimators if n not in available]
+    if unknown:
+        raise UsageError(f"unknown estimator(s) {', '.join(unknown)}; available: {', '.join(available)}")
+    return list(config.estimators)
+
+
+def _estimate(
+    name: str, log: FlightLog, config: AnalysisConfig, warnings: list[str]
+) -> tuple[AttitudeEstimate | None, dict[str, Any]]:
+    est = _stage("qtrhlog.estimate")
+    params: dict[str, Any] = {}
+    if config.alpha is not None and name.startswith("cf"):
+        params["alpha"] = config.alpha
+    try:
+        e = est.run_estimator(name, log, params or None)
+    except QtrhlogError as exc:
+        warnings.append(f"estimator {name} did not run: {exc.one_line()}")
+        return None, {"ran": False, "failure": exc.problem}
+    return e, {
+        "ran": True,
+        "params": canonical_params(e.params),
+        "notes": list(e.notes),
+        "diverged_at_s": e.diverged_at_s,
+        "final_gyro_bias_rad_s": None if e.gyro_bias_rad_s is None else e.gyro_bias_rad_s[-1].tolist(),
+    }
+
+
+def canonical_params(params: Mapping[str, Any]) -> dict[str, Any]:
+    return {
+        str(k): (v if isinstance(v, str | bool | int | float) else str(v)) for k, v in sorted(params.items())
+    }
+
+
+def _evaluate(
+    log: FlightLog,
+    calibration: Any,
+    estimates: Mapping[str, AttitudeEstimate],
+    est_metrics: dict[str, Any],
+    warnings: list[str],
+) -> tuple[dict[str, Any], dict[str, tuple[np.ndarray, np.ndarray]], str]:
+    """Score every estimate against the reference and against truth (where each exists).
+
+    Returns the evaluation records by ``"<estimator>/<target>"``, the error series for the figures
+    (``(t_ns, error_rad (n, 3))`` on the target's timestamps, from the evaluate stage's own
+    association and wrapped errors) and the skip reason ('' when something was scored).
+    """
+    targets = [t for t, s in (("reference", log.reference), ("truth", log.truth)) if s is not None]
+    if not targets:
+        return {}, {}, "the log has neither a reference attitude nor simulation truth"
+    if not estimates:
+        return {}, {}, "no estimator produced an estimate"
+    ev = _stage("qtrhlog.evaluate", "evaluate", "reference_of", "angle_errors_rad")
+    if ev is None:
+        return {}, {}, "the evaluate stage is not available in this build"
+    from qtrhlog.evaluate.associate import estimate_on_reference
+
+    static_window = getattr(calibration, "static_window", None)
+    evaluations: dict[str, Any] = {}
+    series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for target in targets:
+        ref = ev.reference_of(log, target)
+        for name, e in estimates.items():
+            try:
+                r = ev.evaluate(e, log, against=target, static_window=static_window)
+            except QtrhlogError as exc:
+                warnings.append(f"evaluation of {name} against the {target} failed: {exc.one_line()}")
+                continue
+            if r is None:
+                continue
+            key = f"{name}/{target}"
+            evaluations[key] = r
+            est_metrics[name][f"vs_{target}"] = record_scalars(r)
+            est_metrics[name][f"score_vs_{target}"] = score_deg(r)
+            err = ev.angle_errors_rad(estimate_on_reference(e.attitude, ref), ref.euler_rad)
+            series[key] = (ref.t_ns, err)
+    return evaluations, series, "" if evaluations else "every evaluation failed (see warnings)"
+
+
+def score_deg(evaluation: Any) -> dict[str, Any]:
+    """The headline numbers of an evaluation in degrees (unit conversion only; None = axis absent).
+
+    ``tilt_rms_deg = sqrt(roll_rms^2 + pitch_rms^2)``: the RMS of the tilt error vector, the ranking
+    criterion for the best estimator.
+    """
+    out: dict[str, Any] = {}
+    for axis in ("roll", "pitch", "yaw"):
+        m = evaluation.axes.get(axis)
+        out[f"{axis}_rms_deg"] = None if m is None else math.degrees(m.rms)
+        out[f"{axis}_max_abs_deg"] = None if m is None else math.degrees(m.max_abs)
+    r, p = out["roll_rms_deg"], out["pitch_rms_deg"]
+    out["tilt_rms_deg"] = None if r is None or p is None else math.hypot(r, p)
+    out["latency_s"] = evaluation.latency_s
+    return out
+
+
+def best_estimator(est_metrics: Mapping[str, Any]) -> dict[str, Any]:
+    """The estimator with the smallest tilt RMS error (reference first, else truth)."""
+    for target in ("reference", "truth"):
+        scored = []
+        for name, m in est_metrics.items():
+            v = (m.get(f"score_vs_{target}") or {}).get("tilt_rms_deg")
+            if v is not None and math.isfinite(v):
+                scored.append((v, name))
+        if scored:
+            v, name = min(scored)
+            return {"name": name, "against": target, "tilt_rms_deg": v}
+    return {"name": None, "against": None, "tilt_rms_deg": None}
+
+
+def _vibration(log: FlightLog, warnings: list[str]) -> tuple[Any, dict[str, Any], str]:
+    """Spectra and levels of the IMU as logged (before calibration: what the sensor felt)."""
+    vib = _stage("qtrhlog.vibration", "analyse_vibration")
+    if vib is None:
+        return None, {}, "the vibration stage is not available in this build"
+    try:
+        v = vib.analyse_vibration(log)
+    except QtrhlogError as exc:
+        warnings.append(f"vibration analysis failed: {exc.one_line()}")
+        return None, {}, f"vibration analysis failed: {exc.problem}"
+    return v, record_scalars(v), ""
+
+
+def _absorber(vibration: Any, warnings: list[str]) -> tuple[Any, dict[str, Any], str]:
+    """The three-axis absorber mount tuned on the log's dominant vibration (section 4.5)."""
+    if vibration is None:
+        return None, {}, "no vibration analysis to tune an absorber on"
+    vib = _stage("qtrhlog.vibration", "design_absorber")
+    if vib is None:
+        return None, {}, "the absorber design is not available in this build"
+    try:
+        a = vib.design_absorber(vibration)
+    except QtrhlogError as exc:
+        warnings.append(f"absorber design failed: {exc.one_line()}")
+        return None, {}, f"absorber design failed: {exc.problem}"
+    return a, record_scalars(a), ""
+
+
+def _alpha_sweep(log: FlightLog, calibration: Any, warnings: list[str]) -> tuple[Any, dict[str, Any], str]:
+    """The complementary filter for many alphas, scored against the reference (figs. 7.4-7.5).
+
+    Scored overall and, when the log has both, separately with and without vibration (the
+    evaluate stage's phase masks). The products keep the sweep itself (for the figures), the
+    scored result and the vibration mask on the reference timestamps.
+    """
+    if log.reference is None:
+        return None, {}, "the log has no reference attitude (potentiometer) to sweep alpha against"
+    est = _stage("qtrhlog.estimate", "alpha_sweep")
+    ev = _stage("qtrhlog.evaluate", "evaluate_alpha_sweep", "phase_masks")
+    if est is None or ev is None:
+        return None, {}, "the complementary-filter alpha sweep is not available in this build"
+    ref = log.reference
+    try:
+        sweep = est.alpha_sweep(log)
+        masks = ev.phase_masks(log, ref.t_ns, static_window=getattr(calibration, "static_window", None))
+        phases = {k: v for k, v in masks.items() if k in ("vibration", "no_vibration")}
+        scored = ev.evaluate_alpha_sweep(
+            sweep.alphas, sweep.t_ns, sweep.roll_rad, sweep.pitch_rad, ref, phases=phases
+        )
+    except QtrhlogError as exc:
+        warnings.append(f"alpha sweep failed: {exc.one_line()}")
+        return None, {}, f"alpha sweep failed: {exc.problem}"
+    vib = phases["vibration"][0] if "vibration" in phases else None
+    m = record_scalars(scored)
+    m["best_crossover_hz"] = float(sweep.crossover_hz[scored.best_index])
+    return {"sweep": sweep, "result": scored, "vibration_mask": vib}, m, ""
+
+
+def _derived(
+    log: FlightLog, calibrated: FlightLog, calibration: Any
+) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, Any]]:
+    """The chapter-7 series no stage returns (see the module docstring), and the motors-on time."""
+    from scipy.signal import lfilter, lfilter_zi
+
+    acc = calibrated.imu.accel_m_s2
+    a = FIG79_LPF_ALPHA
+    b_coef, a_coef = np.array([1.0 - a]), np.array([1.0, -a])  # H_lpf, eq. 4.13
+    zi = lfilter_zi(b_coef, a_coef)
+    acc_lpf = np.empty_like(acc)
+    for k in range(3):
+        acc_lpf[:, k], _ = lfilter(b_coef, a_coef, acc[:, k], zi=zi * acc[0, k])
+    g = G_M_S2
+    pitch = np.arcsin(np.clip(-acc_lpf[:, 0] / g, -1.0, 1.0))  # eq. 4.3 (eq. 4.21 corrected)
+    roll = np.arctan2(acc_lpf[:, 1], acc_lpf[:, 2])  # eq. 4.2
+    derived = {"accel_lpf_m_s2": acc_lpf, "accel_tilt_rad": np.column_stack([roll, pitch])}
+    flight = {"motors_on_s": motors_on_s(log), "fig79_lpf_alpha": a}
+    return derived, calibrated.imu.t_ns, flight
+
+
+def motors_on_s(log: FlightLog) -> float | None:
+    """Seconds from the log's start to the first motor sample above idle, or None.
+
+    "Above idle" is :func:`qtrhlog.records.calibration.motor_activity`'s rule (the one the static
+    window detector uses): a rotor speed, or command when no speed is logged, above
+    ``min + 15 % (p99 - min)``. None when the log has no motor stream or the motors never run.
+    """
+    from qtrhlog.records.calibration import motor_activity
+
+    m = log.motors
+    if m is None:
+        return None
+    on = np.flatnonzero(motor_activity(m, m.t_ns) == 1.0)
+    if on.size == 0:
+        return None
+    return float((int(m.t_ns[on[0]]) - log.t_start_ns) / NS_PER_S)
+
+
+def position_metrics(log: FlightLog) -> dict[str, Any]:
+    """Truth-position statistics of a simulated position-regulator run (figs. 7.11, 7.13-7.15).
+
+    Empty unless the log has truth. The set-point is taken from the scenario metadata
+    (``setpoint_x_m``, ``setpoint_y_m``; 0 when absent): horizontal RMS error, max excursion and the
+    mean error over the last 10 % of the run (the steady-state error the thesis discusses).
+    """
+    if log.truth is None:
+        return {}
+    p = log.truth.position_W_m
+    sp = np.array(
+        [_float_or(_metadata_value(log, "scenario", f"setpoint_{a}_m"), 0.0) for a in ("x", "y", "z")]
+    )
+    e = p[:, :2] - sp[:2]
+    r = np.hypot(e[:, 0], e[:, 1])
+    tail = max(1, r.size // 10)
+    return {
+        "horizontal_rms_m": float(np.sqrt(np.mean(r**2))),
+        "horizontal_max_m": float(np.max(r)),
+        "steady_state_x_m": float(np.mean(e[-tail:, 0])),
+        "steady_state_y_m": float(np.mean(e[-tail:, 1])),
+        "final_horizontal_m": float(r[-1]),
+        "setpoint_W_m": sp.tolist(),
+    }
+
+
+def _float_or(s: str, default: float) -> float:
+    try:
+        return float(s)
+    except ValueError:
+        return default
+
+
+# -- sections ------------------------------------------------------------------------------------
+
+#: Report sections in order: key, title, thesis figures.
+SECTIONS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
+    ("takeoff_raw", "Raw accelerometer around take-off", ("4.1", "7.6")),
+    ("takeoff_corrected", "Accelerometer after misalignment correction", ("7.7",)),
+    ("attitude", "Roll and pitch during the flight", ("7.8",)),
+    ("accel_filtered", "Filtered accelerometer", ("7.9",)),
+    ("accel_pitch", "IMU pitch against accelerometer-only pitch", ("7.10",)),
+    ("estimator_error", "Estimator error against the reference", ()),
+    ("bias", "Gyro bias estimates", ()),
+    ("alpha_sweep", "Complementary-filter alpha against the potentiometer", ("7.4", "7.5")),
+    ("vibration", "Vibration spectra", ()),
+    ("absorber", "Vibration absorber", ()),
+    ("position", "Position regulator", ("7.11", "7.13", "7.14", "7.15")),
+)
+
+
+def plan_sections(
+    products: AnalysisProducts, metrics: Mapping[str, Any], skips: Mapping[str, str]
+) -> list[SectionStatus]:
+    """Which sections the log supports; each skipped one carries its reason."""
+    log = products.log
+    has_motors_on = metrics["flight"]["motors_on_s"] is not None
+    reasons: dict[str, str] = {}
+    if not has_motors_on:
+        reasons["takeoff_raw"] = (
+            "the log has no motor stream" if log.motors is None else "the motors never start in this log"
+        )
+    if products.calibration is None:
+        reasons["takeoff_corrected"] = skips["calibration"] or "no calibration"
+    elif not has_motors_on:
+        reasons["takeoff_corrected"] = reasons["takeoff_raw"]
+    if not products.estimates:
+        reasons["attitude"] = "no estimator produced an estimate"
+        reasons["accel_pitch"] = "no estimator produced an estimate"
+    if not products.evaluations:
+        reasons["estimator_error"] = skips["evaluation"] or "no evaluation"
+    if not any(e.gyro_bias_rad_s is not None for e in products.estimates.values()):
+        reasons["bias"] = "no estimator in this run estimates the gyro bias"
+    if products.alpha_sweep is None:
+        reasons["alpha_sweep"] = skips["alpha_sweep"]
+    if products.vibration is None:
+        reasons["vibration"] = skips["vibration"]
+    if products.absorber is None:
+        reasons["absorber"] = skips["absorber"]
+    if log.truth is None:
+        reasons["position"] = (
+            "the log has no simulation truth (position regulator figures need truth position)"
+        )
+    out = []
+    for key, title, figs in SECTIONS:
+        reason = reasons.get(key, "")
+        state = SectionState.SKIPPED if reason else SectionState.DONE
+        out.append(SectionStatus(key=key, title=title, state=state, reason=reason, thesis_figures=figs))
+    return out
+
+
+# -- provenance ----------------------------------------------------------------------------------
+
+
+def build_provenance(
+    log: FlightLog, config: AnalysisConfig, command_line: Sequence[str] | None
+) -> dict[str, Any]:
+    """Input sha256 and path as given, versions, command line, configuration, seeds (from metadata)."""
+    from qtrhlog import __version__
+
+    libs = {}
+    for lib in PROVENANCE_LIBRARIES:
+        try:
+            libs[lib] = version(lib)
+        except PackageNotFoundError:
+            libs[lib] = None
+    argv = list(command_line) if command_line is not None else []
+    seeds = {
+        f"{rec}.{k}": v
+        for rec, kv in sorted(log.metadata.items())
+        for k, v in sorted(kv.items())
+        if "seed" in k.lower()
+    }
+    return {
+        "input": {"path": log.source.path, "sha256": log.source.sha256, "format": log.source.format},
+        "qtrhlog_version": __version__,
+        "python_version": ".".join(map(str, sys.version_info[:3])),
+        "library_versions": libs,
+        "command_line": shlex.join(argv) if argv else "",
+        "configuration": config.to_dict(),
+        "seeds": seeds,
+        "log_metadata": {k: dict(sorted(v.items())) for k, v in sorted(log.metadata.items())},
+    }
+
+
+# -- generic record -> scalars -------------------------------------------------------------------
+
+#: Arrays with at most this many elements are copied into metrics (e.g. a 3x3 matrix); larger are series.
+MAX_ARRAY_IN_METRICS = 16
+
+
+def record_scalars(record: Any) -> dict[str, Any]:
+    """The scalar content of a stage's record as a nested dict, for ``metrics.json``.
+
+    Uses the record's own ``to_dict()`` when it has one; otherwise walks dataclass fields. Numbers,
+    strings, booleans, Enums and small arrays (<= 16 elements, e.g. a 3x3 rotation) are kept; long
+    arrays are series for the figures and are left out.
+    """
+    if record is None:
+        return {}
+    if hasattr(record, "to_dict") and callable(record.to_dict):
+        return _scalars(record.to_dict())
+    if dataclasses.is_dataclass(record):
+        return _scalars({f.name: getattr(record, f.name) for f in dataclasses.fields(record)})
+    if isinstance(record, Mapping):
+        return _scalars(record)
+    return {"value": str(record)}
+
+
+def _scalars(d: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        s = _scalar(v)
+        if s is not _DROP:
+            out[str(k)] = s
+    return out
+
+
+_DROP = object()
+
+
+def _scalar(v: Any) -> Any:
+    import enum
+
+    if v is None or isinstance(v, str | bool | int | float | np.generic):
+        return v.item() if isinstance(v, np.generic) else v
+    if isinstance(v, enum.Enum):
+        return v.value
+    if isinstance(v, np.ndarray):
+        return v.tolist() if v.size <= MAX_ARRAY_IN_METRICS else _DROP
+    if isinstance(v, Mapping):
+        return _scalars(v)
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        if hasattr(v, "t_ns"):
+            return _DROP  # a stream: a series, not a metric
+        return record_scalars(v)
+    if isinstance(v, list | tuple):
+        items = [_scalar(x) for x in v]
+        if any(x is _DROP for x in items) or len(items) > 64:
+            return _DROP
+        return items
+    return _DROP

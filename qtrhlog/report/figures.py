@@ -1,0 +1,485 @@
+"""The report's figures, drawn from the pipeline's records (never recomputing analysis).
+
+Each builder takes ``(result, products)`` and returns a list of :class:`Figure` (PNG bytes and a
+caption citing the thesis figure it reproduces), or raises :class:`FigureSkipped` with the reason
+when the records lack what it needs. Long series are decimated with
+:func:`~qtrhlog.report.decimate.minmax_envelope`. Axis labels carry units.
+
+Thesis figures covered: 4.1 and 7.6 (raw accelerometer, motors off then on), 7.7 (after the
+misalignment correction, eq. 7.1), 7.8 (roll and pitch), 7.9 (filtered accelerometer, eq. 4.13),
+7.10 (IMU pitch against accelerometer-only pitch, eq. 4.3), 7.4-7.5 (alpha sweep, through
+:mod:`qtrhlog.report.figures_alpha`), 7.11 and 7.13-7.15 (position regulator, simulated logs), plus
+estimator error, bias estimates and the vibration figures of :mod:`qtrhlog.report.figures_vibration`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from qtrhlog.conventions import NS_PER_S
+from qtrhlog.records import AnalysisProducts, AnalysisResult
+from qtrhlog.report.decimate import minmax_envelope
+from qtrhlog.report.style import (
+    AXIS_COLOURS,
+    REFERENCE_COLOUR,
+    SERIES_COLOURS,
+    SHADE_COLOUR,
+    new_figure,
+    png_bytes,
+    styled,
+)
+
+#: Seconds shown before and after the motors start in figs. 7.6-7.7.
+TAKEOFF_BEFORE_S = 5.0
+TAKEOFF_AFTER_S = 10.0
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One rendered figure: stable file key, its section, title, caption and PNG bytes."""
+
+    key: str
+    section: str
+    title: str
+    caption: str
+    png: bytes
+
+
+class FigureSkipped(Exception):  # noqa: N818 - a control-flow signal, not an error
+    """Raised by a builder when the records lack what the figure needs (the message says what)."""
+
+
+def _rel_s(t_ns: np.ndarray, t0_ns: int) -> np.ndarray:
+    return (np.asarray(t_ns, dtype=np.int64) - np.int64(t0_ns)).astype(np.float64) / NS_PER_S
+
+
+def _plot(ax: Any, t: np.ndarray, y: np.ndarray, **kw: Any) -> None:
+    td, yd = minmax_envelope(t, y)
+    ax.plot(td, yd, **kw)
+
+
+def _best(result: AnalysisResult, products: AnalysisProducts) -> str:
+    name = result.metrics.get("best_estimator", {}).get("name")
+    if name in products.estimates:
+        return str(name)
+    return next(iter(products.estimates))
+
+
+# -- figs. 4.1, 7.6, 7.7 ----------------------------------------------------------------------------
+
+
+def _takeoff(result: AnalysisResult, products: AnalysisProducts, corrected: bool) -> list[Figure]:
+    on_s = result.metrics["flight"]["motors_on_s"]
+    if on_s is None:
+        raise FigureSkipped("no motors-on time")
+    log = products.calibrated if corrected else products.log
+    t0 = products.log.t_start_ns
+    t = _rel_s(log.imu.t_ns, t0)
+    sel = (t >= on_s - TAKEOFF_BEFORE_S) & (t <= on_s + TAKEOFF_AFTER_S)
+    acc = log.imu.accel_m_s2[sel]
+    ts = t[sel]
+    with styled():
+        fig = new_figure(3)
+        for k, ax in enumerate(fig.axes):
+            ax.axvspan(ts[0], on_s, color=SHADE_COLOUR, lw=0, label="motors off")
+            _plot(ax, ts, acc[:, k], color=AXIS_COLOURS[k], label=f"acc_{'xyz'[k]}")
+            ax.axvline(on_s, color="#555", lw=0.8, ls="--")
+            ax.set_ylabel(f"acc_{'xyz'[k]} [m/s²]")
+        fig.axes[0].legend(loc="upper left", ncols=2)
+        fig.axes[-1].set_xlabel("time since log start [s]")
+        what = "after misalignment correction" if corrected else "raw"
+        fig.suptitle(f"Accelerometer {what} around motor start (t = {on_s:.1f} s)")
+        png = png_bytes(fig)
+    if corrected:
+        return [
+            Figure(
+                "fig_7_7_accel_corrected",
+                "takeoff_corrected",
+                "Accelerometer after misalignment correction",
+                "Specific force after the misalignment rotation estimated from the static samples before "
+                "the motors start (eq. 7.1); at rest x and y read ≈ 0 and z ≈ +g. Thesis fig. 7.7.",
+                png,
+            )
+        ]
+    return [
+        Figure(
+            "fig_7_6_accel_raw",
+            "takeoff_raw",
+            "Raw accelerometer around motor start",
+            "Raw specific force in the body frame (FLU). Shaded: motors off, the reading is clean; after "
+            "the dashed line the rotors spin up and their vibration corrupts it. Thesis figs. 4.1 and 7.6.",
+            png,
+        )
+    ]
+
+
+def fig_takeoff_raw(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
+    return _takeoff(result, products, corrected=False)
+
+
+def fig_takeoff_corrected(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
+    if products.calibration is None:
+        raise FigureSkipped("no calibration")
+    return _takeoff(result, products, corrected=True)
+
+
+# -- fig. 7.8 -------------------------------------------------------------------------------------------
+
+
+def _reference(products: AnalysisProducts) -> tuple[np.ndarray, np.ndarray, str] | None:
+    log = products.log
+    if log.reference is not None:
+        return log.reference.t_ns, log.reference.euler_rad, log.reference.source or "reference"
+    if log.truth is not None:
+        return log.truth.t_ns, log.truth.euler_rad(), "simulation truth"
+    return None
+
+
+def fig_attitude(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
+    if not products.estimates:
+        raise FigureSkipped("no estimates")
+    t0 = products.log.t_start_ns
+    ref = _reference(products)
+    with styled():
+        fig = new_figure(2, height_per_row_in=2.4)
+        for k, (ax, name) in enumerate(zip(fig.axes, ("roll", "pitch"), strict=True)):
+            if ref is not None:
+                _plot(
+                    ax,
+                    _rel_s(ref[0], t0),
+                    np.degrees(ref[1][:, k]),
+                    color=REFERENCE_COLOUR,
+                    lw=1.4,
+                    alpha=0.45,
+                    label=ref[2],
+                )
+            for i, (est_name, est) in enumerate(products.estimates.items()):
+                _plot(
+                    ax,
+                    _rel_s(est.t_ns, t0),
+                    np.degrees(est.euler_rad[:, k]),
+                    color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
+                    label=est_name,
+                )
+            ax.set_ylabel(f"{name} [deg]")
+        fig.axes[0].legend(loc="upper left", ncols=4)
+        fig.axes[-1].set_xlabel("time since log start [s]")
+        fig.suptitle("Roll and pitch during the flight")
+        png = png_bytes(fig)
+    return [
+        Figure(
+            "fig_7_8_roll_pitch",
+            "attitude",
+            "Roll and pitch",
+            "Roll and pitch (ZYX Euler angles of R_WB) from every estimator"
+            + (f", with the {ref[2]} in grey" if ref else "")
+            + ". Thesis fig. 7.8.",
+            png,
+        )
+    ]
+
+
+# -- figs. 7.9, 7.10 ----------------------------------------------------------------------------------
+
+
+def fig_accel_filtered(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
+    acc = products.derived.get("accel_lpf_m_s2")
+    if acc is None or products.derived_t_ns is None:
+        raise FigureSkipped("no filtered accelerometer series")
+    t = _rel_s(products.derived_t_ns, products.log.t_start_ns)
+    alpha = result.metrics["flight"]["fig79_lpf_alpha"]
+    with styled():
+        fig = new_figure(3)
+        for k, ax in enumerate(fig.axes):
+            _plot(ax, t, acc[:, k], color=AXIS_COLOURS[k])
+            ax.set_ylabel(f"acc_{'xyz'[k]} LPF [m/s²]")
+        fig.axes[-1].set_xlabel("time since log start [s]")
+        fig.suptitle(f"Accelerometer after the complementary filter's low-pass (α = {alpha:g})")
+        png = png_bytes(fig)
+    return [
+        Figure(
+            "fig_7_9_accel_filtered",
+            "accel_filtered",
+            "Filtered accelerometer",
+            f"Calibrated specific force through H_lpf = (1−α)/(1−α z⁻¹) (eq. 4.13) with α = {alpha:g}, as in "
+            "section 7.2. Thesis fig. 7.9.",
+            png,
+        )
+    ]
+
+
+def fig_accel_pitch(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
+    tilt = products.derived.get("accel_tilt_rad")
+    if tilt is None or not products.estimates or products.derived_t_ns is None:
+        raise FigureSkipped("no estimate or accelerometer tilt")
+    name = _best(result, products)
+    est = products.estimates[name]
+    t0 = products.log.t_start_ns
+    with styled():
+        fig = new_figure(1, height_per_row_in=2.8)
+        ax = fig.axes[0]
+        _plot(
+            ax,
+            _rel_s(products.derived_t_ns, t0),
+            np.degrees(tilt[:, 1]),
+            color=AXIS_COLOURS[1],
+            label="accelerometer only (filtered, eq. 4.3)",
+        )
+        _plot(
+            ax,
+            _rel_s(est.t_ns, t0),
+            np.degrees(est.euler_rad[:, 1]),
+            color=AXIS_COLOURS[0],
+            label=f"IMU ({name})",
+        )
+        ax.set_ylabel("pitch [deg]")
+        ax.set_xlabel("time since log start [s]")
+        ax.legend(loc="upper left")
+        fig.suptitle("Pitch: IMU estimate against accelerometer-only")
+        png = png_bytes(fig)
+    return [
+        Figure(
+            "fig_7_10_pitch_imu_vs_accel",
+            "accel_pitch",
+            "IMU pitch against accelerometer-only pitch",
+            f"Pitch of the {name} estimator against θ = asin(−acc_x/g) of the filtered accelerometer "
+            "(eq. 4.3). In drag-free hover the accelerometer carries no tilt information (eq. 4.28); "
+            "what correlation remains comes from drag. Thesis fig. 7.10.",
+            png,
+        )
+    ]
+
+
+# -- estimator error and bias ---------------------------------------------------------------------------
+
+
+def fig_estimator_error(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
+    series = products.extras.get("error_series") or {}
+    if not series:
+        raise FigureSkipped("no error series from the evaluate stage")
+    t0 = products.log.t_start_ns
+    figs = []
+    targets = sorted({k.split("/")[1] for k in series})
+    for target in targets:
+        with styled():
+            fig = new_figure(3)
+            for i, (key, (t, e)) in enumerate(x for x in series.items() if x[0].endswith("/" + target)):
+                for k, ax in enumerate(fig.axes):
+                    _plot(
+                        ax,
+                        _rel_s(t, t0),
+                        np.degrees(e[:, k]),
+                        color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
+                        label=key.split("/")[0],
+                    )
+            for k, ax in enumerate(fig.axes):
+                ax.set_ylabel(f"{('roll', 'pitch', 'yaw')[k]} error [deg]")
+            fig.axes[0].legend(loc="upper left", ncols=4)
+            fig.axes[-1].set_xlabel("time since log start [s]")
+            fig.suptitle(f"Estimator error against the {target}")
+            png = png_bytes(fig)
+        figs.append(
+            Figure(
+                f"estimator_error_vs_{target}",
+                "estimator_error",
+                f"Error against the {target}",
+                f"Estimate minus {target} per Euler angle (wrapped to ±180°), after time association by the "
+                "evaluate stage.",
+                png,
+            )
+        )
+    return figs
+
+
+def fig_bias(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
+    with_bias = {n: e for n, e in products.estimates.items() if e.gyro_bias_rad_s is not None}
+    if not with_bias:
+        raise FigureSkipped("no bias estimates")
+    t0 = products.log.t_start_ns
+    truth = products.log.truth
+    with styled():
+        fig = new_figure(3)
+        for k, ax in enumerate(fig.axes):
+            if truth is not None and truth.gyro_bias_rad_s is not None:
+                _plot(
+                    ax,
+                    _rel_s(truth.t_ns, t0),
+                    np.degrees(truth.gyro_bias_rad_s[:, k]),
+                    color=REFERENCE_COLOUR,
+                    lw=1.4,
+                    alpha=0.5,
+                    label="truth",
+                )
+            for i, (name, e) in enumerate(with_bias.items()):
+                _plot(
+                    ax,
+                    _rel_s(e.t_ns, t0),
+                    np.degrees(e.gyro_bias_rad_s[:, k]),
+                    color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
+                    label=name,
+                )
+            ax.set_ylabel(f"b_{'xyz'[k]} [deg/s]")
+        fig.axes[0].legend(loc="upper left", ncols=4)
+        fig.axes[-1].set_xlabel("time since log start [s]")
+        fig.suptitle("Gyro bias estimates")
+        png = png_bytes(fig)
+    return [
+        Figure(
+            "gyro_bias_estimates",
+            "bias",
+            "Gyro bias estimates",
+            "Gyro bias b (eq. 4.12) estimated by the filters that carry it as a state (EKF states x5-x7, "
+            "eq. 4.23)"
+            + ("; truth in grey." if truth is not None and truth.gyro_bias_rad_s is not None else "."),
+            png,
+        )
+    ]
+
+
+# -- figs. 7.11, 7.13-7.15 ------------------------------------------------------------------------------
+
+
+def fig_position(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
+    truth = products.log.truth
+    if truth is None:
+        raise FigureSkipped("no truth")
+    pos = result.metrics.get("position", {})
+    sp = pos.get("setpoint_W_m", [0.0, 0.0, 0.0])
+    t = _rel_s(truth.t_ns, products.log.t_start_ns)
+    vehicle = result.metrics["log"].get("vehicle") or "vehicle"
+    scenario = result.metrics["log"].get("scenario") or "simulation"
+    with styled():
+        fig = new_figure(2, height_per_row_in=2.3)
+        for k, ax in enumerate(fig.axes):
+            _plot(ax, t, truth.position_W_m[:, k], color=AXIS_COLOURS[k], label=f"{'XY'[k]} (truth)")
+            ax.axhline(sp[k], color="#555", lw=0.8, ls="--", label="set-point")
+            ax.set_ylabel(f"{'XY'[k]} (world, {'east' if k == 0 else 'north'}) [m]")
+            ax.legend(loc="upper right")
+        fig.axes[-1].set_xlabel("time since log start [s]")
+        fig.suptitle(f"Position regulator: {vehicle}, {scenario}")
+        png = png_bytes(fig)
+    return [
+        Figure(
+            "fig_7_11_position",
+            "position",
+            "Position regulator",
+            f"Truth position of the simulated {vehicle} under the position regulator of section 5.3 "
+            "(ERRATA sign of the roll reference corrected). Compare classic against QTRH logs in the "
+            "report index. Thesis figs. 7.11, 7.13-7.15.",
+            png,
+        )
+    ]
+
+
+# -- figs. 7.4-7.5 -------------------------------------------------------------------------------------
+
+#: Alphas drawn in figs. 7.4-7.5 (the nearest swept values), plus the best one.
+ALPHAS_SHOWN = (0.9, 0.98, 0.995)
+
+
+def fig_alpha_sweep(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
+    """Figs. 7.4-7.5 through :mod:`qtrhlog.report.figures_alpha` (the calibration-evaluation work's)."""
+    if products.alpha_sweep is None:
+        raise FigureSkipped("no alpha sweep")
+    try:
+        from qtrhlog.report.figures_alpha import AlphaFigureData, alpha_figures
+    except ImportError as exc:
+        raise FigureSkipped("qtrhlog.report.figures_alpha is not available in this build") from exc
+    sweep = products.alpha_sweep["sweep"]
+    scored = products.alpha_sweep["result"]
+    alphas = np.asarray(sweep.alphas)
+    idx = sorted({int(np.argmin(np.abs(alphas - a))) for a in ALPHAS_SHOWN} | {int(scored.best_index)})
+    ref = products.log.reference
+    data = AlphaFigureData(
+        t_ns=sweep.t_ns,
+        reference_rad=ref.euler_rad[:, :2],
+        alphas=[float(alphas[i]) for i in idx],
+        roll_rad=sweep.roll_rad[idx],
+        pitch_rad=sweep.pitch_rad[idx],
+        vibration=products.alpha_sweep["vibration_mask"],
+        reference_source=ref.source or "reference",
+        best_alpha=float(scored.best_alpha),
+    )
+    with styled():
+        out = alpha_figures(data)
+        return [Figure(key, "alpha_sweep", title, caption, png_bytes(f)) for key, title, caption, f in out]
+
+
+# -- the other helpers' figure modules ----------------------------------------------------------------
+
+
+def _delegate(
+    module: str, function: str, section: str
+) -> Callable[[AnalysisResult, AnalysisProducts], list[Figure]]:
+    """A builder that calls ``qtrhlog.report.<module>.<function>(record)`` and wraps its figures.
+
+    Those modules belong to the vibration and calibration-evaluation work; they return matplotlib
+    figures (or ``(key, title, caption, figure)`` tuples) drawn from their records.
+    """
+
+    def build(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
+        try:
+            mod = importlib.import_module(f"qtrhlog.report.{module}")
+        except ModuleNotFoundError as exc:
+            raise FigureSkipped(f"qtrhlog.report.{module} is not available in this build") from exc
+        fn = getattr(mod, function, None)
+        if fn is None:
+            raise FigureSkipped(f"qtrhlog.report.{module}.{function} is not available in this build")
+        record = {
+            "vibration": products.vibration,
+            "absorber": products.absorber,
+            "alpha_sweep": products.alpha_sweep,
+        }[section]
+        with styled():
+            out = fn(record)
+            figs = []
+            for i, item in enumerate(out if isinstance(out, list | tuple) else [out]):
+                if isinstance(item, Figure):
+                    figs.append(item)
+                    continue
+                if isinstance(item, tuple):
+                    key, title, caption, mfig = item
+                else:
+                    key, title, caption, mfig = f"{section}_{i + 1}", section, "", item
+                figs.append(Figure(key, section, title, caption, png_bytes(mfig)))
+        return figs
+
+    return build
+
+
+#: Section key -> figure builder, in report order.
+BUILDERS: Mapping[str, Callable[[AnalysisResult, AnalysisProducts], list[Figure]]] = {
+    "takeoff_raw": fig_takeoff_raw,
+    "takeoff_corrected": fig_takeoff_corrected,
+    "attitude": fig_attitude,
+    "accel_filtered": fig_accel_filtered,
+    "accel_pitch": fig_accel_pitch,
+    "estimator_error": fig_estimator_error,
+    "bias": fig_bias,
+    "alpha_sweep": lambda r, p: fig_alpha_sweep(r, p),
+    "vibration": _delegate("figures_vibration", "vibration_figures", "vibration"),
+    "absorber": _delegate("figures_vibration", "absorber_figures", "absorber"),
+    "position": fig_position,
+}
+
+
+def build_figures(result: AnalysisResult, products: AnalysisProducts) -> tuple[list[Figure], dict[str, str]]:
+    """Every figure the done sections support, and ``{section: reason}`` for figures not drawn."""
+    figures: list[Figure] = []
+    missing: dict[str, str] = {}
+    for section in result.sections:
+        if str(section.state) != "done":
+            continue
+        builder = BUILDERS.get(section.key)
+        if builder is None:
+            continue
+        try:
+            figures.extend(builder(result, products))
+        except FigureSkipped as exc:
+            missing[section.key] = str(exc)
+    return figures, missing

@@ -1,0 +1,374 @@
+"""``index.html``: one self-contained page (inline CSS, figures as base64 PNG, no scripts, no network).
+
+The page is rendered from the canonical ``metrics.json`` dict (the same object that is written to
+disk) and the rendered figures; every number it shows goes through :func:`num`, which tags it with
+``data-metric="<dotted key>"`` so tests can check the page against ``metrics.json``. Layout: a
+summary card first (log, duration, rates, calibration, vibration verdict, best estimator and its
+error), the warnings, the section list, then each section, the skipped sections with reasons, every
+metric in a collapsible table, and the provenance. The CSS is responsive (one column on a phone).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from qtrhlog.records.analysis import flatten, lookup
+from qtrhlog.report.figures import Figure
+from qtrhlog.report.numbers import fmt, unit_of
+
+CSS = """
+:root{--ink:#1c2430;--muted:#5b6675;--line:#e2e7ee;--bg:#f6f8fb;--card:#fff;--accent:#1f5fa8;
+--good:#1a7f4b;--goodbg:#e5f5ec;--warn:#9a6200;--warnbg:#fff3dc;--bad:#b42318;--badbg:#fde8e6;--nabg:#eef1f5}
+*{box-sizing:border-box}
+html{-webkit-text-size-adjust:100%}
+body{margin:0;background:var(--bg);color:var(--ink);font:15px/1.5 system-ui,-apple-system,"Segoe UI",Roboto,
+"Helvetica Neue",Arial,sans-serif}
+main{max-width:1080px;margin:0 auto;padding:24px 20px 64px}
+header h1{font-size:1.55rem;margin:0 0 2px;letter-spacing:-.01em}
+header p{margin:0;color:var(--muted)}
+h2{font-size:1.2rem;margin:0 0 10px}
+h3{font-size:1rem;margin:18px 0 8px}
+section,.card{background:var(--card);border:1px solid var(--line);border-radius:12px;padding:18px 20px;
+margin:18px 0;box-shadow:0 1px 2px rgba(20,30,50,.04)}
+.summary{border-top:4px solid var(--accent)}
+.tiles{display:grid;grid-template-columns:repeat(auto-fit,minmax(148px,1fr));gap:12px;margin-top:6px}
+.tile{border:1px solid var(--line);border-radius:10px;padding:10px 12px;background:#fbfcfe;min-width:0}
+.tile .label{font-size:.74rem;text-transform:uppercase;letter-spacing:.06em;color:var(--muted)}
+.tile .value{font-size:1.22rem;font-weight:650;overflow-wrap:anywhere}
+.tile .sub{font-size:.82rem;color:var(--muted);overflow-wrap:anywhere}
+.tile.good{background:var(--goodbg);border-color:#b9e2ca}.tile.good .value{color:var(--good)}
+.tile.warn{background:var(--warnbg);border-color:#f1d39a}.tile.warn .value{color:var(--warn)}
+.tile.bad{background:var(--badbg);border-color:#f3b8b2}.tile.bad .value{color:var(--bad)}
+.tile.na{background:var(--nabg)}
+.badge{display:inline-block;font-size:.72rem;font-weight:600;padding:1px 8px;border-radius:99px;
+vertical-align:middle;margin-left:6px}
+.badge.done{background:var(--goodbg);color:var(--good)}.badge.skipped{background:var(--nabg);color:var(--muted)}
+.warnings{background:var(--warnbg);border-color:#f1d39a}
+.warnings li{margin:2px 0}
+nav ol{margin:0;padding-left:20px;columns:2 260px}
+nav a{color:var(--accent);text-decoration:none}
+figure{margin:14px 0 6px}
+figure img{display:block;width:100%;height:auto;border:1px solid var(--line);border-radius:8px;
+background:#fff}
+figcaption{font-size:.86rem;color:var(--muted);margin-top:6px}
+figcaption b{color:var(--ink)}
+.scroll{overflow-x:auto;-webkit-overflow-scrolling:touch}
+table{border-collapse:collapse;width:100%;font-size:.88rem;font-variant-numeric:tabular-nums}
+th,td{padding:5px 8px;border-bottom:1px solid var(--line);text-align:left;vertical-align:top}
+th{font-weight:600;color:var(--muted);background:#f9fafc;white-space:nowrap}
+td.n{text-align:right;white-space:nowrap}
+td.k{font-family:ui-monospace,SFMono-Regular,Menlo,Consolas,monospace;font-size:.8rem;overflow-wrap:anywhere;
+width:62%}
+.skip{color:var(--muted)}
+.skip b{color:var(--ink)}
+details summary{cursor:pointer;font-weight:600}
+code{font-family:ui-monospace,SFMono-Regular,Menlo,Consolas,monospace;font-size:.85em;background:#f1f4f8;
+padding:1px 4px;border-radius:4px;overflow-wrap:anywhere}
+footer{color:var(--muted);font-size:.8rem;text-align:center;margin-top:24px}
+@media (max-width:640px){main{padding:14px 10px 40px}section,.card{padding:14px 12px;border-radius:10px}
+header h1{font-size:1.25rem}.tiles{grid-template-columns:repeat(2,minmax(0,1fr));gap:8px}
+.tile .value{font-size:1.05rem}nav ol{columns:1}}
+@media print{body{background:#fff}section,.card{box-shadow:none;break-inside:avoid}}
+"""
+
+#: Words in a vibration verdict -> tile colour.
+VERDICT_CLASSES = (
+    (("problem", "bad", "severe", "excessive", "fail", "poor"), "bad"),
+    (("high", "moderate", "marginal", "warn", "elevated"), "warn"),
+    (("normal", "acceptable", "good", "low", "ok", "fine", "pass"), "good"),
+)
+
+
+def esc(s: Any) -> str:
+    return html.escape(str(s), quote=True)
+
+
+def num(metrics: Mapping[str, Any], key: str, *, unit: bool = True) -> str:
+    """The number at ``key`` as ``<span data-metric=key>text</span>`` (plus its unit)."""
+    try:
+        value = lookup(metrics, key)
+    except (KeyError, IndexError, TypeError):
+        value = None
+    u = unit_of(key) if unit and value is not None else ""
+    text = f'<span class="num" data-metric="{esc(key)}">{esc(fmt(value))}</span>'
+    return text + (f"&#8239;{esc(u)}" if u else "")
+
+
+def verdict_class(verdict: Any) -> str:
+    if not isinstance(verdict, str) or not verdict:
+        return "na"
+    v = verdict.lower()
+    for words, cls in VERDICT_CLASSES:
+        if any(w in v for w in words):
+            return cls
+    return "na"
+
+
+def _tile(label: str, value: str, sub: str = "", cls: str = "") -> str:
+    return (
+        f'<div class="tile {cls}"><div class="label">{esc(label)}</div><div class="value">{value}</div>'
+        + (f'<div class="sub">{sub}</div>' if sub else "")
+        + "</div>"
+    )
+
+
+def _vibration_verdict(m: Mapping[str, Any]) -> tuple[str | None, str | None]:
+    """(dotted key of the verdict, dotted key of the level shown beside it), None when absent."""
+    vib = m.get("vibration") or {}
+    vibe = vib.get("vibe") or {}
+    return (
+        "vibration.vibe.verdict" if vibe.get("verdict") else None,
+        "vibration.vibe.level_m_s2" if vibe.get("level_m_s2") is not None else None,
+    )
+
+
+def summary_card(m: Mapping[str, Any]) -> str:
+    log = m["log"]
+    tiles = [
+        _tile("Log", esc(log.get("name") or "—"), esc(log.get("format") or "")),
+        _tile("Duration", num(m, "log.duration_s"), f"IMU {num(m, 'log.streams.imu.count')} samples"),
+        _tile("IMU rate", num(m, "log.imu_rate_hz"), esc(", ".join(sorted(log["streams"])))),
+    ]
+    cal = m.get("calibration") or {}
+    if cal.get("applied"):
+        sub = (
+            f"misalignment roll {num(m, 'calibration.summary.misalignment_roll_deg')}, "
+            f"pitch {num(m, 'calibration.summary.misalignment_pitch_deg')}"
+        )
+        tiles.append(_tile("Calibration", "applied", sub, "good"))
+    else:
+        tiles.append(_tile("Calibration", "not applied", "", "na"))
+    vkey, lkey = _vibration_verdict(m)
+    if vkey:
+        verdict = lookup(m, vkey)
+        level = f"VIBE level {num(m, lkey)}" if lkey else ""
+        tiles.append(_tile("Vibration", num(m, vkey, unit=False), level, verdict_class(verdict)))
+    else:
+        tiles.append(_tile("Vibration", "—", "no vibration analysis", "na"))
+    best = m.get("best_estimator") or {}
+    if best.get("name"):
+        cls = (
+            "good"
+            if (best.get("tilt_rms_deg") or 0) < 2
+            else "warn"
+            if (best.get("tilt_rms_deg") or 0) < 5
+            else "bad"
+        )
+        tiles.append(
+            _tile(
+                "Best estimator",
+                num(m, "best_estimator.name", unit=False),
+                f"tilt RMS {num(m, 'best_estimator.tilt_rms_deg')} "
+                f"vs {num(m, 'best_estimator.against', unit=False)}",
+                cls,
+            )
+        )
+    else:
+        tiles.append(_tile("Best estimator", "—", "no reference or truth to score against", "na"))
+    return (
+        '<section class="card summary" id="summary"><h2>Summary</h2><div class="tiles">'
+        + "".join(tiles)
+        + "</div></section>"
+    )
+
+
+def metric_table(m: Mapping[str, Any], prefix: str, title: str = "") -> str:
+    """Every numeric leaf under ``prefix`` as a key / value / unit table."""
+    try:
+        sub = lookup(m, prefix)
+    except (KeyError, IndexError, TypeError):
+        return ""
+    if not isinstance(sub, Mapping):
+        return ""
+    rows = []
+    for key, v in flatten(sub, prefix + "."):
+        if isinstance(v, list) and any(isinstance(x, list) for x in v):
+            continue
+        rows.append(
+            f'<tr><td class="k">{esc(key[len(prefix) + 1 :])}</td><td class="n">{num(m, key)}</td></tr>'
+        )
+    if not rows:
+        return ""
+    head = f"<h3>{esc(title)}</h3>" if title else ""
+    return (
+        head
+        + '<div class="scroll"><table><tr><th>metric</th><th>value</th></tr>'
+        + "".join(rows)
+        + "</table></div>"
+    )
+
+
+def estimator_table(m: Mapping[str, Any]) -> str:
+    """Per estimator and target: tilt / roll / pitch / yaw RMS and max error [deg], latency [s]."""
+    est = m.get("estimators") or {}
+    cols = (
+        ("tilt_rms_deg", "tilt RMS [°]"),
+        ("roll_rms_deg", "roll RMS [°]"),
+        ("pitch_rms_deg", "pitch RMS [°]"),
+        ("yaw_rms_deg", "yaw RMS [°]"),
+        ("roll_max_abs_deg", "roll max [°]"),
+        ("pitch_max_abs_deg", "pitch max [°]"),
+        ("latency_s", "latency [s]"),
+    )
+    rows = []
+    for name in est:
+        for target in ("reference", "truth"):
+            if not est[name].get(f"score_vs_{target}"):
+                continue
+            base = f"estimators.{name}.score_vs_{target}"
+            cells = "".join(f'<td class="n">{num(m, f"{base}.{c}", unit=False)}</td>' for c, _ in cols)
+            rows.append(f"<tr><td>{esc(name)}</td><td>{esc(target)}</td>{cells}</tr>")
+    if not rows:
+        return ""
+    head = "".join(f"<th>{esc(label)}</th>" for _, label in cols)
+    return (
+        '<div class="scroll"><table><tr><th>estimator</th><th>against</th>'
+        + head
+        + "</tr>"
+        + "".join(rows)
+        + "</table></div>"
+    )
+
+
+def figure_html(fig: Figure) -> str:
+    b64 = base64.b64encode(fig.png).decode("ascii")
+    return (
+        f'<figure id="{esc(fig.key)}"><img alt="{esc(fig.title)}" src="data:image/png;base64,{b64}">'
+        f"<figcaption><b>{esc(fig.title)}.</b> {esc(fig.caption)} "
+        f'<span class="k">(<code>{esc(fig.key)}.png</code>)</span></figcaption></figure>'
+    )
+
+
+SECTION_TABLES = {
+    "estimator_error": lambda m: estimator_table(m),
+    "takeoff_corrected": lambda m: metric_table(m, "calibration", "Calibration"),
+    "vibration": lambda m: metric_table(m, "vibration", "Vibration metrics"),
+    "absorber": lambda m: metric_table(m, "absorber", "Suggested absorber"),
+    "alpha_sweep": lambda m: metric_table(m, "alpha_sweep", "Alpha sweep"),
+    "position": lambda m: metric_table(m, "position", "Position error (truth)"),
+}
+
+
+def render_html(
+    m: Mapping[str, Any],
+    figures: Sequence[Figure],
+    missing_figures: Mapping[str, str],
+    *,
+    figures_rendered: bool,
+) -> str:
+    """The whole page from the canonical metrics dict ``m`` and the rendered figures."""
+    log = m["log"]
+    sections = m["sections"]
+    by_section: dict[str, list[Figure]] = {}
+    for f in figures:
+        by_section.setdefault(f.section, []).append(f)
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        '<meta name="viewport" content="width=device-width,initial-scale=1">',
+        '<meta name="color-scheme" content="light">',
+        f"<title>qtrhlog report · {esc(log.get('name') or 'log')}</title>",
+        f"<style>{CSS}</style></head><body><main>",
+        f"<header><h1>Flight-log report: {esc(log.get('name') or 'log')}</h1>"
+        f"<p><code>{esc(log.get('path') or '')}</code> · "
+        f"sha256 <code>{esc((log.get('sha256') or '')[:16])}…</code></p>"
+        "</header>",
+        summary_card(m),
+    ]
+    if m.get("warnings"):
+        parts.append(
+            '<section class="card warnings" id="warnings"><h2>Warnings</h2><ul>'
+            + "".join(f"<li>{esc(w)}</li>" for w in m["warnings"])
+            + "</ul></section>"
+        )
+    toc = []
+    for s in sections:
+        toc.append(
+            f'<li><a href="#sec-{esc(s["key"])}">{esc(s["title"])}</a>'
+            f'<span class="badge {esc(s["state"])}">{esc(s["state"])}</span></li>'
+        )
+    parts.append('<nav class="card" id="contents"><h2>Sections</h2><ol>' + "".join(toc) + "</ol></nav>")
+    skipped = []
+    for s in sections:
+        thesis = ", ".join(s["thesis_figures"])
+        cite = f" <small class='skip'>(thesis fig. {esc(thesis)})</small>" if thesis else ""
+        body = [
+            f'<section id="sec-{esc(s["key"])}" data-state="{esc(s["state"])}">'
+            f"<h2>{esc(s['title'])}{cite}</h2>"
+        ]
+        if s["state"] == "skipped":
+            body.append(f'<p class="skip"><b>Skipped:</b> {esc(s["reason"])}.</p>')
+            skipped.append(s)
+        else:
+            for f in by_section.get(s["key"], []):
+                body.append(figure_html(f))
+            if s["key"] in missing_figures:
+                body.append(f'<p class="skip"><b>Figure not drawn:</b> {esc(missing_figures[s["key"]])}.</p>')
+            elif not figures_rendered:
+                body.append('<p class="skip">Figures were not rendered (<code>--no-figures</code>).</p>')
+            table = SECTION_TABLES.get(s["key"])
+            if table is not None:
+                body.append(table(m))
+        body.append("</section>")
+        parts.append("".join(body))
+    if skipped:
+        parts.append(
+            '<section id="skipped"><h2>Skipped sections</h2><ul>'
+            + "".join(f'<li class="skip"><b>{esc(s["title"])}</b>: {esc(s["reason"])}</li>' for s in skipped)
+            + "</ul></section>"
+        )
+    parts.append(
+        '<section id="estimators"><h2>Estimators</h2>'
+        + (estimator_table(m) or '<p class="skip">No estimator was scored.</p>')
+        + "".join(metric_table(m, f"estimators.{name}", name) for name in (m.get("estimators") or {}))
+        + "</section>"
+    )
+    parts.append(
+        '<section id="provenance"><h2>Provenance</h2>' + provenance_table(m) + "</section>"
+        '<section id="all-metrics"><details><summary>Every metric in this report</summary>'
+        + all_metrics_table(m)
+        + "</details></section>"
+    )
+    parts.append(
+        f"<footer>qtrhlog {esc(m['provenance'].get('qtrhlog_version', ''))} · metrics.json schema "
+        f"{esc(m.get('schema', ''))}</footer></main></body></html>"
+    )
+    return "\n".join(parts) + "\n"
+
+
+def provenance_table(m: Mapping[str, Any]) -> str:
+    p = m["provenance"]
+    rows = [
+        ("input path (as given)", f"<code>{esc(p['input']['path'])}</code>"),
+        ("input sha256", f"<code>{esc(p['input']['sha256'])}</code>"),
+        ("format", esc(p["input"]["format"])),
+        ("qtrhlog", esc(p["qtrhlog_version"])),
+        ("python", esc(p["python_version"])),
+        ("libraries", esc(", ".join(f"{k} {v}" for k, v in p["library_versions"].items() if v))),
+        ("command line", f"<code>{esc(p['command_line'] or '(library call)')}</code>"),
+        ("configuration", f"<code>{esc(_kv(p['configuration']))}</code>"),
+        ("seeds", esc(_kv(p["seeds"]) or "none recorded in the log")),
+    ]
+    return (
+        '<div class="scroll"><table>'
+        + "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in rows)
+        + "</table></div>"
+    )
+
+
+def _kv(d: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in d.items())
+
+
+def all_metrics_table(m: Mapping[str, Any]) -> str:
+    rows = []
+    for key, v in flatten(
+        {k: v for k, v in m.items() if k not in ("sections", "warnings", "provenance", "schema")}
+    ):
+        if isinstance(v, list) and any(isinstance(x, list) for x in v):
+            continue
+        rows.append(f'<tr><td class="k">{esc(key)}</td><td class="n">{num(m, key)}</td></tr>')
+    return '<div class="scroll"><table><tr><th>key</th><th>value</th></tr>' + "".join(rows) + "</table></div>"

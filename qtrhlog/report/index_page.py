@@ -1,0 +1,131 @@
+"""The index page of ``qtrhlog report``: one table comparing every log, linking to each report.
+
+Rendered from the logs' canonical metrics dicts (the ``metrics.json`` contents) with the same number
+formatter and ``data-metric`` tagging as the per-log page (keys prefixed ``<report name>/``).
+Position-regulator logs (those with truth position) get a second table, so a classic and a QTRH
+simulation sit side by side (thesis figs. 7.13-7.15).
+"""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Mapping
+from typing import Any
+
+from qtrhlog.records.analysis import lookup
+from qtrhlog.report.html import CSS, verdict_class
+from qtrhlog.report.numbers import fmt
+
+
+def _esc(s: Any) -> str:
+    return html.escape(str(s), quote=True)
+
+
+def _get(m: Mapping[str, Any], key: str) -> Any:
+    try:
+        return lookup(m, key)
+    except (KeyError, IndexError, TypeError):
+        return None
+
+
+def _cell(name: str, m: Mapping[str, Any], key: str, cls: str = "n") -> str:
+    tag = f"{_esc(name)}/{_esc(key)}"
+    return f'<td class="{cls}"><span data-metric="{tag}">{_esc(fmt(_get(m, key)))}</span></td>'
+
+
+def _estimators(metrics: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    names: list[str] = []
+    for m in metrics.values():
+        for n in m.get("estimators") or {}:
+            if n not in names:
+                names.append(n)
+    return names
+
+
+def render_index_html(metrics: Mapping[str, Mapping[str, Any]]) -> str:
+    ests = _estimators(metrics)
+    head = (
+        "<tr><th>log</th><th>duration [s]</th><th>IMU rate [Hz]</th><th>vibration</th>"
+        "<th>vibration level [m/s²]</th><th>best estimator</th><th>its tilt RMS [°]</th>"
+        + "".join(f"<th>{_esc(e)} tilt RMS [°]</th>" for e in ests)
+        + "<th>skipped sections</th></tr>"
+    )
+    rows = []
+    for name, m in metrics.items():
+        verdict = _get(m, "vibration.vibe.verdict")
+        cells = [
+            f'<td><a href="{_esc(name)}/index.html">{_esc(name)}</a></td>',
+            _cell(name, m, "log.duration_s"),
+            _cell(name, m, "log.imu_rate_hz"),
+            f'<td><span class="badge {verdict_class(verdict)}" '
+            f'data-metric="{_esc(name)}/vibration.vibe.verdict">'
+            f"{_esc(fmt(verdict))}</span></td>",
+            _cell(name, m, "vibration.vibe.level_m_s2"),
+            _cell(name, m, "best_estimator.name", "k"),
+            _cell(name, m, "best_estimator.tilt_rms_deg"),
+        ]
+        for e in ests:
+            target = _get(m, "best_estimator.against") or "reference"
+            cells.append(_cell(name, m, f"estimators.{e}.score_vs_{target}.tilt_rms_deg"))
+        n_skip = sum(1 for s in m.get("sections", []) if s["state"] == "skipped")
+        cells.append(f'<td class="n">{n_skip}</td>')
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    pos_rows = []
+    for name, m in metrics.items():
+        if not m.get("position"):
+            continue
+        pos_rows.append(
+            "<tr>"
+            + f'<td><a href="{_esc(name)}/index.html">{_esc(name)}</a></td>'
+            + _cell(name, m, "log.vehicle", "k")
+            + "".join(
+                _cell(name, m, f"position.{k}")
+                for k in ("horizontal_rms_m", "horizontal_max_m", "steady_state_x_m", "steady_state_y_m")
+            )
+            + "</tr>"
+        )
+    parts = [
+        '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">',
+        '<meta name="viewport" content="width=device-width,initial-scale=1">',
+        f"<title>qtrhlog reports · {len(metrics)} logs</title><style>{CSS}</style></head><body><main>",
+        f"<header><h1>Flight-log reports</h1><p>{len(metrics)} logs · tilt RMS = √(roll RMS² + pitch RMS²) "
+        "against the reference (or simulation truth)</p></header>",
+        '<section id="comparison"><h2>Logs and estimators</h2><div class="scroll"><table>'
+        + head
+        + "".join(rows)
+        + "</table></div></section>",
+    ]
+    if pos_rows:
+        parts.append(
+            '<section id="position"><h2>Position regulator (simulated, truth position)</h2>'
+            "<p class='skip'>Classic against QTRH: thesis figs. 7.11, 7.13-7.15.</p>"
+            "<div class='scroll'><table>"
+            "<tr><th>log</th><th>vehicle</th><th>horizontal RMS [m]</th><th>max excursion [m]</th>"
+            "<th>steady-state X [m]</th><th>steady-state Y [m]</th></tr>"
+            + "".join(pos_rows)
+            + "</table></div></section>"
+        )
+    parts.append("</main></body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def render_index_md(metrics: Mapping[str, Mapping[str, Any]]) -> str:
+    ests = _estimators(metrics)
+    lines = [
+        f"## qtrhlog report: {len(metrics)} logs",
+        "",
+        "| log | duration [s] | vibration | best estimator | tilt RMS [°] | "
+        + " | ".join(f"{e} [°]" for e in ests)
+        + " |",
+        "|---|---:|---|---|---:|" + "---:|" * len(ests),
+    ]
+    for name, m in metrics.items():
+        target = _get(m, "best_estimator.against") or "reference"
+        per = [fmt(_get(m, f"estimators.{e}.score_vs_{target}.tilt_rms_deg")) for e in ests]
+        lines.append(
+            f"| {name} | {fmt(_get(m, 'log.duration_s'))} | {fmt(_get(m, 'vibration.vibe.verdict'))} | "
+            f"{fmt(_get(m, 'best_estimator.name'))} | {fmt(_get(m, 'best_estimator.tilt_rms_deg'))} | "
+            + " | ".join(per)
+            + " |"
+        )
+    return "\n".join(lines) + "\n"

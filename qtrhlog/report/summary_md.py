@@ -1,0 +1,79 @@
+"""``summary.md``: the short Markdown a CI job summary shows (GitHub ``$GITHUB_STEP_SUMMARY`` etc.).
+
+Rendered from the same canonical metrics dict as ``index.html`` and with the same number formatter.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from qtrhlog.records.analysis import flatten, lookup
+from qtrhlog.report.numbers import fmt, unit_of
+
+
+def _v(m: Mapping[str, Any], key: str) -> str:
+    try:
+        value = lookup(m, key)
+    except (KeyError, IndexError, TypeError):
+        value = None
+    u = unit_of(key) if value is not None else ""
+    return fmt(value) + (f" {u}" if u else "")
+
+
+def render_summary_md(m: Mapping[str, Any]) -> str:
+    log = m["log"]
+    best = m.get("best_estimator") or {}
+    lines = [
+        f"## qtrhlog report: {log.get('name') or 'log'}",
+        "",
+        "| | |",
+        "|---|---|",
+        f"| duration | {_v(m, 'log.duration_s')} |",
+        f"| IMU rate | {_v(m, 'log.imu_rate_hz')} |",
+        f"| streams | {', '.join(sorted(log['streams']))} |",
+        f"| calibration | {'applied' if (m.get('calibration') or {}).get('applied') else 'not applied'} |",
+    ]
+    for key, v in flatten(m.get("vibration") or {}, "vibration."):
+        if key.rsplit(".", 1)[-1] in ("verdict", "level", "grade", "rating") and isinstance(v, str):
+            lines.append(f"| vibration | {fmt(v)} |")
+            break
+    if best.get("name"):
+        lines.append(
+            f"| best estimator | {best['name']}: tilt RMS {_v(m, 'best_estimator.tilt_rms_deg')} "
+            f"vs {best['against']} |"
+        )
+    est = m.get("estimators") or {}
+    table = []
+    for name, e in est.items():
+        for target in ("reference", "truth"):
+            ev = e.get(f"vs_{target}")
+            if not ev:
+                continue
+            vals = {k.rsplit(".", 1)[-1]: v for k, v in flatten(ev)}
+            table.append(
+                f"| {name} | {target} | {fmt(vals.get('roll_rms_deg'))} | {fmt(vals.get('pitch_rms_deg'))} | "
+                f"{fmt(vals.get('yaw_rms_deg'))} |"
+            )
+    if table:
+        lines += [
+            "",
+            "| estimator | against | roll RMS [°] | pitch RMS [°] | yaw RMS [°] |",
+            "|---|---|---:|---:|---:|",
+        ]
+        lines += table
+    skipped = [s for s in m["sections"] if s["state"] == "skipped"]
+    if skipped:
+        lines += ["", "Skipped sections:", ""]
+        lines += [f"- {s['title']}: {s['reason']}" for s in skipped]
+    if m.get("warnings"):
+        lines += ["", f"Warnings: {len(m['warnings'])} (see index.html)."]
+    p = m["provenance"]
+    lines += [
+        "",
+        f"<sub>input `{p['input']['path']}` sha256 `{p['input']['sha256'][:16]}…` · "
+        f"qtrhlog {p['qtrhlog_version']} · "
+        f"`{p['command_line'] or '(library call)'}`</sub>",
+        "",
+    ]
+    return "\n".join(lines)
