@@ -45,6 +45,8 @@ class CalibrationParams:
     #: relative tolerance of the accelerometer norm against g before the verdict flags it [-]
     accel_norm_tolerance: float = 0.02
     g_m_s2: float = G_M_S2
+    #: a tilt above this is more than a sensor mounting usually is: the vehicle probably was not level [deg]
+    max_misalignment_deg: float = 5.0
 
 
 def calibrate(
@@ -150,6 +152,15 @@ def calibrate(
         f"{math.degrees(mis.pitch_rad):+.3f} deg (+- {math.degrees(mis.stderr_rad):.2g} deg); "
         "yaw unresolved"
     )
+    tilt_deg = math.degrees(math.hypot(mis.roll_rad, mis.pitch_rad))
+    plausible = tilt_deg <= p.max_misalignment_deg
+    if not plausible:
+        verdicts.append(
+            f"the tilt at rest ({tilt_deg:.1f} deg) is more than a sensor mounting usually is "
+            f"(> {p.max_misalignment_deg:g} deg): the vehicle probably did not stand "
+            f"{'level' if p.tilt_reference is TiltReference.LEVEL else 'as the reference says'}; "
+            "--calibration auto applies only the gyro bias then"
+        )
     src = log.source
     return Calibration(
         R_correction=mis.R_correction,
@@ -171,6 +182,7 @@ def calibrate(
         accel_norm_stderr_m_s2=norm_stderr,
         g_m_s2=p.g_m_s2,
         accel_norm_ok=norm_ok,
+        misalignment_plausible=plausible,
         verdicts=tuple(verdicts),
         assumptions=tuple(assumptions),
         method=METHOD,

@@ -58,6 +58,13 @@ def _register() -> None:
 
     app.command("info", help=cmd_info.__doc__, epilog=EXIT_CODES_HELP)(cmd_info.info)
     app.command("convert", help=cmd_convert.__doc__, epilog=EXIT_CODES_HELP)(cmd_convert.convert)
+    from qtrhlog.cli import cmd_calibrate, cmd_compare_alpha, cmd_estimate
+
+    app.command("calibrate", help=cmd_calibrate.__doc__, epilog=EXIT_CODES_HELP)(cmd_calibrate.calibrate)
+    app.command("estimate", help=cmd_estimate.__doc__, epilog=EXIT_CODES_HELP)(cmd_estimate.estimate)
+    app.command("compare-alpha", help=cmd_compare_alpha.__doc__, epilog=EXIT_CODES_HELP)(
+        cmd_compare_alpha.compare_alpha
+    )
     from qtrhlog.cli import cmd_analyse, cmd_report
 
     app.command("analyse", help=cmd_analyse.__doc__, epilog=EXIT_CODES_HELP)(cmd_analyse.analyse)

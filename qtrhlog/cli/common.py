@@ -111,12 +111,17 @@ def resolve_calibration(log: Any, spec: str) -> tuple[Any, Any, dict[str, Any]]:
     """Apply ``--calibration`` to ``log``: returns (log to estimate on, Calibration or None, summary).
 
     ``auto`` runs :func:`qtrhlog.calibrate.calibrate` on the log (level-at-rest assumption) and, when
-    no static window is found, says so on stderr and returns the log uncalibrated; ``none`` returns
-    it unchanged; anything else is a calibration JSON path (missing file: exit 3). The summary is the
-    ``calibration`` object of the commands' ``--json`` output: ``mode``, ``applied``, ``file``,
-    ``static_window_s``, ``gyro_bias_rad_s``, ``misalignment_roll_rad``, ``misalignment_pitch_rad``,
+    no static window is found, says so on stderr and returns the log uncalibrated; when the tilt at
+    rest is implausibly large for a mounting misalignment (``Calibration.misalignment_plausible``)
+    it applies only the gyro bias and says so. ``none`` returns the log unchanged; anything else is
+    a calibration JSON path (missing file: exit 3), applied whole. The summary is the
+    ``calibration`` object of the commands' ``--json`` output: ``mode``, ``applied``,
+    ``accel_applied``, ``file``, ``static_window_s``, ``gyro_bias_rad_s``,
+    ``misalignment_roll_rad``, ``misalignment_pitch_rad``,
     ``verdicts``, ``note``.
     """
+    import math
+
     from qtrhlog.calibrate import NoStaticWindowError, apply_calibration, calibrate
     from qtrhlog.errors import InputError, LogNotFoundError
     from qtrhlog.records.calibration import Calibration
@@ -152,7 +157,17 @@ def resolve_calibration(log: Any, spec: str) -> tuple[Any, Any, dict[str, Any]]:
         except InputError as exc:
             raise InputError(exc.problem, path=path) from exc
         summary["file"] = str(path)
-    out = apply_calibration(log, calib)
+    accel = True
+    if spec == "auto" and not calib.misalignment_plausible:
+        accel = False
+        msg = (
+            f"accelerometer tilt at rest ({math.degrees(calib.misalignment_roll_rad):+.1f} deg roll, "
+            f"{math.degrees(calib.misalignment_pitch_rad):+.1f} deg pitch) is too large for a mounting "
+            "misalignment; the vehicle probably did not stand level: applying the gyro bias only "
+            "(write a calibration with `qtrhlog calibrate -o` to apply it anyway)"
+        )
+        typer.echo(f"qtrhlog: note: {msg}", err=True)
+    out = apply_calibration(log, calib, accel=accel)
     w = calib.static_window
     summary.update(
         applied=True,
@@ -161,6 +176,11 @@ def resolve_calibration(log: Any, spec: str) -> tuple[Any, Any, dict[str, Any]]:
         misalignment_roll_rad=calib.misalignment_roll_rad,
         misalignment_pitch_rad=calib.misalignment_pitch_rad,
         verdicts=list(calib.verdicts),
-        note="accelerometer misalignment (eq. 7.1) and gyro bias applied",
+        note=(
+            "accelerometer misalignment (eq. 7.1) and gyro bias applied"
+            if accel
+            else "gyro bias applied; accelerometer misalignment not applied (implausibly large tilt at rest)"
+        ),
+        accel_applied=accel,
     )
     return out, calib, summary

@@ -9,12 +9,15 @@
   else detected from the accelerometer (:func:`vibration_mask`). Reported only when a vibration
   phase of at least ``min_vibration_s`` exists.
 
-Vibration detection: the accelerometer minus its centred ``smooth_s`` moving average (a high-pass
-that removes manoeuvres and gravity, keeping content above roughly ``1/smooth_s`` Hz) gives a
-vibration signal; its spread over centred ``window_s`` windows is compared with its own floor (the
-10th percentile over the log, i.e. the quiet parts). Vibration where the spread exceeds
-``k_vibration`` times the floor *and* ``min_spread_m_s2`` (so a perfectly quiet synthetic log does
-not call sensor noise "vibration").
+Vibration detection: the accelerometer through a zero-phase 4th-order Butterworth high-pass at
+``highpass_hz`` (30 Hz, or 0.4 x the sample rate when that is lower; removes gravity and manoeuvres,
+keeps rotor and vibrator content) gives a vibration signal; its spread over centred ``window_s``
+windows is compared with its own floor (the 10th percentile over the log, i.e. the quiet parts).
+Vibration where the spread exceeds ``k_vibration`` times the floor *and* ``min_spread_m_s2``, in
+runs of at least ``min_run_s`` (quick hand manoeuvres leave short bursts of high-frequency content;
+sustained vibration from motors or a vibrator lasts). On the real logs in the test data: a hand-held
+rotation gives bursts up to 0.6 m/s^2 lasting under a second, a PX4 quad in flight ~1 m/s^2
+throughout.
 """
 
 from __future__ import annotations
@@ -31,11 +34,12 @@ from qtrhlog.records.flightlog import FlightLog, ImuStream
 
 @dataclass(frozen=True)
 class VibrationParams:
-    smooth_s: float = 0.05  #: high-pass moving-average length [s] (cut-off ~ 1/smooth_s = 20 Hz)
+    highpass_hz: float = 30.0  #: high-pass cut-off [Hz] (capped at 0.4 x sample rate)
     window_s: float = 0.5  #: spread window [s]
     k_vibration: float = 4.0  #: vibration when spread > k x floor [-]
-    min_spread_m_s2: float = 0.3  #: and spread above this [m/s^2]
-    min_vibration_s: float = 1.0  #: shortest vibration phase reported [s]
+    min_spread_m_s2: float = 0.5  #: and spread above this [m/s^2]
+    min_run_s: float = 2.0  #: shorter vibration runs are dropped [s]
+    min_vibration_s: float = 1.0  #: shortest total vibration (and quiet) time for a phase [s]
 
 
 def _centred_mean(x: NDArray[np.float64], w: int) -> NDArray[np.float64]:
@@ -48,14 +52,27 @@ def _centred_mean(x: NDArray[np.float64], w: int) -> NDArray[np.float64]:
 
 def vibration_mask(imu: ImuStream, params: VibrationParams | None = None) -> NDArray[np.bool_]:
     """Per IMU sample: is the accelerometer vibrating (see the module docstring)?"""
+    from scipy import signal
+
     p = params or VibrationParams()
     dt = float(np.median(np.diff(imu.t_ns))) / NS_PER_S
+    fs = 1.0 / dt
     a = np.nan_to_num(np.asarray(imu.accel_m_s2), nan=0.0)
-    hp = a - _centred_mean(a, int(round(p.smooth_s / dt)))
+    n = a.shape[0]
+    sos = signal.butter(4, min(p.highpass_hz, 0.4 * fs), "highpass", fs=fs, output="sos")
+    if n <= 3 * (2 * sos.shape[0] + 1):
+        return np.zeros(n, dtype=bool)
+    hp = signal.sosfiltfilt(sos, a, axis=0)
     w = max(3, int(round(p.window_s / dt)))
     spread = np.sqrt(np.sum(_centred_mean(hp * hp, w) - _centred_mean(hp, w) ** 2, axis=1).clip(0))
     floor = float(np.percentile(spread, 10.0))
-    return (spread > p.k_vibration * floor) & (spread > p.min_spread_m_s2)
+    m = (spread > p.k_vibration * floor) & (spread > p.min_spread_m_s2)
+    d = np.diff(np.concatenate([[0], m.astype(np.int8), [0]]))
+    min_run = int(round(p.min_run_s / dt))
+    for a0, b0 in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+        if b0 - a0 < min_run:
+            m[a0:b0] = False
+    return m
 
 
 def _metadata_intervals_ns(log: FlightLog) -> list[tuple[int, int]] | None:

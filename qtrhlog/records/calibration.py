@@ -20,7 +20,7 @@ JSON file format (``qtrhlog calibrate LOG -o calib.json``; :meth:`Calibration.to
                 "expected_direction": [3], "mean_m_s2": [3], "noise_m_s2": [3],
                 "norm_m_s2", "norm_stderr_m_s2", "g_m_s2", "norm_ok",
                 "misalignment_roll_rad", "misalignment_pitch_rad", "misalignment_yaw_rad": null,
-                "misalignment_stderr_rad"},
+                "misalignment_stderr_rad", "misalignment_plausible"},
       "gyro": {"bias_rad_s": [3], "bias_stderr_rad_s": [3], "bias_stderr_batch_rad_s": [3],
                "noise_rad_s": [3], "target_bias_stderr_rad_s", "bias_resolved"},
       "verdicts": ["..."], "assumptions": ["..."]
@@ -122,6 +122,8 @@ class Calibration:
     ``gyro_bias_stderr_rad_s`` is the white-noise standard error ``sigma/sqrt(N)``;
     ``gyro_bias_stderr_batch_rad_s`` the batch-means standard error, which stays honest when the
     noise is correlated (vibration). Verdicts use the larger of the two.
+    ``misalignment_plausible`` is False when the tilt exceeds what a sensor mounting usually is
+    (``CalibrationParams.max_misalignment_deg``): then the vehicle most likely did not stand level.
     """
 
     R_correction: Mat3
@@ -143,6 +145,7 @@ class Calibration:
     accel_norm_stderr_m_s2: float = math.nan
     g_m_s2: float = 9.81
     accel_norm_ok: bool = True
+    misalignment_plausible: bool = True
     verdicts: tuple[str, ...] = ()
     assumptions: tuple[str, ...] = ()
     method: str = ""
@@ -208,6 +211,7 @@ class Calibration:
                 "misalignment_pitch_rad": self.misalignment_pitch_rad,
                 "misalignment_yaw_rad": None,
                 "misalignment_stderr_rad": self.misalignment_stderr_rad,
+                "misalignment_plausible": self.misalignment_plausible,
             },
             "gyro": {
                 "bias_rad_s": list(self.gyro_bias_rad_s),
@@ -254,6 +258,7 @@ class Calibration:
                 accel_norm_stderr_m_s2=_num(a.get("norm_stderr_m_s2")),
                 g_m_s2=_num(a.get("g_m_s2", 9.81)),
                 accel_norm_ok=bool(a.get("norm_ok", True)),
+                misalignment_plausible=bool(a.get("misalignment_plausible", True)),
                 verdicts=tuple(d.get("verdicts", ())),
                 assumptions=tuple(d.get("assumptions", ())),
                 method=str(d.get("method", "")),

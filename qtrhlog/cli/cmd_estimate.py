@@ -1,0 +1,206 @@
+"""Run one attitude estimator over a log and score it against the log's reference.
+
+The IMU is calibrated first (--calibration, default auto: from the static samples before
+take-off). The estimate is scored against the reference attitude stream, or simulation truth when
+the log has no reference (--against): per axis RMS, max |error|, mean (bias) and 95th percentile
+of |error|, with angles wrapped to ±π; the latency of the estimate behind the reference is
+estimated by cross-correlating angular rates and reported, not compensated (--compensate-latency
+shifts the estimate first). Axes the reference does not measure (NaN) are reported absent.
+
+-o OUT.csv writes t_s, roll_rad, pitch_rad, yaw_rad (plus bias_x_rad_s, bias_y_rad_s,
+bias_z_rad_s for filters that estimate the gyro bias); t_s is seconds since the log's epoch.
+-o OUT.mcap writes the input's streams plus /estimate/<name> (view it in Foxglove, PlotJuggler).
+
+--json prints {"estimator", "params", "metrics": {"roll": {"rms_rad", "max_abs_rad", "mean_rad",
+"p95_rad", "n"}, "pitch": ..., "yaw": ...}, "latency_s", "calibration", ...}; "metrics" is {}
+without a reference, and an axis the reference does not measure is null.
+
+Example: qtrhlog estimate flight.ulg --estimator ekf7 --json
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from qtrhlog.cli.common import (
+    AccelUnits,
+    CalibrationOpt,
+    GyroUnits,
+    ImuTopic,
+    JsonFlag,
+    LogArg,
+    MagTopic,
+    ReferenceTopic,
+    load_log,
+    print_json,
+    resolve_calibration,
+)
+
+EstimatorOpt = Annotated[
+    str, typer.Option("--estimator", "-e", help="Estimator name (accel, gyro, cf, kf1d, ekf7, ekf9, …).")
+]
+AlphaOpt = Annotated[
+    float | None, typer.Option("--alpha", help="Complementary-filter alpha in (0, 1) (cf-type estimators).")
+]
+OutOpt = Annotated[
+    Path | None,
+    typer.Option("-o", "--out", help="Write the estimate: OUT.csv or OUT.mcap.", show_default=False),
+]
+AgainstOpt = Annotated[str, typer.Option("--against", help="Score against: auto, reference or truth.")]
+EngineOpt = Annotated[
+    str, typer.Option("--engine", help="fast (numba, default) or reference (filterpy EKF).")
+]
+CompensateOpt = Annotated[
+    bool,
+    typer.Option("--compensate-latency", help="Shift the estimate by the measured latency before scoring."),
+]
+
+
+def estimate(
+    log: LogArg,
+    estimator: EstimatorOpt,
+    alpha: AlphaOpt = None,
+    calibration: CalibrationOpt = "auto",
+    out: OutOpt = None,
+    json: JsonFlag = False,
+    against: AgainstOpt = "auto",
+    engine: EngineOpt = "fast",
+    compensate_latency: CompensateOpt = False,
+    imu_topic: ImuTopic = None,
+    mag_topic: MagTopic = None,
+    reference_topic: ReferenceTopic = None,
+    gyro_units: GyroUnits = None,
+    accel_units: AccelUnits = None,
+) -> None:
+    from qtrhlog.errors import UsageError
+    from qtrhlog.estimate import available_estimators, run_estimator
+    from qtrhlog.evaluate import evaluate
+
+    if alpha is not None and not 0.0 < alpha < 1.0:
+        raise UsageError(f"--alpha must be in (0, 1), got {alpha}")
+    if against not in ("auto", "reference", "truth"):
+        raise UsageError(f"--against must be auto, reference or truth, not {against!r}")
+    names = available_estimators()
+    if estimator not in names:
+        raise UsageError(f"unknown estimator {estimator!r}; available: {', '.join(names)}")
+    if out is not None and out.suffix.lower() not in (".csv", ".mcap"):
+        raise UsageError(f"-o must end in .csv or .mcap, got {out.name!r}")
+    flight = load_log(
+        log,
+        imu_topic=imu_topic,
+        mag_topic=mag_topic,
+        reference_topic=reference_topic,
+        gyro_units=gyro_units,
+        accel_units=accel_units,
+    )
+    calibrated, calib, calib_summary = resolve_calibration(flight, calibration)
+    params: dict[str, Any] = {} if alpha is None else {"alpha": alpha}
+    est = run_estimator(estimator, calibrated, params, engine=engine)
+    ev = evaluate(
+        est,
+        calibrated,
+        against=against,  # type: ignore[arg-type]
+        static_window=None if calib is None else calib.static_window,
+        compensate_latency=compensate_latency,
+    )
+    if out is not None:
+        if out.suffix.lower() == ".csv":
+            write_estimate_csv(est, out)
+        else:
+            from qtrhlog.io.mcap_writer import write_mcap
+
+            write_mcap(calibrated, out, estimates={est.estimator: est.attitude})
+    doc = estimate_json(est, ev, calib_summary)
+    if out is not None:
+        doc["output"] = str(out)
+    if json:
+        print_json(doc)
+        return
+    _print(est, ev, calib_summary, out)
+
+
+def estimate_json(est: Any, ev: Any, calib_summary: dict[str, Any]) -> dict[str, Any]:
+    """The ``--json`` object (see the module docstring); extra keys follow the required ones."""
+    d = None if ev is None else ev.to_dict()
+    return {
+        "estimator": est.estimator,
+        "params": dict(est.params),
+        "metrics": {} if d is None else d["metrics"],
+        "latency_s": None if d is None else d["latency_s"],
+        "calibration": calib_summary,
+        "reference": None if d is None else d["reference"],
+        "absent_axes": [] if d is None else d["absent_axes"],
+        "phases": {} if d is None else d["phases"],
+        "latency": None if d is None else d["latency"],
+        "bias_error": None if d is None else d["bias_error"],
+        "nees": None if d is None else d["nees"],
+        "notes": list(est.notes) if d is None else d["notes"],
+        "diverged_at_s": est.diverged_at_s,
+    }
+
+
+def write_estimate_csv(est: Any, path: Path) -> None:
+    """``t_s, roll_rad, pitch_rad, yaw_rad`` (+ ``bias_{x,y,z}_rad_s``), written atomically."""
+    import numpy as np
+
+    from qtrhlog.io.atomic import atomic_file
+
+    cols = ["t_s", "roll_rad", "pitch_rad", "yaw_rad"]
+    data = [est.attitude.t_s, *est.euler_rad.T]
+    if est.gyro_bias_rad_s is not None:
+        cols += ["bias_x_rad_s", "bias_y_rad_s", "bias_z_rad_s"]
+        data += list(est.gyro_bias_rad_s.T)
+    arr = np.column_stack(data)
+    fmt = ["%.9f"] + ["%.9g"] * (len(cols) - 1)
+    with atomic_file(path) as tmp:
+        np.savetxt(tmp, arr, delimiter=",", header=",".join(cols), comments="", fmt=fmt)
+
+
+def _print(est: Any, ev: Any, calib_summary: dict[str, Any], out: Path | None) -> None:
+    import math
+
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    console.print(f"estimator {est.estimator} {dict(est.params) if est.params else ''}")
+    console.print(f"calibration: {calib_summary['note'] or calib_summary['mode']}")
+    if ev is None:
+        console.print("no reference attitude or truth in the log: nothing to score against")
+    else:
+        t = Table(title=f"error against {ev.reference_source} ({ev.n_samples} samples)")
+        for c in ("axis", "RMS [deg]", "max |e| [deg]", "mean [deg]", "p95 [deg]"):
+            t.add_column(c, justify="right")
+        for name, m in ev.axes.items():
+            if m is None:
+                t.add_row(name, "absent", "", "", "")
+            else:
+                t.add_row(name, *(f"{math.degrees(v):.3f}" for v in (m.rms, m.max_abs, m.mean, m.p95)))
+        console.print(t)
+        for p in ev.phases:
+            parts = [f"{k} {math.degrees(m.rms):.3f}°" for k, m in p.axes.items() if m is not None]
+            console.print(f"  {p.name} ({p.how}): RMS " + ", ".join(parts))
+        lat = ev.latency
+        if lat is not None and lat.latency_s is not None:
+            console.print(
+                f"latency {lat.latency_s * 1e3:+.1f} ms (estimate behind reference; peak correlation "
+                f"{lat.peak_correlation:.3f}; {'compensated' if lat.compensated else 'not compensated'})"
+            )
+        elif lat is not None:
+            console.print(f"latency: not estimated ({lat.note})")
+        if ev.bias_error is not None:
+            parts = [f"{k} {m.rms:.2e}" for k, m in ev.bias_error.final.items() if m is not None]
+            console.print("gyro-bias error vs truth (final 20 %, RMS rad/s): " + ", ".join(parts))
+        if ev.nees is not None:
+            n = ev.nees
+            console.print(
+                f"NEES {n.mean_nees:.2f} (dof {n.dof}; {100 * n.fraction_inside:.0f} % of steps inside the "
+                f"95 % chi² bounds {n.per_step_bounds[0]:.2f}-{n.per_step_bounds[1]:.2f})"
+            )
+    for note in est.notes:
+        console.print(f"note: {note}")
+    if out is not None:
+        console.print(f"written: {out}")
