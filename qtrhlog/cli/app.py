@@ -70,6 +70,11 @@ def _register() -> None:
     app.command("analyse", help=cmd_analyse.__doc__, epilog=EXIT_CODES_HELP)(cmd_analyse.analyse)
     app.command("report", help=cmd_report.__doc__, epilog=EXIT_CODES_HELP)(cmd_report.report)
 
+    from qtrhlog.cli import cmd_absorber, cmd_vibration
+
+    app.command("vibration", help=cmd_vibration.__doc__, epilog=EXIT_CODES_HELP)(cmd_vibration.vibration)
+    app.command("absorber", help=cmd_absorber.__doc__, epilog=EXIT_CODES_HELP)(cmd_absorber.absorber)
+
 
 _register()
 
