@@ -99,3 +99,24 @@ def test_absorber_does_not_touch_the_rigid_body_signal():
     a = measure_imu(t, R, z, z, off, ImuParams(), np.random.default_rng(1))
     b = measure_imu(t, R, z, z, off, ImuParams(absorber=tuned_mount(F_TUNED_HZ)), np.random.default_rng(1))
     np.testing.assert_array_equal(a.accel_m_s2, b.accel_m_s2)
+
+
+def test_sensor_lowpass_is_a_second_order_butterworth_on_the_vibration():
+    # |H(f)| = 1 / sqrt(1 + (f/fc)^4) (closed form of the 2nd-order Butterworth), alone and in
+    # series with the mount (responses multiply).  Pure tones: the fitted phasor ratio is exact.
+    fc, f = 50.0, 70.0
+    n = 3000
+    t = np.arange(n) / FS_HZ
+    speed = np.full((n, 1), TWO_PI * f)
+    kw = dict(vibration_harmonic_weights=(1.0,))
+    hard, _ = rotor_vibration(t, speed, ImuParams(**kw), np.random.default_rng(6))
+    lp, _ = rotor_vibration(t, speed, ImuParams(accel_lowpass_hz=fc, **kw), np.random.default_rng(6))
+    ratio = _fit_phasor(t, lp, f) / _fit_phasor(t, hard, f)
+    np.testing.assert_allclose(np.abs(ratio), 1 / np.sqrt(1 + (f / fc) ** 4), rtol=1e-9)
+    mount = tuned_mount(F_TUNED_HZ)
+    both, _ = rotor_vibration(
+        t, speed, ImuParams(accel_lowpass_hz=fc, absorber=mount, **kw), np.random.default_rng(6)
+    )
+    ratio_both = _fit_phasor(t, both, f) / _fit_phasor(t, hard, f)
+    T = np.array([transmissibility_base(p, f) for p in mount.axes()])
+    np.testing.assert_allclose(ratio_both, ratio * T, rtol=1e-9)

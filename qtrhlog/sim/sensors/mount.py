@@ -18,6 +18,14 @@ Why per-sinusoid and not a time-domain filter
     DC gain is 1 and flight motion lies far below the pad resonance (documented approximation: the
     pad's own resonance would slightly amplify any manoeuvre content near it).
 
+Sensor low-pass
+    ``ImuParams.accel_lowpass_hz`` / ``gyro_lowpass_hz`` (None by default) model the sensor's own
+    anti-aliasing / digital low-pass filter as a 2nd-order Butterworth applied, like the mount, to
+    each vibration sinusoid at its instantaneous frequency. Without it, harmonics above the Nyquist
+    frequency alias exactly as on a sensor without a filter (e.g. at a 200 Hz IMU rate the 3rd
+    harmonic of a 66.7 Hz rotor lands near 0 Hz). The rigid-body motion lies far inside the pass
+    band and is not filtered; the noise parameters describe the output noise as sampled.
+
 Gyro
     The absorbers act on translation. For the gyro's angular vibration the chassis rocks on its pad;
     following :func:`qtrhlog.models.absorber.rotational_params` (the vibration helper's stated
@@ -40,20 +48,18 @@ from qtrhlog.models.absorber import (
     lti_base,
     rotational_params,
     three_axis,
-    transmissibility_base,
 )
+from qtrhlog.sim.sensors.params import ImuParams
 
 
 @dataclass(frozen=True)
 class FastResponse:
-    """``T(jω) = num(jω)/den(jω)`` of :func:`qtrhlog.models.absorber.lti_base`, evaluated in real
-    arithmetic for large arrays (the simulator evaluates it at every sample of every sinusoid).
+    """A rational frequency response ``T(jω) = num(jω)/den(jω)`` evaluated in real arithmetic.
 
-    The polynomials come from the model's own state space (:func:`scipy.signal.ss2tf`), so no
-    physics is restated here; a test holds this to :func:`transmissibility_base` to 1e-12. With
+    The simulator evaluates responses at every sample of every sinusoid, so this matters. With
     ``P(s) = Σ a_k s^k`` and ``s = jω``: ``P(jω) = E(ω²) + jω·O(ω²)``, ``E(x) = Σ a_2m (−1)^m x^m``,
     ``O(x) = Σ a_(2m+1) (−1)^m x^m`` — two short real Horner evaluations per polynomial and one
-    complex division, about 4× cheaper than complex arithmetic.
+    complex division. Fields are those even/odd coefficients, highest power first.
     """
 
     num_even: tuple[float, ...]
@@ -62,19 +68,24 @@ class FastResponse:
     den_odd: tuple[float, ...]
 
     @classmethod
-    def of(cls, params: AbsorberParams) -> FastResponse:
-        ss = lti_base(params)
-        num, den = signal.ss2tf(ss.A, ss.B, ss.C, ss.D)
+    def from_tf(cls, num: ArrayLike, den: ArrayLike) -> FastResponse:
+        """From polynomial coefficients in ``s`` (highest power first, as in :mod:`scipy.signal`)."""
 
-        def split(c: NDArray[np.float64]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        def split(c: ArrayLike) -> tuple[tuple[float, ...], tuple[float, ...]]:
             a = np.asarray(c, dtype=np.float64).ravel()[::-1]  # ascending powers
-            even = [a[k] * (-1.0) ** (k // 2) for k in range(0, a.size, 2)]
-            odd = [a[k] * (-1.0) ** (k // 2) for k in range(1, a.size, 2)]
-            return tuple(even[::-1]), tuple(odd[::-1])  # highest power first, for np.polyval
+            even = [float(a[k]) * (-1.0) ** (k // 2) for k in range(0, a.size, 2)]
+            odd = [float(a[k]) * (-1.0) ** (k // 2) for k in range(1, a.size, 2)]
+            return tuple(even[::-1]), tuple(odd[::-1])
 
         ne, no = split(num)
         de, do = split(den)
         return cls(ne, no, de, do)
+
+    @classmethod
+    def of(cls, params: AbsorberParams) -> FastResponse:
+        """:func:`qtrhlog.models.absorber.lti_base` of one axis (a test holds it to
+        :func:`~qtrhlog.models.absorber.transmissibility_base` to 1e-9: no physics restated here)."""
+        return cls.from_tf(*_tf_base(params))
 
     def __call__(self, omega_rad_s: ArrayLike) -> NDArray[np.complex128]:
         w = np.asarray(omega_rad_s, dtype=np.float64)
@@ -90,21 +101,39 @@ class FastResponse:
         return out
 
 
-def axis_responses(mount: ThreeAxisAbsorber, *, gyro: bool) -> list[FastResponse]:
-    """The three per-axis responses (accelerometer: the absorber axis; gyro: its rocking stand-in)."""
-    ps = [rotational_params(p) if gyro else p for p in mount.axes()]
-    return [FastResponse.of(p) for p in ps]
+def _tf_base(params: AbsorberParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    ss = lti_base(params)
+    num, den = signal.ss2tf(ss.A, ss.B, ss.C, ss.D)
+    return num.ravel(), den
 
 
-def accel_transmissibility(mount: ThreeAxisAbsorber, axis: int, f_hz: ArrayLike) -> NDArray[np.complex128]:
-    """``X1/Y`` of body axis ``axis`` (0, 1, 2 = x, y, z) at ``f_hz`` (any shape)."""
-    return transmissibility_base(mount.axes()[axis], f_hz)
+def _tf_lowpass(f_hz: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Second-order Butterworth ``ωc² / (s² + √2·ωc·s + ωc²)`` (:func:`scipy.signal.butter`, analog)."""
+    b, a = signal.butter(2, 2.0 * np.pi * f_hz, analog=True)
+    return np.asarray(b, dtype=np.float64), np.asarray(a, dtype=np.float64)
 
 
-def gyro_transmissibility(mount: ThreeAxisAbsorber, axis: int, f_hz: ArrayLike) -> NDArray[np.complex128]:
-    """Rocking-mode transmissibility of body axis ``axis`` (pad only; module docstring)."""
-    p: AbsorberParams = rotational_params(mount.axes()[axis])
-    return transmissibility_base(p, f_hz)
+def channel_responses(imu: ImuParams) -> list[FastResponse | None]:
+    """Per output channel (accelerometer x, y, z, gyro x, y, z) the response applied to vibration.
+
+    The product of the mount (accelerometer: the axis's absorber, :func:`transmissibility_base`;
+    gyro: the pad-only rocking stand-in :func:`rotational_params`) and, when set, the sensor's
+    anti-aliasing low-pass (``accel_lowpass_hz`` / ``gyro_lowpass_hz``, 2nd-order Butterworth);
+    None where neither applies (``T = 1``).
+    """
+    out: list[FastResponse | None] = []
+    for gyro, f_lp in ((False, imu.accel_lowpass_hz), (True, imu.gyro_lowpass_hz)):
+        for j in range(3):
+            num, den = np.ones(1), np.ones(1)
+            if imu.absorber is not None:
+                ax = imu.absorber.axes()[j]
+                num, den = _tf_base(rotational_params(ax) if gyro else ax)
+            if f_lp is not None:
+                b, a = _tf_lowpass(f_lp)
+                num, den = np.polymul(num, b), np.polymul(den, a)
+            has = imu.absorber is not None or f_lp is not None
+            out.append(FastResponse.from_tf(num, den) if has else None)
+    return out
 
 
 def tuned_mount(

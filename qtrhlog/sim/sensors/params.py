@@ -131,6 +131,10 @@ class ImuParams:
         ``vibrator_freq_hz`` with amplitude ``vibrator_amp_m_s2·vibrator_axis_weights[j]`` on
         accelerometer axis ``j`` and ``vibrator_gyro_rad_s·vibrator_axis_weights[j]`` on the gyro.
         The vibrator adds to the rotor vibration if both are present.
+    Sensor low-pass
+        ``accel_lowpass_hz``, ``gyro_lowpass_hz``: None (default, no filter: vibration above the
+        Nyquist frequency aliases) or the bandwidth of the sensor's anti-aliasing / digital
+        low-pass, a 2nd-order Butterworth applied to the vibration (:mod:`.mount`).
     Mount
         ``absorber``: None (IMU hard-mounted on the frame) or an :class:`AbsorberMount`
         (issue 5 ``--absorber``). It filters only the vibration (the rigid-body specific force and
@@ -170,7 +174,9 @@ class ImuParams:
     vibrator_amp_m_s2: float = 3.0
     vibrator_gyro_rad_s: float = 0.01
     vibrator_axis_weights: Vec3 = (0.5, 0.5, 1.0)
-    # --- mount ---
+    # --- sensor low-pass and mount ---
+    accel_lowpass_hz: float | None = None
+    gyro_lowpass_hz: float | None = None
     absorber: AbsorberMount | None = None
 
     def __post_init__(self) -> None:
@@ -209,6 +215,9 @@ class ImuParams:
         object.__setattr__(self, "vibration_harmonic_weights", w)
         if self.vibrator_on_s is not None:
             _nonneg(self, "vibrator_on_s")
+        for name in ("accel_lowpass_hz", "gyro_lowpass_hz"):
+            if getattr(self, name) is not None:
+                _nonneg(self, name, positive=True)
         if self.absorber is not None and not isinstance(self.absorber, AbsorberMount):
             raise UsageError("ImuParams.absorber must be None or an AbsorberMount")
         object.__setattr__(self, "misalign_gyro", bool(self.misalign_gyro))

@@ -23,9 +23,9 @@ Vibrator
     random ``ψ_j``), for the accelerometer with ``A = vibrator_amp_m_s2`` and for the gyro with
     ``A = vibrator_gyro_rad_s``.
 
-Mount
-    With an absorber mount each sinusoid is scaled by ``|T(f)|`` and shifted by ``arg T(f)`` at its
-    instantaneous frequency (:mod:`.mount`).
+Mount and sensor low-pass
+    With an absorber mount and/or a sensor low-pass each sinusoid is scaled by ``|T(f)|`` and
+    shifted by ``arg T(f)`` at its instantaneous frequency (:mod:`.mount`).
 
 Cost: the sum runs in one compiled loop (:mod:`._kernels`): one ``cos``/``sin`` per rotor and sample,
 harmonics by complex recurrence, and with a mount one real-arithmetic evaluation of each distinct
@@ -37,13 +37,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from qtrhlog.sim.sensors._kernels import rotor_vibration_kernel
-from qtrhlog.sim.sensors.mount import (
-    FastResponse,
-    accel_transmissibility,
-    axis_responses,
-    gyro_transmissibility,
-)
+from qtrhlog.sim.sensors.mount import FastResponse, channel_responses
 from qtrhlog.sim.sensors.params import ImuParams
 
 TWO_PI = 2.0 * np.pi
@@ -101,13 +95,15 @@ def rotor_vibration(
     coef = weights[:, None, None] * amp[None, None, :] * np.exp(1j * psi)  # (H, k, 6)
     group = np.full(6, -1, dtype=np.int64)
     distinct: list[FastResponse] = []
-    if params.absorber is not None:
-        per_channel = axis_responses(params.absorber, gyro=False) + axis_responses(params.absorber, gyro=True)
-        for j, resp in enumerate(per_channel):
-            if resp not in distinct:
-                distinct.append(resp)
-            group[j] = distinct.index(resp)
+    for j, resp in enumerate(channel_responses(params)):
+        if resp is None:
+            continue
+        if resp not in distinct:
+            distinct.append(resp)
+        group[j] = distinct.index(resp)
     ne, no, de, do = _pack(distinct)
+    from qtrhlog.sim.sensors._kernels import rotor_vibration_kernel  # numba: import on first use
+
     rotor_vibration_kernel(phase, scale, omega, coef, group, ne, no, de, do, out)
     return out[:, :3].copy(), out[:, 3:].copy()
 
@@ -130,9 +126,10 @@ def vibrator_vibration(
     w = np.asarray(params.vibrator_axis_weights)
     ca = params.vibrator_amp_m_s2 * w * np.exp(1j * psi_a)
     cg = params.vibrator_gyro_rad_s * w * np.exp(1j * psi_g)
-    if params.absorber is not None:
-        ca = ca * np.array([accel_transmissibility(params.absorber, j, f) for j in range(3)])
-        cg = cg * np.array([gyro_transmissibility(params.absorber, j, f) for j in range(3)])
+    resp = channel_responses(params)
+    T = np.array([1.0 + 0j if r is None else complex(r(TWO_PI * f)) for r in resp])
+    ca = ca * T[:3]
+    cg = cg * T[3:]
     e = np.exp(1j * TWO_PI * f * (t[on] - params.vibrator_on_s))[:, None]
     acc[on] = (e * ca[None, :]).imag
     gyr[on] = (e * cg[None, :]).imag
