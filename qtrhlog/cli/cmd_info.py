@@ -78,9 +78,9 @@ def _print_table(summary: dict) -> None:
         ("end s", "right"),
         ("gaps", "right"),
         ("NaN", "right"),
-        ("notes", "left"),
     ):
         table.add_column(col, justify=justify)  # type: ignore[arg-type]
+    all_notes = []
     for name, st in summary["streams"].items():
         notes = []
         if st.get("source"):
@@ -88,7 +88,8 @@ def _print_table(summary: dict) -> None:
         if "effort_unit" in st:
             notes.append(f"{st['rotors']} rotors, command in {st['effort_unit']}")
         if st.get("unlogged_columns"):
-            notes.append(f"not logged: {len(st['unlogged_columns'])} column(s)")
+            cols = st["unlogged_columns"]
+            notes.append("not logged (all NaN): " + ", ".join(cols[:4]) + (" ..." if len(cols) > 4 else ""))
         if st.get("held_fraction", 0.0) > 0.5:
             notes.append(f"{100 * st['held_fraction']:.0f}% repeated")
         gaps = f"{st['gaps']}" + (f" (max {st['largest_gap_s']:.3g} s)" if st["gaps"] else "")
@@ -101,6 +102,10 @@ def _print_table(summary: dict) -> None:
             _fmt(st["t_end_s"], ".3f"),
             gaps,
             str(st["nonfinite"]),
-            "; ".join(notes),
         )
-    Console().print(table)
+        if notes:
+            all_notes.append(f"{name}: " + "; ".join(notes))
+    console = Console()
+    console.print(table)
+    for line in all_notes:
+        console.print(line, highlight=False)
