@@ -24,11 +24,12 @@ from qtrhlog.sim.params import (
     GainUnits,
     LiftCoupling,
     OnboardImuParams,
+    Scenario,
     VehicleParams,
     thesis_ch6_preset,
 )
 
-_SCENARIO_NAMES = ("Scenario", "ScenarioParams", "SimConfig", "build_config", "run_config", "simulate")
+_SCENARIO_NAMES = ("ScenarioParams", "SimConfig", "build_config", "run_config", "simulate")
 
 
 def __getattr__(name: str):  # noqa: ANN202 - lazy import keeps numba out of `import qtrhlog.sim.sensors`

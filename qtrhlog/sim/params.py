@@ -39,6 +39,16 @@ RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 PRESET_DIR = Path(__file__).with_name("presets")
 
 
+class Scenario(enum.StrEnum):
+    """The simulator's scenarios (see :mod:`qtrhlog.sim.scenarios`)."""
+
+    RIG = "rig"
+    HOVER = "hover"
+    ATTITUDE = "attitude"
+    POSITION = "position"
+    TURN = "turn"
+
+
 class Frame(enum.StrEnum):
     """Rotor layout: classic (parallel rotor axes) or QTRH (axes tilted toward the centre by β)."""
 
@@ -86,6 +96,20 @@ class BSource(enum.StrEnum):
     PRINTED = "printed"  #: the printed 0.175 µN/RPM²
 
 
+def _coerce_enums(obj: Any) -> None:
+    """Accept enum values as plain strings (TOML, keyword arguments): convert them once."""
+    hints = get_type_hints(type(obj))
+    for f in fields(obj):
+        typ = hints[f.name]
+        value = getattr(obj, f.name)
+        if isinstance(typ, type) and issubclass(typ, enum.Enum) and not isinstance(value, typ):
+            try:
+                object.__setattr__(obj, f.name, typ(value))
+            except ValueError:
+                choices = ", ".join(m.value for m in typ)
+                raise UsageError(f"{type(obj).__name__}.{f.name}: {value!r} is not one of {choices}") from None
+
+
 @dataclass(frozen=True)
 class VehicleParams:
     """Quadrotor plant parameters (SI units unless the name says otherwise). Thesis section 6.1."""
@@ -122,6 +146,9 @@ class VehicleParams:
     drag_linear_N_s_m: float = 0.0
     drag_quadratic_N_s2_m2: float = 0.0
     attitude_model: AttitudeModel = AttitudeModel.RIGID_BODY
+
+    def __post_init__(self) -> None:
+        _coerce_enums(self)
 
     # -- derived quantities --------------------------------------------------------------------------
 
@@ -267,6 +294,9 @@ class ControlParams:
     feedback: Feedback = Feedback.TRUTH
     #: complementary-filter coefficient α of the on-board estimator (section 4.2), per IMU sample
     cf_alpha: float = 0.998
+
+    def __post_init__(self) -> None:
+        _coerce_enums(self)
 
     @property
     def pos_kp_rad_m(self) -> float:
@@ -418,6 +448,7 @@ __all__ = [
     "GainUnits",
     "LiftCoupling",
     "OnboardImuParams",
+    "Scenario",
     "VehicleParams",
     "control_from_toml",
     "dumps",

@@ -41,7 +41,6 @@ accelerometer bias, all as JSON arrays, plus ``g_m_s2``).
 from __future__ import annotations
 
 import dataclasses
-import enum
 import json
 import math
 from collections.abc import Callable, Mapping
@@ -72,19 +71,12 @@ from qtrhlog.sim.params import (
     Frame,
     GainUnits,
     OnboardImuParams,
+    Scenario,
     VehicleParams,
     replace_from_mapping,
     to_jsonable,
 )
 from qtrhlog.sim.trajectories import hover_setpoints, rig_motion
-
-
-class Scenario(enum.StrEnum):
-    RIG = "rig"
-    HOVER = "hover"
-    ATTITUDE = "attitude"
-    POSITION = "position"
-    TURN = "turn"
 
 
 @dataclass(frozen=True)
