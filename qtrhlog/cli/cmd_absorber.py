@@ -197,6 +197,7 @@ def _g(v: Any, spec: str = ".3g") -> str:
 
 def print_absorber(doc: dict[str, Any]) -> None:
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     c = Console()
@@ -249,8 +250,8 @@ def print_absorber(doc: dict[str, Any]) -> None:
                     f"{_g(e['before']['pitch'])} -> {_g(e['after']['roll'])}/{_g(e['after']['pitch'])}"
                 )
         if est.get("note"):
-            c.print(f"note: {est['note']}")
+            c.print(f"note: {escape(est['note'])}")
     for n in doc["notes"]:
-        c.print(f"note: {n}")
+        c.print(f"note: {escape(n)}")
     for p in doc.get("figures", []):
         c.print(f"wrote {p}")

@@ -102,6 +102,7 @@ def _g(v: Any, spec: str = ".3g") -> str:
 
 def print_vibration(doc: dict[str, Any]) -> None:
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     c = Console()
@@ -144,7 +145,7 @@ def print_vibration(doc: dict[str, Any]) -> None:
     )
     cl = doc["clipping"]
     if cl["accel_count"] is None:
-        c.print(f"clipping: {cl['source']}")
+        c.print(f"clipping: {escape(cl['source'])}")
     else:
         c.print(
             f"clipping: {cl['accel_count']} accel sample(s) beyond {cl['accel_limit_m_s2']:.4g} m/s² "
@@ -157,6 +158,6 @@ def print_vibration(doc: dict[str, Any]) -> None:
             f"{_g(r['p95'], '.4g')} Hz"
         )
     for n in doc["notes"]:
-        c.print(f"note: {n}")
+        c.print(f"note: {escape(n)}")
     for p in doc.get("figures", []):
         c.print(f"wrote {p}")
