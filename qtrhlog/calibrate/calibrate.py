@@ -135,7 +135,7 @@ def calibrate(
     if math.isfinite(ratio) and ratio > 2.0:
         verdicts.append(
             f"gyro noise is correlated (batch-means stderr {ratio:.1f} x the white-noise figure): "
-            "vibration or sensor filtering during the window"
+            "vibration, sensor filtering or bias drift during the window"
         )
     if norm_ok:
         verdicts.append(

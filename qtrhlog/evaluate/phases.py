@@ -5,7 +5,8 @@
 * ``flight``: motors above idle (:func:`qtrhlog.records.calibration.motor_activity`), where the log
   has a motor stream. Without motors the flight phase is unknown and not reported -- never guessed.
 * ``vibration`` / ``no_vibration``: intervals named in the log's metadata (any record with key
-  ``vibration_intervals_s`` = ``"t0:t1,t0:t1"`` or ``vibration_start_s`` / ``vibration_end_s``),
+  ``vibration_intervals_s`` = ``"t0:t1,t0:t1"`` or ``vibration_start_s`` / ``vibration_end_s``, or
+  the simulator's ``config_json`` with ``imu.vibrator_on_s``: vibrator on from then to the end),
   else detected from the accelerometer (:func:`vibration_mask`). Reported only when a vibration
   phase of at least ``min_vibration_s`` exists.
 
@@ -77,6 +78,15 @@ def vibration_mask(imu: ImuStream, params: VibrationParams | None = None) -> NDA
 
 def _metadata_intervals_ns(log: FlightLog) -> list[tuple[int, int]] | None:
     for rec in log.metadata.values():
+        if "config_json" in rec:  # qtrhlog's simulator: the rig's vibrator switch-on time
+            import json
+
+            try:
+                on = json.loads(rec["config_json"]).get("imu", {}).get("vibrator_on_s")
+            except (ValueError, AttributeError):
+                on = None
+            if on is not None:
+                return [(int(float(on) * NS_PER_S), log.t_end_ns + 1)]
         if "vibration_intervals_s" in rec:
             out = []
             for part in str(rec["vibration_intervals_s"]).replace(";", ",").split(","):

@@ -7,7 +7,8 @@ time first only when some |angle| comes within 0.5 rad of pi (roll or pitch near
 a tilt estimate on a rig or in a hover never does. Errors are wrapped and scored by RMS per
 alpha; the best alpha minimises the combined tilt RMS ``sqrt((roll^2 + pitch^2)/2)`` (an axis whose
 reference is absent is left out). Phases (e.g. ``vibration`` / ``no_vibration``) are scored the
-same way on their masks, each with its own best alpha.
+same way on their masks, each with its own best alpha. Alphas are processed in chunks so that
+memory stays bounded (about ``_CHUNK_VALUES`` error values at once) however many alphas are swept.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ from qtrhlog.conventions import wrap_angle_rad
 from qtrhlog.errors import UsageError
 from qtrhlog.records.evaluation import AlphaSweepResult
 from qtrhlog.records.flightlog import AttitudeStream
+
+#: error values held in memory at once (alphas are processed in chunks of this many values)
+_CHUNK_VALUES = 4_000_000
 
 
 def _interp_weights(
@@ -40,12 +44,21 @@ def _on_reference(v: NDArray[np.float64], i: NDArray[np.intp], w: NDArray[np.flo
     return v[:, i] * (1.0 - w) + v[:, i + 1] * w
 
 
-def _rms(err: NDArray[np.float64]) -> NDArray[np.float64]:
+def _sums(
+    err: NDArray[np.float64], mask: NDArray[np.bool_] | None
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Per-alpha sum of squared finite errors and their count (restricted to ``mask``)."""
+    if mask is not None:
+        err = err[:, mask]
     ok = np.isfinite(err)
-    n = ok.sum(axis=1)
-    s = np.where(ok, err * err, 0.0).sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(n > 0, np.sqrt(s / np.maximum(n, 1)), np.nan)
+    return np.where(ok, err * err, 0.0).sum(axis=1), ok.sum(axis=1)
+
+
+def _rms(ss: NDArray[np.float64], n: NDArray[np.int64]) -> NDArray[np.float64]:
+    out = np.full(ss.shape, np.nan)
+    good = n > 0
+    out[good] = np.sqrt(ss[good] / n[good])
+    return out
 
 
 def _best(
@@ -81,18 +94,38 @@ def evaluate_alpha_sweep(
     if t_ns.size < 2:
         raise UsageError("the sweep needs at least 2 samples")
     i, w, inside = _interp_weights(reference.t_ns, t_ns)
-    err_r = wrap_angle_rad(_on_reference(roll, i, w) - reference.roll_rad[inside][None, :])
-    err_p = wrap_angle_rad(_on_reference(pitch, i, w) - reference.pitch_rad[inside][None, :])
-    r_rms, p_rms = _rms(err_r), _rms(err_p)
+    ref_r = reference.roll_rad[inside][None, :]
+    ref_p = reference.pitch_rad[inside][None, :]
+    masks = {name: (np.asarray(m, dtype=bool)[inside], how) for name, (m, how) in (phases or {}).items()}
+    masks = {k: v for k, v in masks.items() if np.any(v[0])}
+    keys = [None, *masks]
+    acc = {
+        k: [
+            np.zeros(a.size),
+            np.zeros(a.size, dtype=np.int64),
+            np.zeros(a.size),
+            np.zeros(a.size, dtype=np.int64),
+        ]
+        for k in keys
+    }
+    # bounded memory: a few million error values at a time, whatever the number of alphas
+    step = max(1, int(_CHUNK_VALUES // max(1, int(np.count_nonzero(inside)))))
+    for c0 in range(0, a.size, step):
+        sl = slice(c0, min(a.size, c0 + step))
+        err_r = wrap_angle_rad(_on_reference(roll[sl], i, w) - ref_r)
+        err_p = wrap_angle_rad(_on_reference(pitch[sl], i, w) - ref_p)
+        for k in keys:
+            m = None if k is None else masks[k][0]
+            sr, nr = _sums(err_r, m)
+            sp, np_ = _sums(err_p, m)
+            acc[k][0][sl], acc[k][1][sl], acc[k][2][sl], acc[k][3][sl] = sr, nr, sp, np_
+    r_rms, p_rms = _rms(acc[None][0], acc[None][1]), _rms(acc[None][2], acc[None][3])
     comb, k = _best(a, r_rms, p_rms)
     if k < 0:
         raise UsageError("the reference has neither roll nor pitch where the estimate exists")
     out_phases: dict[str, dict[str, object]] = {}
-    for name, (mask, how) in (phases or {}).items():
-        m = np.asarray(mask, dtype=bool)[inside]
-        if not np.any(m):
-            continue
-        pr, pp = _rms(err_r[:, m]), _rms(err_p[:, m])
+    for name, (m, how) in masks.items():
+        pr, pp = _rms(acc[name][0], acc[name][1]), _rms(acc[name][2], acc[name][3])
         pc, pk = _best(a, pr, pp)
         out_phases[name] = {
             "how": how,
