@@ -8,6 +8,8 @@ Gap: an interval longer than 3x the median.
 Non-finite: samples with NaN/inf in a logged column (all-NaN columns are reported as not logged).
 Times: seconds since the log's epoch (ULog: log start; MCAP: time zero of the log; CSV: the file's zero).
 
+MCAP: the file's channels (topic, type, message count) are listed too, to choose --imu-topic etc.
+
 --json prints one object: {"path", "format", "streams": {"imu": {"count", "rate_hz", "t_start_s", "t_end_s",
 "gaps", "nonfinite", "jitter", "largest_gap_s", ...}, ...}, "warnings": [...]}.
 
@@ -50,6 +52,10 @@ def info(
         accel_units=accel_units,
     )
     summary = summarize(flight, path=str(log))
+    if flight.source.format == "mcap":
+        from qtrhlog.io.mcap_reader import list_mcap_channels
+
+        summary["channels"] = list_mcap_channels(log)
     print_warnings(summary["warnings"][len(flight.warnings) :])
     if json:
         print_json(summary)
@@ -109,3 +115,5 @@ def _print_table(summary: dict) -> None:
     console.print(table)
     for line in all_notes:
         console.print(line, highlight=False)
+    for ch in summary.get("channels", []):
+        console.print(f"channel {ch['topic']} ({ch['schema']}): {ch['count']} messages", highlight=False)

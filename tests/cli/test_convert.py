@@ -89,3 +89,19 @@ def test_convert_csv_to_mcap_and_back_is_exact(capsys, tmp_path: Path) -> None:
         np.testing.assert_array_equal(a.t_ns, b.t_ns)
         for (field, x), (_, y) in zip(a.values(), b.values(), strict=True):
             np.testing.assert_array_equal(x, y, err_msg=f"{name}.{field}")
+
+
+@needs_mcap
+@pytest.mark.shared
+def test_convert_ulog_to_mcap_keeps_every_stream(capsys, shared_data: Path, tmp_path: Path) -> None:
+    src = shared_data / "px4" / "quadrotor_local.ulg"
+    out = tmp_path / "flight.mcap"
+    assert main(["convert", str(src), str(out)]) == 0
+    a, b = read_log(src), read_log(out)
+    assert set(a.streams()) == set(b.streams())
+    for name, s in a.streams().items():
+        np.testing.assert_array_equal(s.t_ns, b.streams()[name].t_ns, err_msg=name)
+        for (field, x), (_, y) in zip(s.values(), b.streams()[name].values(), strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=f"{name}.{field}")
+    assert b.reference.source == "px4 vehicle_attitude"
+    assert b.motors.effort_unit == "norm"

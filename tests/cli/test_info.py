@@ -88,3 +88,21 @@ def test_info_on_real_logs(capsys, shared_data: Path, rel, fmt, imu_count, rate_
     assert d["format"] == fmt
     assert d["streams"]["imu"]["count"] == imu_count
     assert d["streams"]["imu"]["rate_hz"] == pytest.approx(rate_hz, abs=0.5)
+
+
+@pytest.mark.skipif(
+    __import__("importlib").util.find_spec("qtrhlog.io.mcap_reader") is None,
+    reason="qtrhlog.io.mcap_reader is not in this tree yet",
+)
+def test_info_on_bundled_mcap_lists_channels(capsys) -> None:
+    path = Path(__file__).resolve().parents[2] / "datasets" / "tiny-static.mcap"
+    assert main(["info", str(path), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["format"] == "mcap"
+    # datasets/make_tiny_static.py: 10 s at 100 / 20 / 50 Hz
+    assert {k: v["count"] for k, v in d["streams"].items()} == {"imu": 1000, "mag": 200, "reference": 500}
+    assert {c["topic"]: c["count"] for c in d["channels"]} == {
+        "/imu": 1000,
+        "/mag": 200,
+        "/reference/attitude": 500,
+    }
