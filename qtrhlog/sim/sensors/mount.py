@@ -28,9 +28,9 @@ Sensor low-pass
 
 Gyro
     The absorbers act on translation. For the gyro's angular vibration the chassis rocks on its pad;
-    following :func:`qtrhlog.models.absorber.rotational_params` (the vibration helper's stated
-    assumption, used by the offline what-if too, so simulation and what-if agree) the rocking mode is
-    the pad alone with the translational pad frequency and damping.
+    following :func:`qtrhlog.models.absorber.rotational_params` (the assumption stated there, which
+    the offline what-if uses too, so simulation and what-if agree) the rocking mode is the pad alone
+    with the translational pad frequency and damping.
 """
 
 from __future__ import annotations
