@@ -280,8 +280,9 @@ class ControlParams:
     yaw_kd: float | None = None
     #: angular-acceleration feedback gain Kdd [N·m·s²/rad] of eq. 5.4 (section 5.1 uses 0.1)
     att_kdd: float = 0.1
-    #: Lyapunov law (eq. 5.13): ratio k1/k2 (= k3/k4 = k5/k6) [1/s²] and the damping gain on ζ2 [N·m·s/rad]
-    lyap_k_ratio: float = 3.0
+    #: Lyapunov law (eq. 5.13): ratio k1/k2 (= k3/k4 = k5/k6) [1/s²] and the damping gain on ζ2
+    #: [N·m·s/rad]; the thesis gives no k values and unit damping: 50 1/s² settles in ~2 s from 1 rad
+    lyap_k_ratio: float = 50.0
     lyap_kd: float = 1.0
     #: position loop (eq. 5.26, corrected), printed units deg/m and deg·s/m (section 6.2)
     pos_kp_deg_m: float = 0.6

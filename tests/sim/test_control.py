@@ -1,0 +1,141 @@
+"""Controllers of chapter 5 in closed loop with the plant (no sensors: truth feedback).
+
+Closed forms used:
+* PD (eq. 5.20) on a small roll error with the small-angle model (eq. 3.7) is the linear system of
+  eq. 5.3, ``Ix·τ·φ''' + Ix·φ'' + kd·φ' + kp·φ = 0`` (actuator lag eq. 3.9). The simulator applies the
+  torque through the four rotor lags and a zero-order hold at the control rate; at 1 kHz the
+  hold delays the torque by ~dt/2 = 0.5 ms against time constants >= 0.1 s, so the responses agree
+  to ~1e-3 of the initial angle (bound 3e-3 below), while a wrong sign, gain or lag gives O(1).
+* The position story of chapter 6 (sections 6.2-6.3) through the linearised 1-D loop
+  ``Iy s^4 + kd s^3 + kp s^2 + g(kp·KdX + d_l) s + g·kp·KpX`` (eqs. 5.28, 5.34-5.38): with the
+  section 6.2 gains (torque reading) and KdX = 2.7 deg*s/m all roots are stable; KdX = 0.3 is
+  unstable once the actuator lag is included; d_l = 0.2 N*s restores stability even with KdX = 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from qtrhlog.conventions import euler_from_R_WB
+from qtrhlog.sim import core, loop
+from qtrhlog.sim.geometry import rotor_geometry
+from qtrhlog.sim.params import (
+    AttitudeController,
+    AttitudeModel,
+    ControlParams,
+    Frame,
+    GainUnits,
+    VehicleParams,
+)
+
+
+def _attitude_table():
+    tab = loop.setpoint_table(4)
+    tab[:, core.SP_MODE] = 2.0
+    return tab
+
+
+@pytest.mark.parametrize("law", list(AttitudeController))
+def test_attitude_laws_regulate_from_the_section_6_1_initial_angles(law):
+    traj = loop.run_closed_loop(
+        VehicleParams(), ControlParams(attitude=law), _attitude_table(), n_samples=1500, imu_rate_hz=100.0,
+        init=loop.InitialState(euler_rad=(1.0, 0.9, -1.0), thrust_fraction=1.0),
+    )
+    e = np.abs(euler_from_R_WB(traj.R_WB))
+    assert e[-1].max() < 1e-3  # asymptotically stable (section 5.2, fig. 6.2)
+    assert np.abs(traj.position_W_m[:, 2]).max() < 0.5  # the altitude loop holds the height
+
+
+def test_pd_on_small_angle_model_matches_linear_eq_5_3():
+    v = VehicleParams(attitude_model=AttitudeModel.SMALL_ANGLE)
+    c = ControlParams(attitude=AttitudeController.PD, att_kp=3.0, att_kd=3.0)
+    phi0 = 0.01
+    traj = loop.run_closed_loop(
+        v, c, _attitude_table(), n_samples=3000, imu_rate_hz=1000.0,
+        init=loop.InitialState(euler_rad=(phi0, 0.0, 0.0), thrust_fraction=1.0),
+    )
+    roll = euler_from_R_WB(traj.R_WB)[:, 0]
+    Ix, tau, kp, kd = v.Ixx_kg_m2, v.tau_d_s, 3.0, 3.0
+    # state [phi, phi', u]: Ix phi'' = u, tau u' = -u + (-kp phi - kd phi'); u(0) = 0 (level hover)
+    sol = solve_ivp(
+        lambda _t, s: [s[1], s[2] / Ix, (-s[2] - kp * s[0] - kd * s[1]) / tau],
+        (0, traj.t_s[-1]), [phi0, 0.0, 0.0], t_eval=traj.t_s, rtol=1e-10, atol=1e-14,
+    )
+    assert np.abs(roll - sol.y[0]).max() < 3e-3 * phi0
+
+
+def test_feedback_linearisation_gain_units_differ_by_the_inertia():
+    v = VehicleParams()
+    tab = _attitude_table()
+    init = loop.InitialState(euler_rad=(0.2, 0.0, 0.0), thrust_fraction=1.0)
+    acc = ControlParams(attitude=AttitudeController.FL, gain_units=GainUnits.ACCELERATION, att_kp=7.0, att_kd=5.0)
+    tor = ControlParams(attitude=AttitudeController.FL, gain_units=GainUnits.TORQUE,
+                        att_kp=7.0 * v.Ixx_kg_m2, att_kd=5.0 * v.Ixx_kg_m2, yaw_kp=7.0 * v.Izz_kg_m2,
+                        yaw_kd=5.0 * v.Izz_kg_m2)
+    raw = ControlParams(attitude=AttitudeController.FL, gain_units=GainUnits.TORQUE, att_kp=7.0, att_kd=5.0)
+    roll = [
+        euler_from_R_WB(loop.run_closed_loop(v, c, tab, n_samples=300, imu_rate_hz=100.0, init=init).R_WB)[:, 0]
+        for c in (acc, tor, raw)
+    ]
+    # a roll motion: acceleration gains (kp, kd) act as torque gains (Ix kp, Ix kd); pitch and yaw
+    # stay at ~1e-7 rad (gyroscopic coupling), so the roll responses agree to that level
+    assert np.abs(roll[0] - roll[1]).max() < 1e-6
+    # while the same numbers read as torques give a different (much slower) response
+    assert np.abs(roll[0] - roll[2]).max() > 0.02
+
+
+def _position_run(frame, kd_deg_s_m, *, d_over_b=0.02, duration_s=100.0):
+    v = VehicleParams(frame=frame, dl_N_s=0.2 if frame is Frame.QTRH else 0.0)
+    # a realistic drag-to-thrust ratio d/b = 0.02 m (see test_printed_d_makes_tilted_allocation_singular)
+    v = type(v)(**{**v.__dict__, "d_N_m_s2": d_over_b * v.b_N_s2})
+    c = ControlParams(attitude=AttitudeController.FL, gain_units=GainUnits.TORQUE, att_kp=7.0, att_kd=5.0,
+                      pos_kp_deg_m=0.6, pos_kd_deg_s_m=kd_deg_s_m)
+    tab = loop.setpoint_table(4)
+    tab[:, core.SP_MODE] = 3.0
+    traj = loop.run_closed_loop(v, c, tab, n_samples=int(duration_s * 50), imu_rate_hz=50.0,
+                                init=loop.InitialState(position_W_m=(-1.1, 0.9, 0.0), thrust_fraction=1.0))
+    r = np.hypot(traj.position_W_m[:, 0], traj.position_W_m[:, 1])
+    return traj.t_s, r
+
+
+def test_position_story_of_chapter_6_classic_needs_velocity_feedback_qtrh_damps_itself():
+    r0 = math.hypot(-1.1, 0.9)
+    t, r = _position_run(Frame.CLASSIC, 2.7)  # fig. 6.5: converges
+    assert r[t > 60].max() < 0.01 * r0
+    t, r = _position_run(Frame.CLASSIC, 0.3)  # fig. 6.7: unstable (growing oscillation)
+    assert r[t > 80].max() > 2.0 * r0
+    t, r = _position_run(Frame.QTRH, 0.3)  # fig. 6.8: the QTRH with the same gains converges
+    assert r[t > 60].max() < 0.05 * r0
+    t, r = _position_run(Frame.QTRH, 0.0)  # fig. 6.9: even with no velocity feedback
+    assert r[t > 80].max() < 0.05 * r0
+
+
+def test_linearised_position_loop_roots_agree_with_the_story():
+    Iy, kp, kd, g, tau = 0.036, 7.0, 5.0, 9.81, 0.1
+    KpX = math.radians(0.6)
+
+    def max_real(KdX, dl):
+        # (Iy tau s^3 + Iy s^2 + kd s + kp) s^2 / g + kp (KpX + KdX s) + dl s (tau s + 1) = 0
+        c = [Iy * tau, Iy, kd, kp + g * dl * tau, g * (kp * KdX + dl), g * kp * KpX]
+        return np.roots(c).real.max()
+
+    assert max_real(math.radians(2.7), 0.0) < 0
+    assert max_real(math.radians(0.3), 0.0) > 0
+    assert max_real(math.radians(0.3), 0.2) < 0
+    assert max_real(0.0, 0.2) < 0
+
+
+def test_printed_d_makes_tilted_allocation_singular():
+    """With d = b (section 6.1) the drag reaction of a tilted rotor, sinβ·(d/b)·T, cancels the thrust
+    lever arm cosβ·l·T of the opposite pair at tanβ* = l·b/d (16.7° for l = 0.3 m): the four-rotor
+    allocation loses rank there, so β = 15° (section 7.4) leaves little roll/pitch authority."""
+    l = 0.3
+    beta_star = math.atan(l)  # d/b = 1 m
+    dets = [np.linalg.det(rotor_geometry(l, b).allocation(1.0)) for b in (beta_star - 0.05, beta_star, beta_star + 0.05)]
+    assert abs(dets[1]) < 1e-12
+    assert dets[0] * dets[2] < 0  # changes sign through the singularity
+    assert abs(np.linalg.det(rotor_geometry(l, 0.0).allocation(1.0))) > 0.1
