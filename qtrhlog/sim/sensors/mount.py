@@ -1,4 +1,4 @@
-"""How the IMU mount filters vibration in the simulator (issue 5, ``simulate --absorber``).
+"""How the IMU mount filters vibration in the simulator (``qtrhlog simulate --absorber``).
 
 The mount is the three-axis absorber of thesis section 4.5 (:data:`~.params.AbsorberMount`, i.e.
 :class:`qtrhlog.models.absorber.ThreeAxisAbsorber`). Physics lives in :mod:`qtrhlog.models.absorber`;

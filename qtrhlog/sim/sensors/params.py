@@ -37,7 +37,7 @@ from qtrhlog.conventions import R_WB_from_euler
 from qtrhlog.errors import UsageError
 from qtrhlog.models.absorber import ThreeAxisAbsorber
 
-#: The IMU mount of issue 5 (``simulate --absorber``): the three-axis device of thesis section 4.5
+#: The IMU mount of ``qtrhlog simulate --absorber``: the three-axis device of thesis section 4.5
 #: as modelled by :class:`qtrhlog.models.absorber.ThreeAxisAbsorber` (one base-excited two-mass
 #: system per body axis). Build one with :func:`qtrhlog.sim.sensors.mount.tuned_mount` or
 #: :func:`qtrhlog.models.absorber.three_axis`.
@@ -137,7 +137,7 @@ class ImuParams:
         low-pass, a 2nd-order Butterworth applied to the vibration (:mod:`.mount`).
     Mount
         ``absorber``: None (IMU hard-mounted on the frame) or an :class:`AbsorberMount`
-        (issue 5 ``--absorber``). It filters only the vibration (the rigid-body specific force and
+        (``simulate --absorber``). It filters only the vibration (the rigid-body specific force and
         angular rate pass unchanged): accelerometer axis ``j`` by that axis's base-excitation
         transmissibility, gyro axis ``j`` by the pad-only rocking stand-in
         :func:`qtrhlog.models.absorber.rotational_params` (see :mod:`qtrhlog.sim.sensors.mount`).
