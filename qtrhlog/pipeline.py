@@ -61,6 +61,9 @@ ProgressCallback = Callable[[str, int, int], None]
 #: The low-pass alpha of fig. 7.9 (section 7.2: "a relatively high frequency LPF with alpha = 0.98").
 FIG79_LPF_ALPHA = 0.98
 
+#: The simulator's scenario name of a position-regulator run (metadata key ``scenario``).
+POSITION_SCENARIO = "position"
+
 #: Libraries whose versions go into the provenance.
 PROVENANCE_LIBRARIES = ("numpy", "scipy", "pandas", "numba", "filterpy", "mcap", "matplotlib", "pyulog")
 
@@ -243,8 +246,8 @@ def log_metrics(log: FlightLog) -> dict[str, Any]:
         "duration_s": log.duration_s,
         "imu_rate_hz": streams["imu"].get("rate_hz"),
         "streams": streams,
-        "scenario": _metadata_value(log, "scenario", "name") or _metadata_value(log, "scenario", "scenario"),
-        "vehicle": _metadata_value(log, "vehicle", "name") or _metadata_value(log, "vehicle", "kind"),
+        "scenario": _metadata_value(log, "scenario"),
+        "vehicle": _metadata_value(log, "frame", "vehicle"),
     }
 
 
@@ -259,9 +262,10 @@ def _rate_hz(t_ns: np.ndarray) -> float:
     return float(1.0 / dt) if dt > 0 else float("nan")
 
 
-def _metadata_value(log: FlightLog, record: str, key: str) -> str:
-    for name, kv in log.metadata.items():
-        if name == record or name.endswith("/" + record) or name.startswith(record):
+def _metadata_value(log: FlightLog, *keys: str) -> str:
+    """The first value of any of ``keys`` in the log's metadata records (records in sorted order)."""
+    for key in keys:
+        for _name, kv in sorted(log.metadata.items()):
             if key in kv:
                 return str(kv[key])
     return ""
@@ -539,16 +543,15 @@ def motors_on_s(log: FlightLog) -> float | None:
 def position_metrics(log: FlightLog) -> dict[str, Any]:
     """Truth-position statistics of a simulated position-regulator run (figs. 7.11, 7.13-7.15).
 
-    Empty unless the log has truth. The set-point is taken from the scenario metadata
-    (``setpoint_x_m``, ``setpoint_y_m``; 0 when absent): horizontal RMS error, max excursion and the
-    mean error over the last 10 % of the run (the steady-state error the thesis discusses).
+    Empty unless the log has truth and its metadata names the ``position`` scenario. The set-point
+    comes from the metadata (``setpoint_x_m``, ``setpoint_y_m``; 0 when absent): horizontal RMS
+    error, max excursion and the mean error over the last 10 % of the run (the steady-state error
+    the thesis discusses).
     """
-    if log.truth is None:
+    if log.truth is None or _metadata_value(log, "scenario") != POSITION_SCENARIO:
         return {}
     p = log.truth.position_W_m
-    sp = np.array(
-        [_float_or(_metadata_value(log, "scenario", f"setpoint_{a}_m"), 0.0) for a in ("x", "y", "z")]
-    )
+    sp = np.array([_float_or(_metadata_value(log, f"setpoint_{a}_m"), 0.0) for a in ("x", "y", "z")])
     e = p[:, :2] - sp[:2]
     r = np.hypot(e[:, 0], e[:, 1])
     tail = max(1, r.size // 10)

@@ -1,0 +1,98 @@
+"""``qtrhlog analyse`` and ``qtrhlog report`` in-process: files, --json, --check, --golden, workers."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from qtrhlog.cli.app import main
+from qtrhlog.errors import ExitCode
+
+THRESHOLDS = """
+[[threshold]]
+metric = "estimators.cf.score_vs_reference.tilt_rms_deg"
+max = {cf_max}
+[[threshold]]
+metric = "vibration.vibe.verdict"
+equals = "normal"
+[[threshold]]
+metric = "calibration.applied"
+equals = true
+"""
+
+
+def test_analyse_writes_the_folder_and_json(synth_csv, tmp_path, capsys):
+    out = tmp_path / "r"
+    rc = main(["analyse", str(synth_csv / "alpha.csv"), "-o", str(out), "--estimators", "cf,ekf7", "--json"])
+    assert rc == 0
+    printed = capsys.readouterr().out.encode()
+    assert printed == (out / "metrics.json").read_bytes()
+    m = json.loads(printed)
+    assert set(m["estimators"]) == {"cf", "ekf7"}
+    assert m["provenance"]["command_line"].startswith("qtrhlog ")
+    assert (out / "index.html").is_file() and (out / "summary.md").is_file()
+
+
+def test_analyse_rejects_unknown_estimator(synth_csv, tmp_path):
+    rc = main(["analyse", str(synth_csv / "alpha.csv"), "-o", str(tmp_path / "r"), "--estimators", "nope"])
+    assert rc == ExitCode.USAGE
+    assert not (tmp_path / "r").exists()  # nothing half-written
+
+
+@pytest.fixture(scope="module")
+def batch(synth_csv, tmp_path_factory):
+    """One serial run of both logs with golden metrics written alongside."""
+    root = tmp_path_factory.mktemp("batch")
+    golden = root / "golden"
+    args = ["report", str(synth_csv), "-o", str(root / "out"), "--estimators", "cf,ekf7", "--no-figures"]
+    assert main([*args, "--golden", str(golden), "--update-golden"]) == 0
+    return root, golden, args
+
+
+def test_report_index_and_check(batch, capsys):
+    root, _, args = batch
+    index = (root / "out" / "index.html").read_text()
+    assert 'href="alpha/index.html"' in index and 'href="bravo/index.html"' in index
+    m = json.loads((root / "out" / "alpha" / "metrics.json").read_text())
+    cf = m["estimators"]["cf"]["score_vs_reference"]["tilt_rms_deg"]
+    loose = root / "loose.toml"
+    loose.write_text(THRESHOLDS.format(cf_max=cf * 10 + 1))
+    assert main([*args, "--check", str(loose)]) == 0
+    # tighten below the achieved error: exit 1 and a readable line naming log, key and value
+    tight = root / "tight.toml"
+    tight.write_text(THRESHOLDS.format(cf_max=cf / 2))
+    capsys.readouterr()
+    assert main([*args, "--check", str(tight)]) == ExitCode.CHECK_FAILED
+    err = capsys.readouterr().err
+    assert "alpha: estimators.cf.score_vs_reference.tilt_rms_deg = " in err
+    assert f"expected <= {cf / 2:g}" in err
+
+
+def test_golden_passes_then_detects_a_change(batch, capsys):
+    root, golden, args = batch
+    assert main([*args, "--golden", str(golden)]) == 0
+    p = golden / "bravo" / "metrics.json"
+    m = json.loads(p.read_text())
+    m["estimators"]["ekf7"]["score_vs_reference"]["roll_rms_deg"] *= 1.01
+    p.write_text(json.dumps(m))
+    capsys.readouterr()
+    assert main([*args, "--golden", str(golden)]) == ExitCode.CHECK_FAILED
+    err = capsys.readouterr().err
+    assert "bravo: estimators.ekf7.score_vs_reference.roll_rms_deg" in err
+    # a tolerance that covers the change makes it pass again
+    (golden / "tolerances.toml").write_text('[[tolerance]]\nmetric = "estimators.*"\nrel = 0.02\nabs = 0.0\n')
+    assert main([*args, "--golden", str(golden)]) == 0
+
+
+def test_process_pool_gives_identical_metrics(batch):
+    root, _, args = batch
+    out2 = root / "out-pool"
+    args2 = [a if a != str(root / "out") else str(out2) for a in args]
+    assert main([*args2, "--workers", "2"]) == 0
+    for name in ("alpha", "bravo"):
+        a = json.loads((root / "out" / name / "metrics.json").read_text())
+        b = json.loads((out2 / name / "metrics.json").read_text())
+        a["provenance"].pop("command_line")
+        b["provenance"].pop("command_line")
+        assert a == b
