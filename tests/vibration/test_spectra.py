@@ -40,8 +40,8 @@ def test_psd_of_sinusoid_plus_noise_frequency_and_parseval():
     away = (f > 20) & (np.abs(f - f0) > 20) & (f < 480)
     assert np.mean(p[away]) == pytest.approx(floor, rel=0.05)
     assert np.sum(p) * df == pytest.approx(amp**2 / 2 + sigma**2, rel=0.02)
-    # the y axis is x / 2: a quarter of the power, exactly (same samples)
-    np.testing.assert_allclose(psd.accel[:, 1], p / 4, rtol=1e-12)
+    # the y axis is x / 2: a quarter of the power (same samples; float32 arithmetic, ~1e-7 relative)
+    np.testing.assert_allclose(psd.accel[:, 1], p / 4, rtol=1e-5)
 
 
 def test_dominant_frequency_per_axis_from_analysis(rng, synthetic_log):
