@@ -147,7 +147,7 @@ def run_closed_loop(
     imu_rate_hz: float,
     init: InitialState = InitialState(),
     rng: np.random.Generator | None = None,
-    onboard: OnboardImuParams = OnboardImuParams(),
+    onboard: OnboardImuParams | None = None,
     ground: bool = False,
     setpoint_dt_s: float = 0.01,
     physics_rate_min_hz: float = 1000.0,
@@ -159,6 +159,7 @@ def run_closed_loop(
     ``setpoints`` has one row per ``setpoint_dt_s`` with columns ``core.SP_*``. ``rng`` is used
     only with ``feedback = estimate`` (pre-drawn in-loop IMU noise).
     """
+    onboard = onboard or OnboardImuParams()
     P = pack_params(
         vehicle,
         ctrl,

@@ -107,7 +107,9 @@ def _coerce_enums(obj: Any) -> None:
                 object.__setattr__(obj, f.name, typ(value))
             except ValueError:
                 choices = ", ".join(m.value for m in typ)
-                raise UsageError(f"{type(obj).__name__}.{f.name}: {value!r} is not one of {choices}") from None
+                raise UsageError(
+                    f"{type(obj).__name__}.{f.name}: {value!r} is not one of {choices}"
+                ) from None
 
 
 @dataclass(frozen=True)
@@ -225,7 +227,14 @@ class VehicleParams:
         ``d_l = 2·l·k_l·Ω_h·sinβ·cosβ = ½·n_b·l·c·Mcl·Ad·Ω_h·Rb²·sinβ·cosβ``.
         """
         sb, cb = math.sin(self.beta_rad), math.cos(self.beta_rad)
-        return 2.0 * self.arm_m * self.lift_slope_per_rotor_N_s_m_per_rad_s() * self.hover_rotor_speed_rad_s * sb * cb
+        return (
+            2.0
+            * self.arm_m
+            * self.lift_slope_per_rotor_N_s_m_per_rad_s()
+            * self.hover_rotor_speed_rad_s
+            * sb
+            * cb
+        )
 
     def provenance(self) -> dict[str, Any]:
         """Derived values worth recording next to the configuration (both b values, d_l, g)."""
@@ -388,9 +397,7 @@ def replace_from_mapping(obj: T, values: Mapping[str, Any], *, where: str = "") 
     changes: dict[str, Any] = {}
     for key, value in values.items():
         if key not in names:
-            raise UsageError(
-                f"unknown parameter {where}{key!r}; known: {', '.join(sorted(names))}"
-            )
+            raise UsageError(f"unknown parameter {where}{key!r}; known: {', '.join(sorted(names))}")
         changes[key] = _convert(value, hints[key], f"{where}{key}")
     return dataclasses.replace(obj, **changes)  # type: ignore[type-var]
 
@@ -458,4 +465,3 @@ __all__ = [
     "to_jsonable",
     "vehicle_from_toml",
 ]
-

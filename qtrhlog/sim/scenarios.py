@@ -83,7 +83,9 @@ from qtrhlog.sim.trajectories import hover_setpoints, rig_motion
 class ScenarioParams:
     """Scenario settings (``--set scenario.NAME=VALUE``). Durations in seconds, angles in degrees."""
 
-    duration_s: float | None = None  #: None -> the scenario's default (rig/hover/position 60, attitude 10, turn 30)
+    duration_s: float | None = (
+        None  #: None -> the scenario's default (rig/hover/position 60, attitude 10, turn 30)
+    )
     # rig (section 7.1)
     rig_static_s: float = 5.0
     rig_amplitude_deg: float = 30.0
@@ -273,6 +275,8 @@ def build_config(
     imu_changes: dict[str, Any] = {}
     if not vibration:
         imu_changes["rotor_vibration"] = False
+        if "accel_vibration_m_s2" not in groups.get("onboard", {}):
+            onboard = dataclasses.replace(onboard, accel_vibration_m_s2=0.0)
     if sc is Scenario.HOVER and "accel_misalignment_rpy_rad" not in groups.get("imu", {}):
         imu_changes["accel_misalignment_rpy_rad"] = tuple(math.radians(a) for a in sp.hover_misalignment_deg)
     if sc is Scenario.HOVER and "gyro_bias_rad_s" not in groups.get("imu", {}):
@@ -410,7 +414,11 @@ def _rig_trajectory(cfg: SimConfig, n: int, rng: np.random.Generator) -> Traject
     sp = cfg.scenario_params
     t = np.arange(n) / cfg.imu_rate_hz
     eul, rates = rig_motion(
-        t, rng, amplitude_rad=math.radians(sp.rig_amplitude_deg), f_max_hz=sp.rig_f_max_hz, static_s=sp.rig_static_s
+        t,
+        rng,
+        amplitude_rad=math.radians(sp.rig_amplitude_deg),
+        f_max_hz=sp.rig_f_max_hz,
+        static_s=sp.rig_static_s,
     )
     R = Rotation.from_euler("ZYX", eul[:, ::-1]).as_matrix()
     w = np.empty((n, 3))
@@ -439,7 +447,9 @@ def _vibrator_motors(cfg: SimConfig, traj: Trajectory) -> MotorStream | None:
     if on is None:
         return None
     speed = np.where(traj.t_s >= on, 2 * math.pi * cfg.imu.vibrator_freq_hz, 0.0)[:, None]
-    return MotorStream(t_ns=ns_from_seconds(traj.t_s), rotor_speed_rad_s=speed, names=("vibrator",), effort_unit="")
+    return MotorStream(
+        t_ns=ns_from_seconds(traj.t_s), rotor_speed_rad_s=speed, names=("vibrator",), effort_unit=""
+    )
 
 
 def _flight_trajectory(
@@ -555,7 +565,9 @@ def _measure(
     streams: dict[str, Any] = {"imu": imu, "truth": truth, "motors": motors}
     if cfg.scenario is Scenario.RIG:
         pots = measure_potentiometers(t, euler, cfg.potentiometer, rng)
-        streams["reference"] = AttitudeStream(t_ns=t_ns, euler_rad=pots, source="potentiometers (section 7.1 rig)")
+        streams["reference"] = AttitudeStream(
+            t_ns=t_ns, euler_rad=pots, source="potentiometers (section 7.1 rig)"
+        )
     else:
         k = _decimation(sp.mag_rate_hz, cfg.imu_rate_hz)
         mag = measure_mag(t[::k], traj.R_WB[::k], cfg.mag, rng)
@@ -563,7 +575,9 @@ def _measure(
         if cfg.scenario is Scenario.HOVER:
             k = _decimation(sp.thermopile_rate_hz, cfg.imu_rate_hz)
             th = measure_thermopile(t[::k], euler[::k], cfg.thermopile, rng)
-            streams["thermopile"] = ThermopileStream(t_ns=t_ns[::k], euler_rad=th, source="thermopile (section 4.1)")
+            streams["thermopile"] = ThermopileStream(
+                t_ns=t_ns[::k], euler_rad=th, source="thermopile (section 4.1)"
+            )
         k = _decimation(sp.reference_rate_hz, cfg.imu_rate_hz)
         streams["reference"] = AttitudeStream(t_ns=t_ns[::k], euler_rad=euler[::k], source="simulation truth")
 
@@ -596,4 +610,3 @@ def _euler(R_WB: NDArray[np.float64]) -> NDArray[np.float64]:
     from qtrhlog.conventions import euler_from_R_WB
 
     return euler_from_R_WB(R_WB)
-

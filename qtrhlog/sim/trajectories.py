@@ -18,7 +18,9 @@ from numpy.typing import NDArray
 from qtrhlog.sim import core
 
 
-def min_jerk(tau: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+def min_jerk(
+    tau: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """``s, ds/dτ, d²s/dτ²`` of the minimum-jerk blend on ``τ ∈ [0, 1]`` (clipped outside)."""
     t = np.clip(tau, 0.0, 1.0)
     s = t**3 * (10 - 15 * t + 6 * t**2)

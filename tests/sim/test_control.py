@@ -42,7 +42,11 @@ def _attitude_table():
 @pytest.mark.parametrize("law", list(AttitudeController))
 def test_attitude_laws_regulate_from_the_section_6_1_initial_angles(law):
     traj = loop.run_closed_loop(
-        VehicleParams(), ControlParams(attitude=law), _attitude_table(), n_samples=1500, imu_rate_hz=100.0,
+        VehicleParams(),
+        ControlParams(attitude=law),
+        _attitude_table(),
+        n_samples=1500,
+        imu_rate_hz=100.0,
         init=loop.InitialState(euler_rad=(1.0, 0.9, -1.0), thrust_fraction=1.0),
     )
     e = np.abs(euler_from_R_WB(traj.R_WB))
@@ -55,7 +59,11 @@ def test_pd_on_small_angle_model_matches_linear_eq_5_3():
     c = ControlParams(attitude=AttitudeController.PD, att_kp=3.0, att_kd=3.0)
     phi0 = 0.01
     traj = loop.run_closed_loop(
-        v, c, _attitude_table(), n_samples=3000, imu_rate_hz=1000.0,
+        v,
+        c,
+        _attitude_table(),
+        n_samples=3000,
+        imu_rate_hz=1000.0,
         init=loop.InitialState(euler_rad=(phi0, 0.0, 0.0), thrust_fraction=1.0),
     )
     roll = euler_from_R_WB(traj.R_WB)[:, 0]
@@ -63,7 +71,11 @@ def test_pd_on_small_angle_model_matches_linear_eq_5_3():
     # state [phi, phi', u]: Ix phi'' = u, tau u' = -u + (-kp phi - kd phi'); u(0) = 0 (level hover)
     sol = solve_ivp(
         lambda _t, s: [s[1], s[2] / Ix, (-s[2] - kp * s[0] - kd * s[1]) / tau],
-        (0, traj.t_s[-1]), [phi0, 0.0, 0.0], t_eval=traj.t_s, rtol=1e-10, atol=1e-14,
+        (0, traj.t_s[-1]),
+        [phi0, 0.0, 0.0],
+        t_eval=traj.t_s,
+        rtol=1e-10,
+        atol=1e-14,
     )
     assert np.abs(roll - sol.y[0]).max() < 3e-3 * phi0
 
@@ -72,13 +84,22 @@ def test_feedback_linearisation_gain_units_differ_by_the_inertia():
     v = VehicleParams()
     tab = _attitude_table()
     init = loop.InitialState(euler_rad=(0.2, 0.0, 0.0), thrust_fraction=1.0)
-    acc = ControlParams(attitude=AttitudeController.FL, gain_units=GainUnits.ACCELERATION, att_kp=7.0, att_kd=5.0)
-    tor = ControlParams(attitude=AttitudeController.FL, gain_units=GainUnits.TORQUE,
-                        att_kp=7.0 * v.Ixx_kg_m2, att_kd=5.0 * v.Ixx_kg_m2, yaw_kp=7.0 * v.Izz_kg_m2,
-                        yaw_kd=5.0 * v.Izz_kg_m2)
+    acc = ControlParams(
+        attitude=AttitudeController.FL, gain_units=GainUnits.ACCELERATION, att_kp=7.0, att_kd=5.0
+    )
+    tor = ControlParams(
+        attitude=AttitudeController.FL,
+        gain_units=GainUnits.TORQUE,
+        att_kp=7.0 * v.Ixx_kg_m2,
+        att_kd=5.0 * v.Ixx_kg_m2,
+        yaw_kp=7.0 * v.Izz_kg_m2,
+        yaw_kd=5.0 * v.Izz_kg_m2,
+    )
     raw = ControlParams(attitude=AttitudeController.FL, gain_units=GainUnits.TORQUE, att_kp=7.0, att_kd=5.0)
     roll = [
-        euler_from_R_WB(loop.run_closed_loop(v, c, tab, n_samples=300, imu_rate_hz=100.0, init=init).R_WB)[:, 0]
+        euler_from_R_WB(loop.run_closed_loop(v, c, tab, n_samples=300, imu_rate_hz=100.0, init=init).R_WB)[
+            :, 0
+        ]
         for c in (acc, tor, raw)
     ]
     # a roll motion: acceleration gains (kp, kd) act as torque gains (Ix kp, Ix kd); pitch and yaw
@@ -92,12 +113,24 @@ def _position_run(frame, kd_deg_s_m, *, d_over_b=0.02, duration_s=100.0):
     v = VehicleParams(frame=frame, dl_N_s=0.2 if frame is Frame.QTRH else 0.0)
     # a realistic drag-to-thrust ratio d/b = 0.02 m (see test_printed_d_makes_tilted_allocation_singular)
     v = type(v)(**{**v.__dict__, "d_N_m_s2": d_over_b * v.b_N_s2})
-    c = ControlParams(attitude=AttitudeController.FL, gain_units=GainUnits.TORQUE, att_kp=7.0, att_kd=5.0,
-                      pos_kp_deg_m=0.6, pos_kd_deg_s_m=kd_deg_s_m)
+    c = ControlParams(
+        attitude=AttitudeController.FL,
+        gain_units=GainUnits.TORQUE,
+        att_kp=7.0,
+        att_kd=5.0,
+        pos_kp_deg_m=0.6,
+        pos_kd_deg_s_m=kd_deg_s_m,
+    )
     tab = loop.setpoint_table(4)
     tab[:, core.SP_MODE] = 3.0
-    traj = loop.run_closed_loop(v, c, tab, n_samples=int(duration_s * 50), imu_rate_hz=50.0,
-                                init=loop.InitialState(position_W_m=(-1.1, 0.9, 0.0), thrust_fraction=1.0))
+    traj = loop.run_closed_loop(
+        v,
+        c,
+        tab,
+        n_samples=int(duration_s * 50),
+        imu_rate_hz=50.0,
+        init=loop.InitialState(position_W_m=(-1.1, 0.9, 0.0), thrust_fraction=1.0),
+    )
     r = np.hypot(traj.position_W_m[:, 0], traj.position_W_m[:, 1])
     return traj.t_s, r
 
@@ -133,9 +166,12 @@ def test_printed_d_makes_tilted_allocation_singular():
     """With d = b (section 6.1) the drag reaction of a tilted rotor, sinβ·(d/b)·T, cancels the thrust
     lever arm cosβ·l·T of the opposite pair at tanβ* = l·b/d (16.7° for l = 0.3 m): the four-rotor
     allocation loses rank there, so β = 15° (section 7.4) leaves little roll/pitch authority."""
-    l = 0.3
-    beta_star = math.atan(l)  # d/b = 1 m
-    dets = [np.linalg.det(rotor_geometry(l, b).allocation(1.0)) for b in (beta_star - 0.05, beta_star, beta_star + 0.05)]
+    arm = 0.3
+    beta_star = math.atan(arm)  # d/b = 1 m
+    dets = [
+        np.linalg.det(rotor_geometry(arm, b).allocation(1.0))
+        for b in (beta_star - 0.05, beta_star, beta_star + 0.05)
+    ]
     assert abs(dets[1]) < 1e-12
     assert dets[0] * dets[2] < 0  # changes sign through the singularity
-    assert abs(np.linalg.det(rotor_geometry(l, 0.0).allocation(1.0))) > 0.1
+    assert abs(np.linalg.det(rotor_geometry(arm, 0.0).allocation(1.0))) > 0.1

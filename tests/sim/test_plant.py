@@ -30,7 +30,11 @@ from qtrhlog.sim.params import (
 
 def _geo(v):
     g = loop.geometry_of(v)
-    return np.ascontiguousarray(g.positions_B_m), np.ascontiguousarray(g.axes_B), np.ascontiguousarray(g.spins)
+    return (
+        np.ascontiguousarray(g.positions_B_m),
+        np.ascontiguousarray(g.axes_B),
+        np.ascontiguousarray(g.spins),
+    )
 
 
 def _deriv(v, x, tref, ground=False):
@@ -60,7 +64,11 @@ def test_hover_equilibrium_total_thrust_is_mg_over_cos_beta(frame):
     assert np.allclose(dx[15:18], 0.0, atol=1e-12)  # no net torque (drag reactions cancel in pairs)
     # and it stays there when simulated open loop for 2 s
     traj = loop.run_closed_loop(
-        v, ControlParams(), _table(1.0, 1.0), n_samples=200, imu_rate_hz=100.0,
+        v,
+        ControlParams(),
+        _table(1.0, 1.0),
+        n_samples=200,
+        imu_rate_hz=100.0,
         init=loop.InitialState(thrust_fraction=1.0),
     )
     assert np.abs(traj.velocity_W_m_s).max() < 1e-9
@@ -79,15 +87,19 @@ def test_b_derived_from_hover_condition_and_printed_value_recorded():
 
 def test_torque_free_rotation_conserves_momentum_energy_and_orthonormality():
     v = VehicleParams(g_m_s2=0.0, J_rotor_kg_m2=0.0, b_source=BSource.PRINTED)  # motors stay off
-    I = np.diag([v.Ixx_kg_m2, v.Iyy_kg_m2, v.Izz_kg_m2])
+    I_B = np.diag([v.Ixx_kg_m2, v.Iyy_kg_m2, v.Izz_kg_m2])
     w0 = (0.3, 2.0, 0.7)  # mostly about the intermediate axis: a tumbling, strongly coupled motion
     traj = loop.run_closed_loop(
-        v, ControlParams(), _table(0.0), n_samples=10_000, imu_rate_hz=1000.0,
+        v,
+        ControlParams(),
+        _table(0.0),
+        n_samples=10_000,
+        imu_rate_hz=1000.0,
         init=loop.InitialState(euler_rad=(0.2, -0.4, 1.0), omega_B_rad_s=w0),
     )
     R, w = traj.R_WB, traj.omega_B_rad_s
-    L_W = np.einsum("nij,jk,nk->ni", R, I, w)  # world-frame angular momentum R I w
-    E = 0.5 * np.einsum("ni,ij,nj->n", w, I, w)
+    L_W = np.einsum("nij,jk,nk->ni", R, I_B, w)  # world-frame angular momentum R I w
+    E = 0.5 * np.einsum("ni,ij,nj->n", w, I_B, w)
     assert np.abs(w - w[0]).max() > 0.5  # the body rates really change (not a trivial spin)
     assert np.abs(L_W - L_W[0]).max() / np.linalg.norm(L_W[0]) < 1e-9
     assert np.abs(E - E[0]).max() / E[0] < 1e-9
@@ -99,8 +111,13 @@ def test_torque_free_rotation_conserves_momentum_energy_and_orthonormality():
 def test_actuator_reaches_63_percent_of_a_step_at_tau_d():
     v = VehicleParams()
     traj = loop.run_closed_loop(
-        v, ControlParams(), _table(1.0, 1.0), n_samples=400, imu_rate_hz=1000.0,
-        init=loop.InitialState(on_ground=True), ground=True,
+        v,
+        ControlParams(),
+        _table(1.0, 1.0),
+        n_samples=400,
+        imu_rate_hz=1000.0,
+        init=loop.InitialState(on_ground=True),
+        ground=True,
     )
     T = v.b_N_s2 * traj.rotor_speed_rad_s**2 / v.hover_thrust_per_rotor_N
     k = int(round(v.tau_d_s * 1000.0))  # sample at t = tau_d
@@ -113,15 +130,19 @@ def test_actuator_reaches_63_percent_of_a_step_at_tau_d():
 def test_qtrh_coupling_torque_is_minus_dl_xdot_on_pitch_and_plus_dl_ydot_on_roll(coupling):
     dl = 0.2
     v = VehicleParams(frame=Frame.QTRH, dl_N_s=dl, lift_coupling=coupling)
-    I = np.array([v.Ixx_kg_m2, v.Iyy_kg_m2, v.Izz_kg_m2])
-    for vel, expected in (((0.7, 0.0, 0.0), (0.0, -dl * 0.7, 0.0)), ((0.0, -0.4, 0.0), (dl * -0.4, 0.0, 0.0))):
+    I_B = np.array([v.Ixx_kg_m2, v.Iyy_kg_m2, v.Izz_kg_m2])
+    for vel, expected in (
+        ((0.7, 0.0, 0.0), (0.0, -dl * 0.7, 0.0)),
+        ((0.0, -0.4, 0.0), (dl * -0.4, 0.0, 0.0)),
+    ):
         x = loop.initial_state(v, loop.InitialState(velocity_W_m_s=vel, thrust_fraction=1.0))
-        tau = _deriv(v, x, x[18:22])[15:18] * I
+        tau = _deriv(v, x, x[18:22])[15:18] * I_B
         assert tau == pytest.approx(expected, abs=1e-12)
     # small angles: the same to first order (relative deviation O(angle))
-    x = loop.initial_state(v, loop.InitialState(velocity_W_m_s=(0.7, 0, 0), euler_rad=(0.01, -0.01, 0.3),
-                                                thrust_fraction=1.0))
-    tau = _deriv(v, x, x[18:22])[15:18] * I
+    x = loop.initial_state(
+        v, loop.InitialState(velocity_W_m_s=(0.7, 0, 0), euler_rad=(0.01, -0.01, 0.3), thrust_fraction=1.0)
+    )
+    tau = _deriv(v, x, x[18:22])[15:18] * I_B
     R = x[6:15].reshape(3, 3)
     vb = R.T @ np.array([0.7, 0, 0])  # the coupling acts on the body-frame velocity
     assert tau[1] == pytest.approx(-dl * vb[0], rel=0.03)
@@ -133,8 +154,15 @@ def test_qtrh_coupling_torque_is_minus_dl_xdot_on_pitch_and_plus_dl_ydot_on_roll
 
 
 def test_dl_from_blade_parameters_eq_5_33_corrected():
-    v = VehicleParams(frame=Frame.QTRH, dl_source=DlSource.BLADE, blade_chord_m=0.02, blade_lift_slope_per_rad=5.0,
-                      blade_length_m=0.1, air_density_kg_m3=1.2, blade_count=2)
+    v = VehicleParams(
+        frame=Frame.QTRH,
+        dl_source=DlSource.BLADE,
+        blade_chord_m=0.02,
+        blade_lift_slope_per_rad=5.0,
+        blade_length_m=0.1,
+        air_density_kg_m3=1.2,
+        blade_count=2,
+    )
     b = math.radians(15.0)
     om = v.hover_rotor_speed_rad_s
     # eq. 5.33 with Omega (not dOmega/dt), times blade count and the lever-arm factor cos(beta)
@@ -146,10 +174,22 @@ def test_dl_from_blade_parameters_eq_5_33_corrected():
 
 @pytest.mark.parametrize("model", [AttitudeModel.RIGID_BODY, AttitudeModel.SMALL_ANGLE])
 def test_rk4_agrees_with_solve_ivp(model):
-    v = VehicleParams(frame=Frame.QTRH, dl_N_s=0.2, attitude_model=model, drag_linear_N_s_m=0.05,
-                      drag_quadratic_N_s2_m2=0.02)
-    x0 = loop.initial_state(v, loop.InitialState(velocity_W_m_s=(0.5, -0.2, 0.1), euler_rad=(0.1, -0.2, 0.3),
-                                                 omega_B_rad_s=(0.3, -0.2, 0.5), thrust_fraction=1.0))
+    v = VehicleParams(
+        frame=Frame.QTRH,
+        dl_N_s=0.2,
+        attitude_model=model,
+        drag_linear_N_s_m=0.05,
+        drag_quadratic_N_s2_m2=0.02,
+    )
+    x0 = loop.initial_state(
+        v,
+        loop.InitialState(
+            velocity_W_m_s=(0.5, -0.2, 0.1),
+            euler_rad=(0.1, -0.2, 0.3),
+            omega_B_rad_s=(0.3, -0.2, 0.5),
+            thrust_fraction=1.0,
+        ),
+    )
     tref = v.hover_thrust_per_rotor_N * np.array([1.02, 0.99, 0.97, 1.01])
     P = loop.pack_params(v, ControlParams(), imu_rate_hz=1000.0)
     geo = _geo(v)
