@@ -70,6 +70,10 @@ def _register() -> None:
     app.command("analyse", help=cmd_analyse.__doc__, epilog=EXIT_CODES_HELP)(cmd_analyse.analyse)
     app.command("report", help=cmd_report.__doc__, epilog=EXIT_CODES_HELP)(cmd_report.report)
 
+    from qtrhlog.cli import cmd_simulate
+
+    app.command("simulate", help=cmd_simulate.__doc__, epilog=EXIT_CODES_HELP)(cmd_simulate.simulate)
+
     from qtrhlog.cli import cmd_absorber, cmd_vibration
 
     app.command("vibration", help=cmd_vibration.__doc__, epilog=EXIT_CODES_HELP)(cmd_vibration.vibration)
