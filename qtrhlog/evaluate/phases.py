@@ -4,6 +4,7 @@
   :mod:`qtrhlog.calibrate` found), when the caller passes it.
 * ``flight``: motors above idle (:func:`qtrhlog.records.calibration.motor_activity`), where the log
   has a motor stream. Without motors the flight phase is unknown and not reported -- never guessed.
+  A rig whose only "motor" is its vibrator (names ``vibrator*``) has no flight phase.
 * ``vibration`` / ``no_vibration``: intervals named in the log's metadata (any record with key
   ``vibration_intervals_s`` = ``"t0:t1,t0:t1"`` or ``vibration_start_s`` / ``vibration_end_s``, or
   the simulator's ``config_json`` with ``imu.vibrator_on_s``: vibrator on from then to the end),
@@ -134,7 +135,7 @@ def phase_masks(
             m,
             f"calibration static window {static_window.t_start_s:.3f}-{static_window.t_end_s:.3f} s",
         )
-    if log.motors is not None:
+    if log.motors is not None and not all(n.startswith("vibrator") for n in log.motors.names):
         act = motor_activity(log.motors, t_ns)
         if np.any(act == 1.0):
             out["flight"] = (act == 1.0, "motors above idle")

@@ -63,18 +63,20 @@ def _figure(data: AlphaFigureData, sl: slice, title: str):  # noqa: ANN202
             ax.plot(
                 *minmax_envelope(t, np.degrees(ref)),
                 color=REFERENCE_COLOUR,
-                lw=1.3,
+                lw=1.1,
+                zorder=10,
                 label=data.reference_source,
             )
         for i, a in enumerate(data.alphas):
-            lab = f"α = {a:g}" + (" (best)" if data.best_alpha is not None and a == data.best_alpha else "")
+            lab = f"α = {a:.4g}" + (" (best)" if data.best_alpha is not None and a == data.best_alpha else "")
             ax.plot(
                 *minmax_envelope(t, np.degrees(est[i, sl])),
                 color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
                 label=lab,
             )
         ax.set_ylabel(f"{name} [deg]")
-    axes[0].legend(loc="upper right", ncol=min(4, len(data.alphas) + 1))
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(5, len(labels)))
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(title)
     return fig
