@@ -52,7 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from qtrhlog.conventions import G_M_S2
 from qtrhlog.errors import UsageError
-from qtrhlog.estimate._rows import NJIT, finite3, mag_row, orthonormalise_rows, roll_pitch, yaw_from_rows
+from qtrhlog.estimate._rows import NJIT, finite3, mag_row, orthonormalise_rows
 
 
 @dataclass(frozen=True)
@@ -123,9 +123,12 @@ def cf_kernel(
     rho2_0: np.ndarray,
     rho3_0: np.ndarray,
     k0: int,
-    out_euler: np.ndarray,
+    out_rows: np.ndarray,
 ) -> None:
     """The corrected complementary filter over a whole log (see module docstring).
+
+    Writes the rows ``[rho2, rho3]`` (n, 6) of every step; angles are computed from them
+    vectorised (:func:`euler_from_rows`; numpy's atan2 is ~4x faster than a scalar libm call).
 
     ``meas`` (n, 3) is the gravity-row measurement times ``1/meas_scale`` (``acc`` with
     ``meas_scale = 1/g``, or unit rows with ``meas_scale = 1``); the gate compares
@@ -138,13 +141,10 @@ def cf_kernel(
     b = 1.0 - alpha
     bm = 1.0 - alpha_mag
     t_last = t_s[k0]
-    roll, pitch = roll_pitch(rho3)
-    yaw = yaw_from_rows(rho2[0], rho2[1], rho2[2], rho3)
     for k in range(n):
         if k < k0:
-            out_euler[k, 0] = np.nan
-            out_euler[k, 1] = np.nan
-            out_euler[k, 2] = np.nan
+            for j in range(6):
+                out_rows[k, j] = np.nan
             continue
         w = gyro[k]
         if k > k0 and finite3(w):
@@ -186,11 +186,9 @@ def cf_kernel(
                 rho2[1] = alpha_mag * q1 + bm * m2[1]
                 rho2[2] = alpha_mag * q2 + bm * m2[2]
             orthonormalise_rows(rho2, rho3)
-            roll, pitch = roll_pitch(rho3)
-            yaw = yaw_from_rows(rho2[0], rho2[1], rho2[2], rho3)
-        out_euler[k, 0] = roll
-        out_euler[k, 1] = pitch
-        out_euler[k, 2] = yaw
+        for j in range(3):
+            out_rows[k, j] = rho2[j]
+            out_rows[k, 3 + j] = rho3[j]
 
 
 @nb.njit(**NJIT)
@@ -203,31 +201,37 @@ def cf_sweep_kernel(
     gate_m_s2: float,
     rho3_0: np.ndarray,
     k0: int,
-    rec_idx: np.ndarray,
-    out_roll: np.ndarray,
-    out_pitch: np.ndarray,
+    out_i0: np.ndarray,
+    out_w: np.ndarray,
+    out_rows: np.ndarray,
 ) -> None:
-    """Roll/pitch of :func:`cf_kernel` for every alpha at once, recorded at samples ``rec_idx``.
+    """The third row of :func:`cf_kernel` for every alpha at once, interpolated onto output times.
 
     One pass over the samples with all alphas in the inner loop (the gyro increment and the
-    measurement are shared). ``rec_idx`` must be sorted ascending; ``out_*`` are (m, len(rec_idx)).
+    measurement are shared; the alphas are independent, so the inner loop is written branch-free
+    on separate component arrays for the compiler to vectorise). Output ``j`` is
+    ``(1 - w_j) row(i0_j) + w_j row(i0_j + 1)`` with ``out_i0`` sorted ascending (NaN where
+    ``i0_j < k0`` or ``w_j`` is NaN); ``out_rows`` is (3, m, len(out_i0)): r31, r32, r33 (not
+    renormalised after the interpolation: use scale-free angle formulas).
     """
     n = t_s.shape[0]
     m = alphas.shape[0]
-    S = np.empty((m, 3))
-    for i in range(m):
-        S[i, 0] = rho3_0[0]
-        S[i, 1] = rho3_0[1]
-        S[i, 2] = rho3_0[2]
+    nout = out_i0.shape[0]
+    s0 = np.full(m, rho3_0[0])
+    s1 = np.full(m, rho3_0[1])
+    s2 = np.full(m, rho3_0[2])
+    al = alphas.copy()
+    be = 1.0 - alphas
     inv_g = 1.0 / g
     t_last = t_s[k0]
-    j = 0
-    nrec = rec_idx.shape[0]
-    while j < nrec and rec_idx[j] < k0:
+    ja = 0  # next output to start (at sample i0)
+    while ja < nout and out_i0[ja] < k0:
         for i in range(m):
-            out_roll[i, j] = np.nan
-            out_pitch[i, j] = np.nan
-        j += 1
+            out_rows[0, i, ja] = np.nan
+            out_rows[1, i, ja] = np.nan
+            out_rows[2, i, ja] = np.nan
+        ja += 1
+    jb = ja  # next output to finish (at sample i0 + 1)
     for k in range(k0, n):
         w = gyro[k]
         if k > k0 and finite3(w):
@@ -241,29 +245,61 @@ def cf_sweep_kernel(
             if use and gate_m_s2 > 0.0:
                 na = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
                 use = abs(na - g) <= gate_m_s2
-            a0 = a[0] * inv_g
-            a1 = a[1] * inv_g
-            a2 = a[2] * inv_g
+            if use:
+                a0 = a[0] * inv_g
+                a1 = a[1] * inv_g
+                a2 = a[2] * inv_g
+                for i in range(m):
+                    r0 = s0[i]
+                    r1 = s1[i]
+                    r2 = s2[i]
+                    p0 = al[i] * (r0 + r1 * wz - r2 * wy) + be[i] * a0
+                    p1 = al[i] * (r1 - r0 * wz + r2 * wx) + be[i] * a1
+                    p2 = al[i] * (r2 + r0 * wy - r1 * wx) + be[i] * a2
+                    nr = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+                    s0[i] = p0 / nr
+                    s1[i] = p1 / nr
+                    s2[i] = p2 / nr
+            else:
+                for i in range(m):
+                    r0 = s0[i]
+                    r1 = s1[i]
+                    r2 = s2[i]
+                    p0 = r0 + r1 * wz - r2 * wy
+                    p1 = r1 - r0 * wz + r2 * wx
+                    p2 = r2 + r0 * wy - r1 * wx
+                    nr = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+                    s0[i] = p0 / nr
+                    s1[i] = p1 / nr
+                    s2[i] = p2 / nr
+        while jb < ja and out_i0[jb] + 1 == k:
+            wj = out_w[jb]
+            if wj != 0.0:
+                for i in range(m):
+                    out_rows[0, i, jb] += wj * s0[i]
+                    out_rows[1, i, jb] += wj * s1[i]
+                    out_rows[2, i, jb] += wj * s2[i]
+            jb += 1
+        while ja < nout and out_i0[ja] == k:
+            wj = 1.0 - out_w[ja]
             for i in range(m):
-                r0 = S[i, 0]
-                r1 = S[i, 1]
-                r2 = S[i, 2]
-                p0 = r0 + r1 * wz - r2 * wy
-                p1 = r1 - r0 * wz + r2 * wx
-                p2 = r2 + r0 * wy - r1 * wx
-                if use:
-                    al = alphas[i]
-                    be = 1.0 - al
-                    p0 = al * p0 + be * a0
-                    p1 = al * p1 + be * a1
-                    p2 = al * p2 + be * a2
-                nr = 1.0 / math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-                S[i, 0] = p0 * nr
-                S[i, 1] = p1 * nr
-                S[i, 2] = p2 * nr
-        while j < nrec and rec_idx[j] == k:
-            for i in range(m):
-                s = min(1.0, max(-1.0, -S[i, 0]))
-                out_roll[i, j] = math.atan2(S[i, 1], S[i, 2])
-                out_pitch[i, j] = math.asin(s)
-            j += 1
+                out_rows[0, i, ja] = wj * s0[i]
+                out_rows[1, i, ja] = wj * s1[i]
+                out_rows[2, i, ja] = wj * s2[i]
+            ja += 1
+
+
+def euler_from_rows(rho2: NDArray[np.float64] | None, rho3: NDArray[np.float64]) -> NDArray[np.float64]:
+    """ZYX angles (..., 3) from rows of ``R`` (eq. 2.9; yaw by eq. 4.7 corrected; NaN without rho2).
+
+    ``rho3``/``rho2`` have shape (..., 3).
+    """
+    r31, r32, r33 = rho3[..., 0], rho3[..., 1], rho3[..., 2]
+    out = np.empty(rho3.shape)
+    out[..., 0] = np.arctan2(r32, r33)
+    out[..., 1] = np.arcsin(np.clip(-r31, -1.0, 1.0))
+    if rho2 is None:
+        out[..., 2] = np.nan
+    else:
+        out[..., 2] = np.arctan2(rho2[..., 0], rho2[..., 1] * r33 - rho2[..., 2] * r32)
+    return out

@@ -68,16 +68,35 @@ class _RowsEKF(ExtendedKalmanFilter):  # type: ignore[misc]
 
 def _update(
     ekf: _RowsEKF, sel: NDArray[np.int64], m: int, z: NDArray[np.float64], rd: NDArray[np.float64]
-) -> None:
+) -> bool:
+    """filterpy's update; False when it cannot run (non-finite or singular ``S``: divergence)."""
+    if not (np.all(np.isfinite(ekf.P)) and np.all(np.isfinite(ekf.x))):
+        return False
     H = np.zeros((m, ekf.dim_x))
     H[np.arange(m), sel[:m]] = 1.0
-    ekf.update(z[:m].reshape(m, 1).copy(), HJacobian=lambda _x: H, Hx=lambda x: H @ x, R=np.diag(rd[:m]))
+    try:
+        ekf.update(z[:m].reshape(m, 1).copy(), HJacobian=lambda _x: H, Hx=lambda x: H @ x, R=np.diag(rd[:m]))
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def _healthy(x: NDArray[np.float64], P: NDArray[np.float64], max_trace: float) -> bool:
     return bool(np.all(np.isfinite(x)) and np.all(np.isfinite(P)) and np.trace(P) <= max_trace)
 
 
+def _quiet(fn: Callable[..., int]) -> Callable[..., int]:
+    """Run with floating-point warnings off: overflow/NaN is what divergence detection looks for."""
+
+    def run(*args: Any) -> int:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return fn(*args)
+
+    run.__doc__ = fn.__doc__
+    return run
+
+
+@_quiet
 def ekf7_reference(
     t_s: NDArray[np.float64],
     gyro: NDArray[np.float64],
@@ -128,12 +147,11 @@ def ekf7_reference(
             m = ekf7_measurement(
                 np.ascontiguousarray(ekf.x[:, 0]), r2, have_mag, a, use_acc, g, prm, sel, z, rd
             )
-            if m > 0:
-                _update(ekf, sel, m, z, rd)
+            ok = _update(ekf, sel, m, z, rd) if m > 0 else True
             x = np.ascontiguousarray(ekf.x[:, 0])
             ekf7_renormalise(x)
             ekf.x = x.reshape(-1, 1)
-            if not _healthy(x, ekf.P, prm[P_MAXTR]):
+            if not ok or not _healthy(x, ekf.P, prm[P_MAXTR]):
                 diverged = k
                 out_euler[k:] = np.nan
                 out_bias[k:] = np.nan
@@ -148,6 +166,7 @@ def ekf7_reference(
     return diverged
 
 
+@_quiet
 def ekf9_reference(
     t_s: NDArray[np.float64],
     gyro: NDArray[np.float64],
@@ -192,12 +211,11 @@ def ekf9_reference(
             use_acc = accel_ok(a, g, prm[P_GATE])
             xp = np.ascontiguousarray(ekf.x[:, 0])
             m = ekf9_measurement(xp, np.ascontiguousarray(mag[k]), a, use_acc, g, prm, sel, z, rd)
-            if m > 0:
-                _update(ekf, sel, m, z, rd)
+            ok = _update(ekf, sel, m, z, rd) if m > 0 else True
             x = np.ascontiguousarray(ekf.x[:, 0])
             ekf9_renormalise(x)
             ekf.x = x.reshape(-1, 1)
-            if not _healthy(x, ekf.P, prm[P_MAXTR]):
+            if not ok or not _healthy(x, ekf.P, prm[P_MAXTR]):
                 diverged = k
                 out_euler[k:] = np.nan
                 out_bias[k:] = np.nan

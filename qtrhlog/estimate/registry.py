@@ -33,6 +33,7 @@ from qtrhlog.estimate.cf import (
     cf_crossover_hz,
     cf_kernel,
     cf_time_constant_s,
+    euler_from_rows,
     thermopile_rows,
 )
 from qtrhlog.estimate.cf_literal import CfLiteralParams, cf_literal_kernel
@@ -190,7 +191,7 @@ def _cf_common(
     notes: list[str],
 ) -> AttitudeEstimate:
     rho2, rho3, k0 = rows0
-    out = np.empty((inp.n, 3))
+    rows = np.empty((inp.n, 6))
     cf_kernel(
         inp.t_s,
         inp.gyro_rad_s,
@@ -204,8 +205,9 @@ def _cf_common(
         rho2,
         rho3,
         k0,
-        out,
+        rows,
     )
+    out = euler_from_rows(rows[:, :3], rows[:, 3:])
     more, extras = _cf_notes(p, inp)
     notes = notes + more + [MAG_YAW if inp.has_mag else NO_MAG_YAW_GYRO]
     rec = _params_record(p) | {"alpha_mag": p.alpha_mag_resolved}

@@ -6,9 +6,10 @@ and returns a :class:`~qtrhlog.records.CfSweep`. The angles equal those of ``run
 for each alpha (tested).
 
 Memory: the full-rate output is ``2 * 8 * m * n`` bytes (100 alphas on a 10-minute 1 kHz log:
-0.96 GB). Pass ``t_out_ns`` (e.g. the reference's timestamps) to record only there: the filter is
-recorded at the IMU samples either side of each requested time and interpolated linearly (NaN
-outside the IMU time span).
+0.96 GB). Pass ``t_out_ns`` (sorted; e.g. the reference's timestamps) to record only there: the
+filter's rows at the IMU samples either side of each requested time are interpolated linearly
+inside the kernel and the angles taken with scale-free forms of eq. 2.9
+(``roll = atan2(r32, r33)``, ``pitch = atan2(-r31, hypot(r32, r33))``); NaN outside the IMU span.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from qtrhlog.conventions import wrap_angle_rad
 from qtrhlog.errors import UsageError
 from qtrhlog.estimate.cf import CfParams, cf_crossover_hz, cf_sweep_kernel, cf_time_constant_s
 from qtrhlog.estimate.inputs import EstimatorInputs, initial_rows, inputs_from_log
@@ -45,28 +45,20 @@ def run_cf_sweep(
     inp = log if isinstance(log, EstimatorInputs) else inputs_from_log(log)
     _, rho3, k0 = initial_rows(inp, p.init_samples)
     t = inp.t_ns
-    if t_out_ns is None:
-        rec = np.arange(inp.n, dtype=np.int64)
-        t_out = t
-    else:
-        t_out = np.asarray(t_out_ns, dtype=np.int64)
-        i1 = np.clip(np.searchsorted(t, t_out, side="left"), 1, inp.n - 1)
-        rec = np.unique(np.concatenate([i1 - 1, i1])).astype(np.int64)
-    m = a.size
-    roll = np.empty((m, rec.size))
-    pitch = np.empty((m, rec.size))
+    t_out = t if t_out_ns is None else np.asarray(t_out_ns, dtype=np.int64)
+    i0 = np.clip(np.searchsorted(t, t_out, side="right") - 1, 0, inp.n - 2).astype(np.int64)
+    w = (t_out - t[i0]).astype(np.float64) / (t[i0 + 1] - t[i0]).astype(np.float64)
+    w[(t_out < t[0]) | (t_out > t[-1])] = np.nan
+    if np.any(np.diff(i0) < 0):
+        raise UsageError("t_out_ns must be sorted ascending")
+    rows = np.empty((3, a.size, t_out.size))
     cf_sweep_kernel(
-        inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, a, p.g_m_s2, p.accel_gate_m_s2, rho3, k0, rec, roll, pitch
+        inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, a, p.g_m_s2, p.accel_gate_m_s2, rho3, k0, i0, w, rows
     )
-    if t_out_ns is not None:
-        pos1 = np.searchsorted(rec, i1)
-        pos0 = pos1 - 1
-        w = (t_out - t[i1 - 1]).astype(np.float64) / (t[i1] - t[i1 - 1]).astype(np.float64)
-        inside = (t_out >= t[0]) & (t_out <= t[-1])
-        w = np.where(inside, w, np.nan)
-        roll = roll[:, pos0] + w * wrap_angle_rad(roll[:, pos1] - roll[:, pos0])
-        pitch = pitch[:, pos0] + w * (pitch[:, pos1] - pitch[:, pos0])
-        roll = wrap_angle_rad(roll)
+    # scale-free forms of eq. 2.9 (the interpolated rows are not exactly unit)
+    roll = np.arctan2(rows[1], rows[2])
+    pitch = np.arctan2(-rows[0], np.hypot(rows[1], rows[2]))
+    del rows
     dt = inp.nominal_dt_s()
     return CfSweep(
         alphas=a,
