@@ -132,6 +132,8 @@ class VehicleParams:
     b_printed_N_per_rpm2: float = 0.175e-6  #: as printed in section 6.1 (inconsistent, see module doc)
     #: d = b numerically ("unity lift to drag ratio", section 6.1); None -> equal to the used b
     d_N_m_s2: float | None = None
+    #: alternatively d as a drag-to-thrust ratio d/b [m] (hobby propellers: ~0.01-0.03 m); wins over d_N_m_s2
+    drag_to_thrust_m: float | None = None
     g_m_s2: float = G_M_S2
     thrust_max_per_rotor_N: float = 4.0  #: command saturation of each rotor (not in the thesis)
     #: QTRH velocity-lift coupling (section 3.3); d_l = 0.2 N·s in section 6.3
@@ -181,6 +183,8 @@ class VehicleParams:
     @property
     def d_used_N_m_s2(self) -> float:
         """Drag-torque factor, ``Q = d·Ω²`` [N·m/(rad/s)²]."""
+        if self.drag_to_thrust_m is not None:
+            return self.drag_to_thrust_m * self.b_N_s2
         return self.b_N_s2 if self.d_N_m_s2 is None else self.d_N_m_s2
 
     @property

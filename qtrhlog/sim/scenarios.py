@@ -533,7 +533,8 @@ def _flight_trajectory(
 
 
 def _decimation(rate_hz: float, imu_rate_hz: float) -> int:
-    return max(1, int(round(imu_rate_hz / max(rate_hz, 1e-9))))
+    """Every k-th IMU sample, k the smallest integer with ``imu_rate/k <= rate_hz``."""
+    return max(1, math.ceil(imu_rate_hz / max(rate_hz, 1e-9) - 1e-9))
 
 
 def _measure(
