@@ -4,7 +4,9 @@ Steps: put the IMU on a uniform grid (:mod:`.sampling`); Welch PSD and spectrogr
 (:mod:`.spectra`); RMS above ``f_min_hz`` from the PSD (Parseval); ArduPilot-style VIBE levels and
 clipping (:mod:`.vibe`, clipping on the samples as logged); dominant frequency per axis and its
 spread over time; with a motor stream, the spectrum indexed by rotor speed (or by motor command
-when speeds are not logged) and the band RMS at 1x/2x/3x the rotor frequency.
+when speeds are not logged) and the band RMS at 1x/2x/3x the rotor frequency, over the frames in
+which the rotors turn (mean rotor frequency at least ``f_min_hz``; frames on the ground with the
+motors stopped are left out and counted in the notes).
 """
 
 from __future__ import annotations
@@ -66,6 +68,13 @@ def analyse_vibration(
         if np.any(np.isfinite(rotor_hz)):
             on_grid = interpolate_onto(t_grid_ns, m.t_ns, rotor_hz)
             per_frame = spectra.frame_means(t_u, on_grid, spec)
+            stopped = per_frame < cfg.f_min_hz
+            if np.any(stopped):
+                notes.append(
+                    f"{int(np.count_nonzero(stopped))} of {per_frame.size} spectrogram frames with rotors "
+                    f"below {cfg.f_min_hz:g} Hz (stopped) left out of the rotor indexing"
+                )
+                per_frame = np.where(stopped, np.nan, per_frame)
             rotor_idx = spectra.rotor_indexed(per_frame, spec, "rotor_speed", "Hz", cfg)
             harmonics = spectra.harmonic_band_rms(per_frame, spec, cfg)
             fin = per_frame[np.isfinite(per_frame)]

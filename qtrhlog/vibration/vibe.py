@@ -33,6 +33,7 @@ touchdown; the maximum is reported too).
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 
@@ -106,18 +107,34 @@ def vibe_levels(accel_m_s2: NDArray[np.float64], fs_hz: float) -> VibeLevels:
     )
 
 
+def _positive(v: object) -> float | None:
+    try:
+        x = float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) and x > 0 else None
+
+
 def _find_range(metadata: Mapping[str, Mapping[str, str]], key: str) -> tuple[float | None, str]:
-    records = sorted(metadata, key=lambda r: (r != "imu", r))  # prefer the "imu" record
+    """``key`` in a metadata record (the ``imu`` record first), else inside a record's
+    ``config_json`` as ``{"imu": {key: value}}`` (the simulator's provenance record)."""
+    records = sorted(metadata, key=lambda r: (r != "imu", r))
     for rec in records:
-        v = metadata[rec].get(key)
-        if v is None:
+        x = _positive(metadata[rec].get(key))
+        if x is not None:
+            return x, f"metadata {rec}.{key}"
+    for rec in records:
+        raw = metadata[rec].get("config_json")
+        if not raw:
             continue
         try:
-            x = float(v)
+            cfg = json.loads(raw)
         except ValueError:
             continue
-        if math.isfinite(x) and x > 0:
-            return x, f"metadata {rec}.{key}"
+        imu = cfg.get("imu") if isinstance(cfg, dict) else None
+        x = _positive(imu.get(key)) if isinstance(imu, dict) else None
+        if x is not None:
+            return x, f"metadata {rec}.config_json imu.{key}"
     return None, ""
 
 
@@ -128,7 +145,7 @@ def clipping(
     accel_range_m_s2: float | None = None,
     gyro_range_rad_s: float | None = None,
 ) -> Clipping:
-    """Clipped samples where the range is known (argument, else metadata ``*.accel_range_m_s2``).
+    """Clipped samples where the range is known (argument, else metadata ``imu.accel_range_m_s2``).
 
     Accelerometer: samples with any axis ``|a| > range - 0.5 g`` (ArduPilot's default clip limit).
     Gyro (ArduPilot does not count these): any axis ``|w| >= 0.99 range``.
