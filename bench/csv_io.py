@@ -4,7 +4,7 @@ The log has ``imu`` at 1 kHz plus ``mag`` at 100 Hz (so the one-file CSV has 10 
 row: 6 IMU + 3 interpolated mag, plus ``t_s``). Values are full-precision float64 noise, which is
 the worst case for the shortest round-trip formatter (17 significant digits nearly everywhere).
 Prints rows/s for writing and reading, the file size, and a check that the read-back IMU values
-are bit-identical.
+are bit-identical. The formatter's one-off load (or compile, on a fresh checkout) is timed apart.
 
     python bench/csv_io.py                 # 10-minute log (600 k IMU rows)
     python bench/csv_io.py --minutes 1
@@ -44,6 +44,9 @@ def main() -> None:
     log = synth(args.minutes, np.random.default_rng(1))
     n = len(log.imu)
     with tempfile.TemporaryDirectory() as d:
+        # first call: loads (or, on a fresh checkout, compiles) the numba formatter
+        _, tc = timed(lambda: write_log(synth(0.001, np.random.default_rng(2)), Path(d) / "warm.csv"))
+        print(f"formatter load/compile (first write): {tc:.2f} s")
         one = Path(d) / "log.csv"
         _, tw = timed(lambda: write_log(log, one))
         back, tr = timed(lambda: read_log(one))

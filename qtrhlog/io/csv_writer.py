@@ -15,9 +15,10 @@ Per stream (``per_stream=True``)
 
 Numbers
     ``t_s`` is written as the exact decimal of the int64 nanosecond timestamp (``12.000000250``), so
-    time round-trips to the nanosecond at any epoch. Values are written with Python's shortest
-    round-trip representation (``repr``), so float64 values round-trip exactly; NaN is an empty
-    field, infinities are ``inf``/``-inf``.
+    time round-trips to the nanosecond at any epoch. Values are written by the compiled formatter
+    of :mod:`qtrhlog.io.csv_format` (as short as ``repr`` in nearly every case, and always parsing
+    back to the identical float64); chunks with subnormal or huge values fall back to ``repr``.
+    NaN is an empty field, infinities are ``inf``/``-inf``.
 
 The first line is a ``# qtrhlog-csv 1 {json}`` comment with what columns cannot carry (sources,
 motor names and effort unit, metadata records).
@@ -115,17 +116,28 @@ def format_t_s(t_ns: NDArray[np.int64]) -> list[str]:
 
 
 def _write_columns(target: Path, head: str, t_ns: NDArray[np.int64], cols: dict[str, Any]) -> None:
+    from qtrhlog.io.csv_format import format_rows
+
     names = ["t_s", *cols]
     arrays = [np.asarray(v, dtype=np.float64) for v in cols.values()]
-    row_fmt = "%s" + ",%r" * len(arrays) + "\n"
-    with open(target, "w", encoding="utf-8", newline="") as f:
-        f.write(head)
-        f.write(",".join(names) + "\n")
-        n = int(np.asarray(t_ns).size)
+    t_all = np.asarray(t_ns, dtype=np.int64)
+    n = int(t_all.size)
+    with open(target, "wb") as f:
+        f.write(head.encode("utf-8"))
+        f.write((",".join(names) + "\n").encode("utf-8"))
         for i0 in range(0, n, _CHUNK_ROWS):
             i1 = min(n, i0 + _CHUNK_ROWS)
-            t_txt = format_t_s(t_ns[i0:i1])
-            parts = [a[i0:i1].tolist() for a in arrays]
-            text = "".join([row_fmt % row for row in zip(t_txt, *parts, strict=True)])
-            # repr(nan) is "nan": NaN is written as an empty field. No other token contains "nan".
-            f.write(text.replace("nan", ""))
+            t = t_all[i0:i1]
+            block = np.column_stack([a[i0:i1] for a in arrays]) if arrays else np.empty((i1 - i0, 0))
+            text = format_rows(t, block) if t.min() > np.iinfo(np.int64).min else None
+            f.write(text if text is not None else _format_rows_repr(t, block))
+
+
+def _format_rows_repr(t_ns: NDArray[np.int64], block: NDArray[np.float64]) -> bytes:
+    """The slow exact path (Python ``repr``) for chunks the compiled formatter declines."""
+    row_fmt = "%s" + ",%r" * block.shape[1] + "\n"
+    t_txt = format_t_s(t_ns)
+    parts = [block[:, j].tolist() for j in range(block.shape[1])]
+    text = "".join([row_fmt % row for row in zip(t_txt, *parts, strict=True)])
+    # repr(nan) is "nan": NaN is written as an empty field. No other token contains "nan".
+    return text.replace("nan", "").encode("utf-8")
