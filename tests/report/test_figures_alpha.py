@@ -1,0 +1,57 @@
+"""figs. 7.4-7.5 (qtrhlog.report.figures_alpha): which figures exist follows the vibration phase, and
+the pipeline's product mapping is accepted (or skipped honestly without a reference)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qtrhlog.conventions import ns_from_seconds
+from qtrhlog.records import AttitudeStream
+from qtrhlog.report.figures import FigureSkipped
+from qtrhlog.report.figures_alpha import AlphaFigureData, alpha_figures
+
+
+def _data(vibration):
+    t = np.arange(0, 20, 0.01)
+    ref = np.column_stack([0.2 * np.sin(t), 0.1 * np.cos(t)])
+    alphas = [0.9, 0.98, 0.999]
+    roll = np.stack([ref[:, 0] + 0.01 * k for k in range(3)])
+    return AlphaFigureData(
+        t_ns=ns_from_seconds(t),
+        reference_rad=ref,
+        alphas=alphas,
+        roll_rad=roll,
+        pitch_rad=roll[:, ::-1],
+        vibration=vibration,
+        best_alpha=0.98,
+    )
+
+
+def test_fig_7_5_only_with_a_vibration_phase():
+    keys = [k for k, *_ in alpha_figures(_data(None))]
+    assert keys == ["fig7_4_alpha"]
+    vib = np.arange(2000) >= 1000
+    out = alpha_figures(_data(vib))
+    assert [k for k, *_ in out] == ["fig7_4_alpha", "fig7_5_alpha_vibration"]
+    # each figure has a roll and a pitch panel with the reference plus one line per alpha
+    for *_, fig in out:
+        assert len(fig.axes) == 2 and all(len(ax.lines) == 4 for ax in fig.axes)
+
+
+def test_pipeline_product_mapping():
+    class Sweep:  # the fields of records.CfSweep that the figure reads
+        alphas = np.array([0.9, 0.95, 0.98, 0.999])
+        t_ns = ns_from_seconds(np.arange(0, 5, 0.01))
+        roll_rad = np.zeros((4, 500))
+        pitch_rad = np.zeros((4, 500))
+
+    class Result:
+        best_index = 1
+
+    with pytest.raises(FigureSkipped):
+        alpha_figures({"sweep": Sweep(), "result": Result(), "vibration_mask": None})
+    ref = AttitudeStream(t_ns=Sweep.t_ns, euler_rad=np.zeros((500, 3)), source="pots")
+    out = alpha_figures({"sweep": Sweep(), "result": Result(), "vibration_mask": None, "reference": ref})
+    assert [k for k, *_ in out] == ["fig7_4_alpha"]
+    assert len(out[0][3].axes[0].lines) == 1 + 4  # lowest, best, 0.98, highest
