@@ -28,6 +28,16 @@ Scenarios (``Scenario``):
     position loop tracks the circle with its centripetal feedforward and the heading follows the
     velocity, so the accelerometer reads ≈ ``[0, 0, g/cos φ]`` (eq. 4.32).
 
+Controller feedback (``feedback`` / ``--feedback``): with ``truth`` (default) the attitude law sees
+the true attitude and Euler rates; with ``estimate`` it sees the on-board complementary filter of
+section 4.2 (ERRATA form, no bias estimation, yaw from the gyro alone) run inside the compiled loop
+on a *simplified in-loop IMU* (:class:`~qtrhlog.sim.params.OnboardImuParams`: white noise, bias
+random walk, rotor vibration). That in-loop IMU is independent of the logged ``/imu``, which comes
+from the full sensor model of :mod:`qtrhlog.sim.sensors` after the flight (the sensor models are
+vectorised over the whole trajectory and cannot sit inside the loop). Position and altitude loops
+always use truth (as if from motion capture). ``vibration = False`` also silences the in-loop
+vibration.
+
 Randomness: one ``numpy.random.Generator`` seeded with ``seed`` feeds, in this order, the
 scenario's random choices (hover moves, rig motion), the in-loop IMU noise (``feedback =
 estimate`` only), then the IMU, magnetometer, thermopile and potentiometer models.
