@@ -11,10 +11,10 @@ in Fast-CDR and mcap-ros2-support).
 So a message's layout, the byte offset of every field, is fixed once its strings and sequence
 counts are: every ``sensor_msgs/msg/Imu`` whose ``header.frame_id`` has the same length has the
 same layout. :func:`walk` finds the layout of one payload; :class:`Layout` records it together with
-the bytes that fix it (encapsulation, length prefixes, string contents). :func:`matches` tests, for
-a whole batch of payloads in one buffer, which ones share that layout, and :func:`f64_fields` /
-:func:`stamps_ns` then read a field for all of them with one fancy-indexing gather, without one
-Python call per message. Messages that match no layout are left to the generic decoder
+the bytes that fix it (encapsulation, length prefixes, meaningful string contents).
+:func:`match_heads` tests, for a whole batch of payloads in one buffer, which ones share that
+layout (and reads their stamps), and :func:`f64_fields` then reads fields for all of them with one
+fancy-indexing gather, without one Python call per message. Messages that match no layout are left to the generic decoder
 (mcap-ros2-support), which is also the oracle the tests hold this module to.
 
 Writing is the mirror image: :func:`template` serialises one message with zeroed numbers, and
@@ -24,11 +24,11 @@ column-wise through ``float64`` views.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
 from qtrhlog.conventions import NS_PER_S
@@ -63,6 +63,26 @@ class Layout:
     check_idx: NDArray[np.intp]
     check_val: NDArray[np.uint8]
 
+    @cached_property
+    def head_len(self) -> int:
+        """Bytes from the payload start through the last checked byte and the stamp, rounded up to
+        a multiple of 8 when the payload is that long (so the check compares uint64 words)."""
+        n = max(int(self.check_idx.max()) + 1, 12)
+        rounded = -(-n // 8) * 8
+        return rounded if rounded <= self.size else n
+
+    @cached_property
+    def head_mask(self) -> NDArray[np.uint8]:
+        mask = np.zeros(self.head_len, dtype=np.uint8)
+        mask[self.check_idx] = 0xFF
+        return mask
+
+    @cached_property
+    def head_val(self) -> NDArray[np.uint8]:
+        val = np.zeros(self.head_len, dtype=np.uint8)
+        val[self.check_idx] = self.check_val
+        return val
+
     def span(self, paths: Sequence[str]) -> int:
         """Offset of consecutive ``float64`` scalars ``paths`` (e.g. ``angular_velocity.x/y/z``)."""
         first = self.offsets[paths[0]]
@@ -76,8 +96,14 @@ def _u32(data: bytes | memoryview, pos: int) -> int:
     return int.from_bytes(data[pos : pos + 4], "little")
 
 
-def walk(type_name: str, payload: bytes | memoryview) -> Layout:
-    """The layout of one little-endian CDR payload of ``type_name``; raises :class:`CdrLayoutError`."""
+def walk(type_name: str, payload: bytes | memoryview, semantic: Collection[str] = ()) -> Layout:
+    """The layout of one little-endian CDR payload of ``type_name``; raises :class:`CdrLayoutError`.
+
+    The checks cover the encapsulation, every length/count prefix, and the contents of the strings
+    named in ``semantic`` (e.g. ``source``), whose text must then be the same for every payload
+    of the layout. Other strings (frame ids) only fix the layout through their length; their text
+    in :attr:`Layout.strings` is that of this payload.
+    """
     data = memoryview(payload).cast("B") if not isinstance(payload, bytes) else payload
     n = len(data)
     if n < 4:
@@ -97,24 +123,25 @@ def walk(type_name: str, payload: bytes | memoryview) -> Layout:
         if end > n:
             raise CdrLayoutError(f"payload of {n} bytes ends inside a field (needs {end})")
 
-    def read_string() -> str:
+    def read_string(path: str) -> str:
         nonlocal pos
         pos = align(4)
         need(pos + 4)
         length = _u32(data, pos)
         need(pos + 4 + length)
-        checks.extend((pos + i, data[pos + i]) for i in range(4 + length))
+        checked = 4 + length if path in semantic else 4
+        checks.extend((pos + i, data[pos + i]) for i in range(checked))
         raw = bytes(data[pos + 4 : pos + 4 + length])
         pos += 4 + length
-        try:
-            return raw.rstrip(b"\x00").decode("utf-8")
+        try:  # like mcap-ros2-support: the last byte is the terminator; length <= 1 is ""
+            return raw[:-1].decode("utf-8") if length > 1 else ""
         except UnicodeDecodeError as exc:
             raise CdrLayoutError(f"string is not UTF-8: {exc}") from exc
 
     for item in flat_fields(type_name):
         if item.kind == "string":
             if item.array is None:
-                strings[item.path] = read_string()
+                strings[item.path] = read_string(item.path)
                 continue
             if item.array >= 0:
                 raise CdrLayoutError(f"fixed string arrays ({item.path}) are not supported")
@@ -123,7 +150,7 @@ def walk(type_name: str, payload: bytes | memoryview) -> Layout:
             count = _u32(data, pos)
             checks.extend((pos + i, data[pos + i]) for i in range(4))
             pos += 4
-            strings[item.path] = tuple(read_string() for _ in range(count))
+            strings[item.path] = tuple(read_string(item.path) for _ in range(count))
             counts[item.path] = count
             continue
         size = 8 if item.kind == "float64" else 4
@@ -212,23 +239,41 @@ def template(
 def gather(buf: NDArray[np.uint8], starts: NDArray[np.int64], nbytes: int) -> NDArray[np.uint8]:
     """Rows ``buf[s : s + nbytes]`` for every ``s`` in ``starts``, as one ``(n, nbytes)`` copy.
 
-    Uses a sliding-window view, so the index array is ``n`` long, not ``n * nbytes``.
+    ``buf`` is viewed as overlapping ``nbytes``-wide opaque items at a stride of one byte, so the
+    gather is one fancy index of ``n`` items, each copied whole (about twice as fast as indexing a
+    ``sliding_window_view``, and no ``n * nbytes`` index array).
     """
     if nbytes == 0 or starts.size == 0:
         return np.zeros((starts.size, nbytes), dtype=np.uint8)
-    return sliding_window_view(buf, nbytes)[starts]
+    items = np.ndarray(shape=(buf.size - nbytes + 1,), dtype=f"V{nbytes}", buffer=buf, strides=(1,))
+    return items[starts].view(np.uint8).reshape(-1, nbytes)
 
 
-def matches(
+def match_heads(
     layout: Layout, buf: NDArray[np.uint8], starts: NDArray[np.int64], lengths: NDArray[np.int64]
-) -> NDArray[np.bool_]:
-    """Which payloads (at ``starts`` in ``buf``, ``lengths`` long) have exactly ``layout``."""
+) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+    """Which payloads (at ``starts`` in ``buf``, ``lengths`` long) have exactly ``layout``, and the
+    ``header.stamp`` [ns] of those that do.
+
+    One gather of each candidate's first bytes (through the last checked byte) serves both the
+    check, a masked compare, and the stamp (int32 sec, uint32 nanosec at payload offset 4: every
+    supported type starts with ``std_msgs/Header``).
+    """
     ok = lengths == layout.size
-    if np.any(ok):
-        cand = np.flatnonzero(ok)
-        got = buf[starts[cand, None] + layout.check_idx[None, :]]
-        ok[cand] = np.all(got == layout.check_val[None, :], axis=1)
-    return ok
+    if not ok.any():
+        return ok, np.zeros(0, dtype=np.int64)
+    cand = np.flatnonzero(ok)
+    heads = gather(buf, starts[cand], layout.head_len)
+    if layout.head_len % 8 == 0:
+        words = heads.view("<u8")
+        good = np.all((words & layout.head_mask.view("<u8")) == layout.head_val.view("<u8"), axis=1)
+    else:
+        good = np.all((heads & layout.head_mask) == layout.head_val, axis=1)
+    ok[cand] = good
+    heads = heads[good] if not good.all() else heads
+    sec = heads[:, 4:8].view("<i4")[:, 0].astype(np.int64)
+    nsec = heads[:, 8:12].view("<u4")[:, 0]
+    return ok, sec * NS_PER_S + nsec
 
 
 def f64_fields(
@@ -236,17 +281,6 @@ def f64_fields(
 ) -> NDArray[np.float64]:
     """``count`` little-endian float64 at ``starts + offset``: shape ``(n, count)``."""
     return gather(buf, starts + offset, 8 * count).view("<f8").astype(np.float64, copy=False)
-
-
-def stamps_ns(buf: NDArray[np.uint8], starts: NDArray[np.int64]) -> NDArray[np.int64]:
-    """``header.stamp`` (int32 sec, uint32 nanosec at payload offset 4) as int64 nanoseconds.
-
-    Every supported type starts with ``std_msgs/Header``, so the stamp is always at offset 4.
-    """
-    raw = gather(buf, starts + 4, 8)
-    sec = np.ascontiguousarray(raw[:, :4]).view("<i4")[:, 0].astype(np.int64)
-    nsec = np.ascontiguousarray(raw[:, 4:]).view("<u4")[:, 0].astype(np.int64)
-    return sec * NS_PER_S + nsec
 
 
 # -- vectorised encoding ----------------------------------------------------------------------------

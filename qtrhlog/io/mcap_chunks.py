@@ -58,6 +58,8 @@ from mcap.records import (
 )
 from numpy.typing import NDArray
 
+from qtrhlog.io.cdr import gather
+
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEAD = 9  # opcode u8 + length u64
 _MESSAGE_HEAD = 22  # channel u16, sequence u32, log_time u64, publish_time u64
@@ -138,22 +140,62 @@ class LinearScan:
         out.end = p
         return out
 
-    def _batch(self, data: bytes, offsets: NDArray[np.int64]) -> MessageBatch:
-        buf = np.frombuffer(data, dtype=np.uint8)
-        offsets = np.asarray(offsets, dtype=np.int64)
-        if offsets.size:
-            head = np.lib.stride_tricks.sliding_window_view(buf, _RECORD_HEAD + _MESSAGE_HEAD)[offsets]
-            length = np.ascontiguousarray(head[:, 1:9]).view("<u8")[:, 0].astype(np.int64)
-            channel = np.ascontiguousarray(head[:, 9:11]).view("<u2")[:, 0].astype(np.int64)
-            log_time = np.ascontiguousarray(head[:, 15:23]).view("<u8")[:, 0].astype(np.int64)
-        else:
-            length = channel = log_time = np.zeros(0, dtype=np.int64)
-        start = offsets + _RECORD_HEAD + _MESSAGE_HEAD
-        self.message_count += int(offsets.size)
-        return MessageBatch(buf, channel, log_time, start, length - _MESSAGE_HEAD)
+    def _batch(
+        self, data: bytes, offsets: NDArray[np.int64] | list[int], verify: bool = False
+    ) -> MessageBatch | None:
+        """Arrays describing the Message records at ``offsets`` in ``data``.
 
-    def _indexed_offsets(self, data: bytes, index: list[bytes]) -> NDArray[np.int64] | None:
-        """Message offsets from the chunk's Message Index records, verified; None if unusable."""
+        With ``verify`` (offsets taken from a Message Index) the records are checked against the
+        bytes (opcode, lengths, no overlap) and the stretches between them are walked for records
+        the index does not list; returns None when the index does not fit the chunk.
+        """
+        buf = np.frombuffer(data, dtype=np.uint8)
+        off = np.asarray(offsets, dtype=np.int64)
+        size = buf.size
+        if off.size:
+            if verify and (off[0] < 0 or off[-1] + _RECORD_HEAD + _MESSAGE_HEAD > size):
+                return None
+            head = gather(buf, off, _RECORD_HEAD + _MESSAGE_HEAD)
+            length = head[:, 1:9].view("<u8")[:, 0].astype(np.int64)
+            if verify:
+                end = off + _RECORD_HEAD + length
+                if (
+                    np.any(head[:, 0] != Opcode.MESSAGE)
+                    or np.any(length < _MESSAGE_HEAD)
+                    or np.any(length > size)
+                    or end[-1] > size
+                    or np.any(end[:-1] > off[1:])
+                ):
+                    return None
+                gap = np.flatnonzero(end[:-1] != off[1:])
+                regions = [(int(end[i]), int(off[i + 1])) for i in gap.tolist()]
+                if off[0] > 0:
+                    regions.insert(0, (0, int(off[0])))
+                if end[-1] < size:
+                    regions.append((int(end[-1]), size))
+                extra: list[int] = []
+                for a, b in regions:
+                    w = self._walk(data, a, b)
+                    if w.end != b:
+                        return None
+                    extra.extend(w.offsets)
+                if extra:
+                    return self._batch(
+                        data, np.sort(np.concatenate([off, np.asarray(extra, dtype=np.int64)]))
+                    )
+            channel = head[:, 9:11].view("<u2")[:, 0].astype(np.int64)
+            log_time = head[:, 15:23].view("<u8")[:, 0].astype(np.int64)
+        else:
+            if verify:
+                return None
+            length = channel = log_time = np.zeros(0, dtype=np.int64)
+        self.message_count += int(off.size)
+        return MessageBatch(
+            buf, channel, log_time, off + _RECORD_HEAD + _MESSAGE_HEAD, length - _MESSAGE_HEAD
+        )
+
+    def _index_offsets(self, index: list[bytes]) -> NDArray[np.int64] | None:
+        """Sorted message offsets listed by a chunk's Message Index records (None if malformed)."""
         parts = []
         for body in index:
             if len(body) < 6:
@@ -161,38 +203,11 @@ class LinearScan:
             (n_bytes,) = struct.unpack_from("<I", body, 2)
             if n_bytes % 16 or 6 + n_bytes > len(body):
                 return None
-            pairs = np.frombuffer(body, dtype="<u8", count=n_bytes // 8, offset=6).reshape(-1, 2)
-            parts.append(pairs[:, 1])
+            parts.append(np.frombuffer(body, dtype="<u8", count=n_bytes // 8, offset=6)[1::2])
         if not parts:
             return None
-        off = np.sort(np.concatenate(parts)).astype(np.int64)
-        size = len(data)
-        if off.size == 0 or off[-1] + _RECORD_HEAD + _MESSAGE_HEAD > size:
-            return None
-        buf = np.frombuffer(data, dtype=np.uint8)
-        if np.any(buf[off] != Opcode.MESSAGE):
-            return None
-        length = np.ascontiguousarray(
-            np.lib.stride_tricks.sliding_window_view(buf, _RECORD_HEAD)[off][:, 1:]
-        ).view("<u8")[:, 0]
-        if np.any(length < _MESSAGE_HEAD) or np.any(length > size):
-            return None
-        end = off + _RECORD_HEAD + length.astype(np.int64)
-        if end[-1] > size or np.any(end[:-1] > off[1:]):
-            return None
-        # Walk what the index does not cover: the head, the gaps between indexed records, the tail.
-        gap_starts = np.concatenate([[0], end])
-        gap_ends = np.concatenate([off, [size]])
-        extra: list[int] = []
-        for a, b in zip(
-            gap_starts[gap_starts < gap_ends].tolist(), gap_ends[gap_starts < gap_ends].tolist(), strict=True
-        ):
-            w = self._walk(data, a, b)
-            if w.end != b:
-                return None
-            extra.extend(w.offsets)
-        if extra:
-            off = np.sort(np.concatenate([off, np.asarray(extra, dtype=np.int64)]))
+        off = np.concatenate(parts).astype(np.int64)
+        off.sort()
         return off
 
     def _chunk_batch(self, body: bytes, index: list[bytes], chunk_offset: int) -> MessageBatch | None:
@@ -217,16 +232,17 @@ class LinearScan:
                 f"(log time {start_t / 1e9:.3f}-{end_t / 1e9:.3f} s) are skipped"
             )
             return None
-        off = self._indexed_offsets(data, index) if index else None
-        if off is None:
+        off = self._index_offsets(index) if index else None
+        batch = self._batch(data, off, verify=True) if off is not None else None
+        if batch is None:
             w = self._walk(data, 0, len(data))
             if w.end != len(data):
                 self.warnings.append(
                     f"chunk at byte {chunk_offset} is damaged after {w.end} of {len(data)} bytes; "
                     f"kept its first {len(w.offsets)} messages"
                 )
-            off = np.asarray(w.offsets, dtype=np.int64)
-        return self._batch(data, off)
+            batch = self._batch(data, w.offsets)
+        return batch
 
     def _partial_chunk(self, body: bytes, chunk_offset: int) -> tuple[MessageBatch | None, str]:
         """Recover the complete messages at the start of a chunk record cut short by truncation."""
@@ -250,7 +266,8 @@ class LinearScan:
         except Exception as exc:  # noqa: BLE001
             return None, f"the cut chunk cannot be decompressed ({exc})"
         w = self._walk(data, 0, len(data))
-        batch = self._batch(data, np.asarray(w.offsets, dtype=np.int64))
+        batch = self._batch(data, w.offsets)
+        assert batch is not None
         last = float(batch.log_time.max()) / 1e9 if len(batch) else start_t / 1e9
         note = (
             f"recovered {len(batch)} messages from the cut chunk ({w.end} of {usize} bytes); "
@@ -347,7 +364,9 @@ class LinearScan:
     def _loose_batch(self, loose: bytearray) -> MessageBatch:
         data = bytes(loose)
         w = self._walk(data, 0, len(data))
-        return self._batch(data, np.asarray(w.offsets, dtype=np.int64))
+        batch = self._batch(data, w.offsets)
+        assert batch is not None
+        return batch
 
     def _lost(self, pos: int, why: str, note: str = "") -> None:
         lost = self.size - pos

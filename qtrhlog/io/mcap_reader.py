@@ -128,6 +128,7 @@ class ChannelData:
     fields: dict[str, NDArray[np.float64]]
     strings: list[dict[str, Any]]  # distinct string sets
     string_id: NDArray[np.int64]  # per message, index into ``strings``
+    generic: int = 0  # messages decoded by the generic decoder (not the fast path)
 
     def __len__(self) -> int:
         return int(self.stamp_ns.size)
@@ -140,6 +141,7 @@ class _Acc:
     metadata: dict[str, str]
     schema: Any
     layouts: list[cdr.Layout] = field(default_factory=list)
+    plans: list[Any] = field(default_factory=list)
     parts: list[
         tuple[NDArray[np.int64], NDArray[np.int64], dict[str, NDArray[np.float64]], NDArray[np.int64]]
     ] = field(default_factory=list)
@@ -167,6 +169,54 @@ def _layout_fields(lay: cdr.Layout, spec: Mapping[str, tuple[str, ...] | str]) -
             out[name] = (lay.span(key), len(key))
         else:
             out[name] = (lay.offsets[key], lay.counts[key])
+    return out
+
+
+#: Fields closer together than this many bytes are read with one gather (cheaper than two).
+_MERGE_BYTES = 256
+
+
+def _gather_plan(fields: Mapping[str, tuple[int, int]], size: int) -> list[tuple[int, np.dtype[Any]]]:
+    """Group fields into windows read by one gather each: ``(payload offset, structured dtype)``.
+
+    Each window's dtype names its float64 fields at their offsets in the window; its item size is
+    rounded up to a multiple of 8 (when the payload is long enough), so that the gathered,
+    packed copy has aligned fields and later copies are fast.
+    """
+    groups: list[list[tuple[str, int, int]]] = []
+    for name, (off, cnt) in sorted(fields.items(), key=lambda kv: kv[1][0]):
+        if groups and off + 8 * cnt - groups[-1][0][1] <= _MERGE_BYTES:
+            groups[-1].append((name, off, cnt))
+        else:
+            groups.append([(name, off, cnt)])
+    plan = []
+    for g in groups:
+        w0 = g[0][1]
+        nbytes = max(off + 8 * cnt for _, off, cnt in g) - w0
+        padded = -(-nbytes // 8) * 8
+        if w0 + padded <= size:
+            nbytes = padded
+        dt = np.dtype(
+            {
+                "names": [name for name, _, _ in g],
+                "formats": [("<f8", (cnt,)) for _, _, cnt in g],
+                "offsets": [off - w0 for _, off, _ in g],
+                "itemsize": max(nbytes, 1),
+            }
+        )
+        plan.append((w0, dt))
+    return plan
+
+
+def _read_fields(
+    buf: NDArray[np.uint8], starts: NDArray[np.int64], plan: list[tuple[int, np.dtype[Any]]]
+) -> dict[str, NDArray[np.float64]]:
+    out: dict[str, NDArray[np.float64]] = {}
+    for w0, dt in plan:
+        items = np.ndarray(shape=(buf.size - dt.itemsize + 1,), dtype=dt, buffer=buf, strides=(1,))
+        rows = items[starts + w0]
+        for name in dt.names or ():
+            out[name] = rows[name]
     return out
 
 
@@ -214,20 +264,17 @@ def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None
     log_t = batch.log_time[idx]
     n = idx.size
     spec = EXTRACT[acc.type_name]
+    semantic = STRINGS.get(acc.type_name, ())
     todo = np.ones(n, dtype=bool)
     groups: list[tuple[NDArray[np.intp], NDArray[np.int64], dict[str, NDArray[np.float64]], int]] = []
 
     def take(li: int) -> None:
         lay = acc.layouts[li]
-        ok = cdr.matches(lay, buf, starts, lens) & todo
+        ok, stamps = cdr.match_heads(lay, buf, starts, np.where(todo, lens, -1))
         if not ok.any():
             return
         sel = np.flatnonzero(ok)
-        s = starts[sel]
-        vals = {
-            name: cdr.f64_fields(buf, s, off, cnt) for name, (off, cnt) in _layout_fields(lay, spec).items()
-        }
-        groups.append((sel, cdr.stamps_ns(buf, s), vals, acc.layout_string_id[li]))
+        groups.append((sel, stamps, _read_fields(buf, starts[sel], acc.plans[li]), acc.layout_string_id[li]))
         todo[sel] = False
 
     for li in range(len(acc.layouts)):
@@ -241,13 +288,14 @@ def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None
             generic.extend(np.flatnonzero(todo).tolist())
             break
         try:
-            lay = cdr.walk(acc.type_name, buf[starts[i] : starts[i] + lens[i]].tobytes())
-            _layout_fields(lay, spec)
+            lay = cdr.walk(acc.type_name, buf[starts[i] : starts[i] + lens[i]].tobytes(), semantic)
+            plan = _gather_plan(_layout_fields(lay, spec), lay.size)
         except (cdr.CdrLayoutError, KeyError):
             generic.append(i)
             todo[i] = False
             continue
         acc.layouts.append(lay)
+        acc.plans.append(plan)
         acc.layout_string_id.append(
             acc.string_index({k: lay.strings[k] for k in STRINGS.get(acc.type_name, ())})
         )
@@ -280,6 +328,10 @@ def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None
                 )
             )
     if not groups:
+        return
+    if len(groups) == 1 and groups[0][0].size == n:  # the common case: one shape, nothing generic
+        sel, stamps, vals, sid = groups[0]
+        acc.parts.append((stamps, log_t, vals, np.full(n, sid, dtype=np.int64)))
         return
     pos = np.concatenate([g[0] for g in groups])
     order = np.argsort(pos, kind="stable")
@@ -348,6 +400,7 @@ def scan_channels(path: str | os.PathLike[str]) -> tuple[LinearScan, list[Channe
                 {name: _stack([pt[2][name] for pt in acc.parts]) for name in EXTRACT[acc.type_name]},
                 acc.strings,
                 np.concatenate([pt[3] for pt in acc.parts]),
+                acc.generic_count,
             )
         )
     return scan, out
@@ -370,15 +423,19 @@ def _new_acc(scan: LinearScan, cid: int) -> _Acc | None:
 
 
 def _times(ch: ChannelData, warnings: list[str]) -> NDArray[np.int64]:
-    if len(ch) and not np.any(ch.stamp_ns):
+    if len(ch) and not np.any(ch.stamp_ns) and np.any(ch.log_time_ns):
         warnings.append(f"{ch.topic}: every header.stamp is zero; using the MCAP log_time instead")
         return ch.log_time_ns
     return ch.stamp_ns
 
 
-def _ordered(name: str, ch: ChannelData, warnings: list[str]) -> tuple[NDArray[np.int64], NDArray[np.intp]]:
-    t, order, w = sort_and_dedup_time(_times(ch, warnings), name)
+def _ordered(name: str, ch: ChannelData, warnings: list[str]) -> tuple[NDArray[np.int64], Any]:
+    """Times after the time-order policy and the index that applies it (a plain slice if none)."""
+    raw = _times(ch, warnings)
+    t, order, w = sort_and_dedup_time(raw, name)
     warnings.extend(f"{x} (topic {ch.topic})" for x in w)
+    if not w:
+        return raw, slice(None)
     return t, order
 
 
@@ -566,7 +623,8 @@ def read_mcap(
     if mag_ch is not None:
         tm, om = _ordered("mag", mag_ch, warnings)
         mag = MagStream(tm, mag_ch.fields["mag"][om])
-        norm = np.linalg.norm(mag.mag_T, axis=1)
+        with np.errstate(over="ignore", invalid="ignore"):  # absurd values: |B| = inf, still warned
+            norm = np.linalg.norm(mag.mag_T, axis=1)
         norm = norm[np.isfinite(norm)]
         if norm.size and float(np.median(norm)) > 1e-3:
             warnings.append(

@@ -99,9 +99,11 @@ def rotate_by_quat(
     Used for the odometry twist: body-frame ``twist.linear`` = ``R_WB^T v_W``.
     """
     q = np.asarray(q_xyzw, dtype=np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    v = np.asarray(v, dtype=np.float64)
+    # Degenerate input (zero or non-finite quaternion, huge vectors) gives NaN/inf, not a warning.
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    u = q[:, :3] * (-1.0 if inverse else 1.0)
-    w = q[:, 3:4]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+        u = q[:, :3] * (-1.0 if inverse else 1.0)
+        w = q[:, 3:4]
+        t = 2.0 * np.cross(u, v)
+        return v + w * t + np.cross(u, t)
