@@ -208,12 +208,14 @@ def print_absorber(doc: dict[str, Any]) -> None:
         + (" (per kg of chassis)" if per_kg else f", chassis {doc['chassis_kg']:g} kg"),
         title_justify="left",
     )
-    cols = ["axis", "target Hz", "k2/m2 rad²/s²", "ζ2", "pad Hz"]
+    cols = ["axis", "target Hz", "k2/m2 rad²/s²", "ζ2", "pad Hz", "pad ζ"]
     if not per_kg:
         cols += ["m2 kg", "k2 N/m", "c2 N·s/m"]
-    cols += ["|T| at target", "RMS ratio (spectral)", "RMS ratio (tracked)", "pad only (tracked)"]
     for col in cols:
         t.add_column(col, justify="left" if col == "axis" else "right")
+    p = Table(title="predicted RMS ratio, mounted / as logged (vibration above 5 Hz)", title_justify="left")
+    for col in ("axis", "|T| at target", "spectral", "tracked", "pad only (tracked)", "dB (tracked)"):
+        p.add_column(col, justify="left" if col == "axis" else "right")
     for a, e in doc["axes"].items():
         row = [
             a,
@@ -221,17 +223,21 @@ def print_absorber(doc: dict[str, Any]) -> None:
             _g(e["k2_over_m2_rad2_s2"], ".4g"),
             _g(e["absorber_zeta"]),
             _g(e["pad_f_hz"], ".4g"),
+            _g(e["pad_zeta"]),
         ]
         if not per_kg:
             row += [_g(e["m2_kg"], ".4g"), _g(e["k2_N_m"], ".4g"), _g(e["c2_N_s_m"], ".4g")]
-        row += [
+        t.add_row(*row)
+        p.add_row(
+            a,
             _g(e["ratio_at_target"]),
             _g(e["ratio_spectral"]),
             _g(e["ratio_tracked"]),
             _g(e["ratio_tracked_pad_only"]),
-        ]
-        t.add_row(*row)
+            _g(e["attenuation_tracked_db"], ".1f"),
+        )
     c.print(t)
+    c.print(p)
     w = doc["whatif"]
     if w:
         b, a = w["rms_accel_before_m_s2"], w["rms_accel_after_m_s2"]
