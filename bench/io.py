@@ -4,8 +4,9 @@ Synthesises a log with ``/imu`` at 1 kHz plus ``/mag`` and ``/reference/attitude
 ``/motors`` at 200 Hz, writes it with :func:`qtrhlog.io.mcap_writer.write_mcap`, reads it back
 with :func:`qtrhlog.io.mcap_reader.read_mcap` (every stream, numpy fast path), and decodes the
 same file's ``/imu`` channel with mcap-ros2-support's generic decoder, one message at a time
-(non-seeking, ``log_time_order=False``, the reader's fastest mode). Prints samples/s, the ratio,
-file size and peak memory (tracemalloc, measured in a separate untimed pass so that tracing does
+(non-seeking, ``log_time_order=False``, the reader's fastest mode). Prints samples/s (best of
+``--repeat`` runs, wall clock and CPU time, because the machine may be shared), the ratio, file
+size and peak memory (tracemalloc, measured in a separate untimed pass so that tracing does
 not slow the timed one; plus the process's maximum RSS).
 
     python bench/io.py                      # 10-minute log
@@ -60,40 +61,47 @@ def peak_mb(fn) -> float:  # noqa: ANN001
     return peak / 1e6
 
 
-def run(minutes: float, generic: bool, folder: Path) -> None:
+def timed(fn, repeat: int) -> tuple[float, float]:  # noqa: ANN001
+    """Best wall-clock and CPU seconds of ``repeat`` runs (the machine may be shared)."""
+    walls, cpus = [], []
+    for _ in range(repeat):
+        w, c = time.perf_counter(), time.process_time()
+        fn()
+        walls.append(time.perf_counter() - w)
+        cpus.append(time.process_time() - c)
+    return min(walls), min(cpus)
+
+
+def rate(label: str, n: int, wall: float, cpu: float, note: str) -> None:
+    print(f"{label:8s} {wall:7.3f} s wall ({cpu:6.3f} s CPU)  {n / wall:12,.0f} samples/s  {note}")
+
+
+def run(minutes: float, generic: bool, folder: Path, repeat: int) -> None:
     rng = np.random.default_rng(20261214)
     log = synth(minutes, rng)
     n_imu = len(log.imu)
     n_all = sum(len(s) for s in log.streams().values())
     path = folder / f"bench_{minutes:g}min.mcap"
+    arrays_mb = sum(v.nbytes for s in log.streams().values() for _, v in s.values()) / 1e6
 
-    t0 = time.perf_counter()
-    write_mcap(log, path)
-    t_write = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    w_write, c_write = timed(lambda: write_mcap(log, path), repeat)
+    w_read, c_read = timed(lambda: read_mcap(path), repeat)
     back = read_mcap(path)
-    t_read = time.perf_counter() - t0
     assert np.array_equal(back.imu.gyro_rad_s, log.imu.gyro_rad_s)
+    size_mb = path.stat().st_size / 1e6
     print(
-        f"--- {minutes:g}-minute log: {n_imu} IMU samples, {n_all} messages, {path.stat().st_size / 1e6:.1f} MB"
+        f"--- {minutes:g}-minute log: {n_imu:,} IMU samples, {n_all:,} messages in all, {size_mb:.1f} MB file"
     )
-    print(
-        f"write  {t_write:7.3f} s  {n_imu / t_write:12,.0f} IMU samples/s  ({n_all / t_write:,.0f} messages/s)"
-    )
-    print(
-        f"read   {t_read:7.3f} s  {n_imu / t_read:12,.0f} IMU samples/s  (all streams decoded; {n_all / t_read:,.0f} msgs/s)"
-    )
+    rate("write", n_imu, w_write, c_write, f"IMU ({n_all / w_write:,.0f} messages/s, all streams)")
+    rate("read", n_imu, w_read, c_read, f"IMU ({n_all / w_read:,.0f} messages/s, all streams decoded)")
     if generic:
-        t0 = time.perf_counter()
-        n = generic_imu(path)
-        t_gen = time.perf_counter() - t0
-        assert n == n_imu
-        print(f"generic{t_gen:7.3f} s  {n_imu / t_gen:12,.0f} IMU samples/s  (mcap-ros2-support, /imu only)")
-        print(f"ratio  fast read / generic decode = {t_gen / t_read:.1f}x")
+        w_gen, c_gen = timed(lambda: generic_imu(path), 1)
+        rate("generic", n_imu, w_gen, c_gen, "IMU (mcap-ros2-support, /imu only, one message at a time)")
+        print(f"ratio    fast read / generic decode: {w_gen / w_read:.1f}x wall, {c_gen / c_read:.1f}x CPU")
+    p_write = peak_mb(lambda: write_mcap(log, path))
+    p_read = peak_mb(lambda: read_mcap(path))
     print(
-        f"peak traced memory: write {peak_mb(lambda: write_mcap(log, path)):.0f} MB, "
-        f"read {peak_mb(lambda: read_mcap(path)):.0f} MB "
-        f"(the log's own arrays: {sum(v.nbytes for s in log.streams().values() for _, v in s.values()) / 1e6:.0f} MB)"
+        f"peak traced memory: write {p_write:.0f} MB, read {p_read:.0f} MB (the log's arrays: {arrays_mb:.0f} MB)"
     )
 
 
@@ -101,10 +109,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--minutes", type=float, nargs="+", default=[10.0])
     ap.add_argument("--no-generic", action="store_true", help="skip the (slow) generic decoder")
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs of read and write; the best is shown")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         for minutes in args.minutes:
-            run(minutes, not args.no_generic, Path(d))
+            run(minutes, not args.no_generic, Path(d), args.repeat)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"max RSS of the process: {rss:.0f} MB")
 

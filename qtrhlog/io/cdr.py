@@ -14,8 +14,9 @@ same layout. :func:`walk` finds the layout of one payload; :class:`Layout` recor
 the bytes that fix it (encapsulation, length prefixes, meaningful string contents).
 :func:`match_heads` tests, for a whole batch of payloads in one buffer, which ones share that
 layout (and reads their stamps), and :func:`f64_fields` then reads fields for all of them with one
-fancy-indexing gather, without one Python call per message. Messages that match no layout are left to the generic decoder
-(mcap-ros2-support), which is also the oracle the tests hold this module to.
+fancy-indexing gather, without one Python call per message. Messages that match no layout are
+left to the generic decoder (mcap-ros2-support), which is also the oracle the tests hold this
+module to.
 
 Writing is the mirror image: :func:`template` serialises one message with zeroed numbers, and
 :func:`fill_rows` copies it into every row of a ``(n, size)`` byte array and writes the numbers
