@@ -101,7 +101,8 @@ def run(minutes: float, generic: bool, folder: Path, repeat: int) -> None:
     p_write = peak_mb(lambda: write_mcap(log, path))
     p_read = peak_mb(lambda: read_mcap(path))
     print(
-        f"peak traced memory: write {p_write:.0f} MB, read {p_read:.0f} MB (the log's arrays: {arrays_mb:.0f} MB)"
+        f"peak traced memory: write {p_write:.0f} MB, read {p_read:.0f} MB "
+        f"(the log's arrays: {arrays_mb:.0f} MB)"
     )
 
 
