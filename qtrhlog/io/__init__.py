@@ -94,7 +94,7 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     if suffix in (".bin", ".log") and head[:1] == b"\xa3":
         raise UnsupportedFormatError("ArduPilot DataFlash logs are not supported yet", path=p)
     if suffix in (".csv", ".txt"):
-        if _is_text(head):
+        if b"\x00" not in head:  # UTF-8 or a single-byte encoding such as latin-1
             return "csv"
         raise InputError("has suffix .csv but is not text", path=p)
     if _is_text(head) and any(sep in head for sep in (b",", b";", b"\t")):

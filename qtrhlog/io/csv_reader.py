@@ -202,13 +202,27 @@ class _Table:
     warnings: list[str]
 
 
+def _encoding(path: Path) -> str:
+    """``utf-8-sig`` (UTF-8 with or without BOM) unless the file is not UTF-8; then ``latin-1``,
+    the usual encoding of vendor exports that write units like ``°/s``."""
+    with open(path, "rb") as f:
+        head = f.read(1 << 16)
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if not (exc.start >= len(head) - 3 and exc.reason == "unexpected end of data"):
+            return "latin-1"
+    return "utf-8-sig"
+
+
 def _read_table(path: Path) -> _Table:
     import pandas as pd
 
     info: dict[str, Any] = {}
     skip = 0
     header_line = ""
-    with open(path, encoding="utf-8-sig", errors="replace") as f:
+    encoding = _encoding(path)
+    with open(path, encoding=encoding) as f:
         for line in f:
             if line.startswith("#"):
                 info = parse_provenance(line) or info
@@ -226,6 +240,15 @@ def _read_table(path: Path) -> _Table:
         raise InputError(
             "is not a CSV log: its first line has no ',', ';' or tab separated columns", path=path
         )
+    names = [h.strip() for h in header_line.rstrip("\r\n").split(sep)]
+    repeated = sorted({h for h in names if names.count(h) > 1})
+    if repeated or "" in names:
+        what = (
+            "repeated column name(s) " + ", ".join(repr(h) for h in repeated)
+            if repeated
+            else "an empty column name"
+        )
+        raise InputError(f"has {what} in its header", path=path)
     try:
         df = pd.read_csv(
             path,
@@ -235,6 +258,7 @@ def _read_table(path: Path) -> _Table:
             skipinitialspace=True,
             na_values=["", "nan", "NaN", "NAN"],
             keep_default_na=False,
+            encoding=encoding,
         )
     except (ValueError, pd.errors.ParserError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot be parsed as CSV: {str(exc).splitlines()[0]}", path=path) from exc
@@ -297,7 +321,14 @@ def _exact_time_ns(path: Path, sep: str, skip: int, column: str, factor: float) 
     import pandas as pd
 
     txt = pd.read_csv(
-        path, sep=sep, skiprows=skip, usecols=[column], dtype=str, engine="c", skipinitialspace=True
+        path,
+        sep=sep,
+        skiprows=skip,
+        usecols=[column],
+        dtype=str,
+        engine="c",
+        skipinitialspace=True,
+        encoding=_encoding(path),
     )[column]
     scale = Decimal(int(factor)) if factor >= 1 else Decimal(str(factor))
     try:

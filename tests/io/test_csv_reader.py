@@ -127,3 +127,21 @@ def test_fusion_example_reads_and_is_specific_force_on_plus_z(shared_data: Path)
     # The Earth's field in the northern hemisphere points down: negative on z-up axes, 25-65 uT.
     b = log.mag.mag_T[static].mean(axis=0)
     assert b[2] < 0 and 25e-6 < np.linalg.norm(b) < 65e-6
+
+
+def test_latin1_degree_units_and_bom(tmp_path: Path) -> None:
+    head = "Time (s),Gyro X (°/s),Gyro Y (°/s),Gyro Z (°/s),Accel X (g),Accel Y (g),Accel Z (g)\n"
+    body = "0,90,0,0,0,0,1\n0.01,90,0,0,0,0,1\n"
+    p = tmp_path / "latin1.csv"
+    p.write_bytes((head + body).encode("latin-1"))
+    assert read_log(p).imu.gyro_rad_s[0, 0] == pytest.approx(math.pi / 2, rel=1e-15)
+    p = tmp_path / "bom.csv"
+    p.write_bytes(b"\xef\xbb\xbf" + (head + body).encode("utf-8"))
+    assert read_log(p).imu.accel_m_s2[0, 2] == STANDARD_GRAVITY_M_S2
+
+
+def test_repeated_column_names_are_an_error(tmp_path: Path) -> None:
+    head = "t_s,gyro_x_rad_s,gyro_x_rad_s,gyro_z_rad_s,accel_x_m_s2,accel_y_m_s2,accel_z_m_s2\n"
+    p = write(tmp_path, head + "0,0,0,0,0,0,9.8\n")
+    with pytest.raises(InputError, match="repeated column name.*gyro_x_rad_s"):
+        read_log(p)
