@@ -52,8 +52,7 @@ def convert(
         raise UsageError(f"output must end in {' or '.join(WRITE_SUFFIXES)}, not {out.suffix or '(none)'}")
     if per_stream and suffix != ".csv":
         raise UsageError("--per-stream applies to CSV output only")
-    if out.exists() and log.exists() and out.resolve() == log.resolve():
-        raise UsageError("output and input are the same file; inputs are never overwritten", path=out)
+    _refuse_overwriting_input(log, out, per_stream)
     flight = load_log(
         log,
         imu_topic=imu_topic,
@@ -68,3 +67,16 @@ def convert(
     written = write_log(flight, out, per_stream=per_stream)
     for p in written:
         typer.echo(str(p))
+
+
+def _refuse_overwriting_input(log: Path, out: Path, per_stream: bool) -> None:
+    """Inputs are never modified: refuse an output (or per-stream member) that is an input file."""
+    from qtrhlog.errors import UsageError
+    from qtrhlog.io.csv_common import per_stream_base, per_stream_files, per_stream_path
+    from qtrhlog.records import STREAM_NAMES
+
+    inputs = {p.resolve() for p in [log, *per_stream_files(log).values()] if p.exists()}
+    targets = [per_stream_path(per_stream_base(out), s) for s in STREAM_NAMES] if per_stream else [out]
+    for t in targets:
+        if t.resolve() in inputs:
+            raise UsageError("output and input are the same file; inputs are never overwritten", path=t)

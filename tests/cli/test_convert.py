@@ -105,3 +105,10 @@ def test_convert_ulog_to_mcap_keeps_every_stream(capsys, shared_data: Path, tmp_
             np.testing.assert_array_equal(x, y, err_msg=f"{name}.{field}")
     assert b.reference.source == "px4 vehicle_attitude"
     assert b.motors.effort_unit == "norm"
+
+
+def test_convert_never_overwrites_a_per_stream_input(capsys, tmp_path: Path) -> None:
+    write_log(small_log(), tmp_path / "set.csv", per_stream=True)
+    before = sha256_file(tmp_path / "set.imu.csv")
+    assert main(["convert", str(tmp_path / "set.imu.csv"), str(tmp_path / "set.csv"), "--per-stream"]) == 2
+    assert sha256_file(tmp_path / "set.imu.csv") == before
