@@ -155,6 +155,22 @@ def _parabolic_peak(f: NDArray[np.float64], p: NDArray[np.float64], i: int) -> f
     return float(f[i] + np.clip(delta, -0.5, 0.5) * (f[1] - f[0]))
 
 
+def _parabolic_offsets(p: NDArray[np.float64], j: NDArray[np.intp]) -> NDArray[np.float64]:
+    """Vectorised :func:`_parabolic_peak` offsets (in bins) for peaks ``j`` along axis 1 of ``p``."""
+    n_f = p.shape[1]
+    jm = np.clip(j - 1, 0, n_f - 1)
+    jp = np.clip(j + 1, 0, n_f - 1)
+    lp = np.log(np.maximum(p, 1e-30))
+    a = np.take_along_axis(lp, jm[:, None, :], axis=1)[:, 0, :]
+    b = np.take_along_axis(lp, j[:, None, :], axis=1)[:, 0, :]
+    c = np.take_along_axis(lp, jp[:, None, :], axis=1)[:, 0, :]
+    den = a - 2 * b + c
+    inner = (j > 0) & (j < n_f - 1) & (den < 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        delta = np.where(inner, 0.5 * (a - c) / np.where(den < 0, den, -1.0), 0.0)
+    return np.clip(delta, -0.5, 0.5)
+
+
 def _weighted_quantile(x: NDArray[np.float64], w: NDArray[np.float64], q: float) -> float:
     ok = np.isfinite(x) & np.isfinite(w) & (w > 0)
     if not np.any(ok):
@@ -166,7 +182,10 @@ def _weighted_quantile(x: NDArray[np.float64], w: NDArray[np.float64], q: float)
 
 
 def dominant_frequencies(psd: Psd, spec: Spectrogram, cfg: SpectrumConfig) -> DominantFrequency:
-    """Whole-log PSD peak per axis, and the power-weighted spread of the per-frame accel peak."""
+    """Whole-log PSD peak per axis, and the power-weighted spread of the per-frame accel peak.
+
+    Both peaks are refined between bins by a parabola through the log-power of the three bins around
+    the maximum (a Hann-windowed tone's log-power is nearly parabolic there)."""
     f = psd.f_hz
     m = f >= cfg.f_min_hz
     if not np.any(m):
@@ -184,7 +203,7 @@ def dominant_frequencies(psd: Psd, spec: Spectrogram, cfg: SpectrumConfig) -> Do
     fsub = fs_[ms]
     df = float(fs_[1] - fs_[0])
     j = np.argmax(sub, axis=1)  # (n_t, 3)
-    frame_peak = fsub[j]
+    frame_peak = fsub[j] + _parabolic_offsets(sub, j) * df  # refined between bins like the PSD peak
     # band power around each frame's peak: +-max(5 %, 1.5 bins)
     hw = np.maximum(cfg.harmonic_halfwidth_rel * frame_peak, 1.5 * df)  # (n_t, 3)
     near = np.abs(fsub[None, :, None] - frame_peak[:, None, :]) <= hw[:, None, :]
