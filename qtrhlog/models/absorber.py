@@ -42,7 +42,7 @@ so filtering the logged specific force equals filtering the kinematic accelerati
 
 Tuning. The thesis's condition ``k2 / m2 = w^2`` (zero m1 response at w without damping, section 2.5)
 is :attr:`TuningMethod.NOTCH`. The classical optimum for a given mass ratio ``mu = m2 / m1`` (Den
-Hartog, *Mechanical Vibrations*, 4th ed., 1956, sec. 3.3) is :func:`den_hartog`: tuning ratio
+Hartog, *Mechanical Vibrations*, 4th ed., 1956, chapter 3) is :func:`den_hartog`: tuning ratio
 ``f = w_a / w_n = 1 / (1 + mu)`` and damping ``zeta = c2 / (2 m2 w_n) = sqrt(3 mu / (8 (1 + mu)^3))``,
 where ``w_n = sqrt(k1 / m1)`` is the primary's natural frequency; it flattens the response around a
 primary resonance instead of notching one frequency.
@@ -232,7 +232,7 @@ def den_hartog(mass_ratio: float) -> tuple[float, float]:
     ``f_ratio = w_a / w_n = 1 / (1 + mu)``; ``zeta = c2 / (2 m2 w_n) = sqrt(3 mu / (8 (1 + mu)^3))``
     with ``w_n = sqrt(k1/m1)``, ``w_a = sqrt(k2/m2)``. With this tuning every damping gives curves
     through the two fixed points of equal height ``sqrt(1 + 2/mu)``; this damping puts the peaks
-    (approximately) on them (Den Hartog 1956, eqs. 3.22-3.26).
+    (approximately) on them (Den Hartog, *Mechanical Vibrations*, chapter 3, the damped absorber).
     """
     mu = float(mass_ratio)
     if not math.isfinite(mu) or mu <= 0:
