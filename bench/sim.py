@@ -2,7 +2,8 @@
 
 Usage: python bench/sim.py [--duration 600] [--scenario hover] [--imu-rate 1000] [--write OUT.mcap]
 
-Prints the wall time of a short warm-up run (numba compilation or cache load), then of the full
+Prints the wall time (and the process CPU time, which is what an idle machine's wall time would
+be for this single-threaded run) of a short warm-up run (numba compilation or cache load), then of the full
 run split into the compiled closed loop and the rest (sensor models and FlightLog assembly), and
 optionally the time to write the log. Target (issue 3): <= 10 s for 600 s at 1 kHz.
 """
@@ -30,6 +31,7 @@ def main() -> None:
     t_warm = time.perf_counter() - t0
 
     marks: list[tuple[float, float]] = []
+    c0 = time.process_time()
     t0 = time.perf_counter()
     log = simulate(
         args.scenario,
@@ -38,6 +40,7 @@ def main() -> None:
         progress=lambda f: marks.append((f, time.perf_counter())),
     )
     t_total = time.perf_counter() - t0
+    cpu_total = time.process_time() - c0
     # the loop reports 0..0.85 of the progress; the remainder is sensors + assembly
     t_loop = next(t for f, t in marks if f >= 0.85 - 1e-9) - t0
     n = len(log.imu)
@@ -45,7 +48,8 @@ def main() -> None:
     print(
         f"{args.scenario} {args.duration:.0f} s at {args.imu_rate:.0f} Hz ({n} IMU samples): "
         f"total {t_total:.2f} s = closed loop {t_loop:.2f} s + sensors/assembly {t_total - t_loop:.2f} s "
-        f"({n / t_total / 1e3:.0f} k samples/s)"
+        f"({n / t_total / 1e3:.0f} k samples/s); CPU time {cpu_total:.2f} s "
+        "(wall time exceeds CPU time when other processes share the cores)"
     )
     if args.write:
         from qtrhlog.io import write_log

@@ -127,6 +127,25 @@ def R_from_euler(roll, pitch, yaw, out):
 
 
 @njit(cache=True)
+def R_tuple_from_euler(roll, pitch, yaw):
+    """:func:`R_from_euler` as a 9-tuple (no allocation in the hot loop)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return (
+        cy * cp,
+        cy * sp * sr - sy * cr,
+        cy * sp * cr + sy * sr,
+        sy * cp,
+        sy * sp * sr + cy * cr,
+        sy * sp * cr - cy * sr,
+        -sp,
+        cp * sr,
+        cp * cr,
+    )
+
+
+@njit(cache=True)
 def body_rate_from_euler_rates(roll, pitch, droll, dpitch, dyaw, out):
     """ZYX kinematics: ``ω_B = [φ̇ − ψ̇ sθ, θ̇ cφ + ψ̇ sφ cθ, −θ̇ sφ + ψ̇ cφ cθ]``."""
     cr, sr = math.cos(roll), math.sin(roll)
@@ -172,12 +191,10 @@ def deriv(x, Tref, P, rpos, raxes, spins, on_ground, out):
     coupling = P[P_COUPLING]
     small = P[P_MODEL] != 0.0
 
-    R = np.empty(9)
     if small:
-        R_from_euler(x[6], x[7], x[8], R)
+        R = R_tuple_from_euler(x[6], x[7], x[8])
     else:
-        for k in range(9):
-            R[k] = x[6 + k]
+        R = (x[6], x[7], x[8], x[9], x[10], x[11], x[12], x[13], x[14])
     w0, w1, w2 = x[15], x[16], x[17]  # ω_B (rigid body) or Euler rates (small angle, eq. 3.7)
     vx, vy, vz = x[3], x[4], x[5]
     # body-frame velocity V_B = Rᵀ v_W
@@ -272,11 +289,11 @@ def deriv(x, Tref, P, rpos, raxes, spins, on_ground, out):
 
 
 @njit(cache=True)
-def orthonormalise_inplace(x):
+def orthonormalise_inplace(x, scratch):
     """Re-orthonormalise ``x[6:15]`` by two Newton steps of the polar decomposition,
     ``R ← R·(3I − RᵀR)/2`` (quadratic convergence; RK4 drift per step is ~1e-15)."""
-    R = np.empty((3, 3))
-    S = np.empty((3, 3))
+    R = scratch[0:9].reshape((3, 3))
+    S = scratch[9:18].reshape((3, 3))
     for _ in range(2):
         for i in range(3):
             for j in range(3):
@@ -311,7 +328,7 @@ def rk4_step(x, Tref, P, rpos, raxes, spins, on_ground, dt, k1, k2, k3, k4, tmp)
     for k in range(NX):
         x[k] += dt / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
     if P[P_MODEL] == 0.0:
-        orthonormalise_inplace(x)
+        orthonormalise_inplace(x, tmp)
 
 
 @njit(cache=True)
@@ -335,11 +352,11 @@ def setpoint_at(table, t, P, out):
 
 
 @njit(cache=True)
-def attitude_torque(P, e, rates, ang_acc, omega_r):
+def attitude_torque(P, e0, e1, e2, z2, z4, z6, ang_acc, omega_r):
     """Torques ``[u2, u3, u4]`` [N·m] of the chosen attitude law.
 
-    ``e`` = angle errors ``[φ − φ_ref, θ − θ_ref, wrap(ψ − ψ_ref)]``; ``rates`` = ``[φ̇, θ̇, ψ̇ − ψ̇_ref]``
-    (ζ2, ζ4, ζ6 of eq. 5.9); ``omega_r`` = ``Σ s_i Ω_i``.
+    ``e0, e1, e2`` = angle errors ``φ − φ_ref, θ − θ_ref, wrap(ψ − ψ_ref)``; ``z2, z4, z6`` =
+    ``φ̇, θ̇, ψ̇ − ψ̇_ref`` (ζ2, ζ4, ζ6 of eq. 5.9); ``omega_r`` = ``Σ s_i Ω_i``.
 
     * PD (eq. 5.20): ``u = −Kp·e − Kd·ζ̇``.
     * Feedback linearisation (eq. 5.16): cancel ``ζ4ζ6(Iy − Iz) − Jζ4Ω_r`` etc., then
@@ -353,29 +370,27 @@ def attitude_torque(P, e, rates, ang_acc, omega_r):
     kp, kd = P[P_KP], P[P_KD]
     ykp, ykd = P[P_YKP], P[P_YKD]
     law = P[P_LAW]
-    z2, z4, z6 = rates[0], rates[1], rates[2]
-    u = np.empty(3)
     if law == 1.0:
         gx, gy, gz = (Ix, Iy, Iz) if P[P_GAIN_UNITS] == 1.0 else (1.0, 1.0, 1.0)
-        u[0] = -z4 * z6 * (Iy - Iz) + J * z4 * omega_r - gx * (kp * e[0] + kd * z2)
-        u[1] = -z2 * z6 * (Iz - Ix) - J * z2 * omega_r - gy * (kp * e[1] + kd * z4)
-        u[2] = -z2 * z4 * (Ix - Iy) - gz * (ykp * e[2] + ykd * z6)
+        u0 = -z4 * z6 * (Iy - Iz) + J * z4 * omega_r - gx * (kp * e0 + kd * z2)
+        u1 = -z2 * z6 * (Iz - Ix) - J * z2 * omega_r - gy * (kp * e1 + kd * z4)
+        u2 = -z2 * z4 * (Ix - Iy) - gz * (ykp * e2 + ykd * z6)
     elif law == 2.0:
         r = P[P_LYAP_R]
         lkd = P[P_LYAP_KD]
-        u[0] = -(r * Ix * e[0] + z4 * z6 * (Iy - Iz) - J * z4 * omega_r) - lkd * z2
-        u[1] = -(r * Iy * e[1] + z2 * z6 * (Iz - Ix) + J * z2 * omega_r) - lkd * z4
-        u[2] = -(r * Iz * e[2] + z2 * z4 * (Ix - Iy)) - lkd * z6
+        u0 = -(r * Ix * e0 + z4 * z6 * (Iy - Iz) - J * z4 * omega_r) - lkd * z2
+        u1 = -(r * Iy * e1 + z2 * z6 * (Iz - Ix) + J * z2 * omega_r) - lkd * z4
+        u2 = -(r * Iz * e2 + z2 * z4 * (Ix - Iy)) - lkd * z6
     else:
-        u[0] = -kp * e[0] - kd * z2
-        u[1] = -kp * e[1] - kd * z4
-        u[2] = -ykp * e[2] - ykd * z6
+        u0 = -kp * e0 - kd * z2
+        u1 = -kp * e1 - kd * z4
+        u2 = -ykp * e2 - ykd * z6
         if law == 3.0:
             kdd = P[P_KDD]
-            u[0] -= kdd * ang_acc[0]
-            u[1] -= kdd * ang_acc[1]
-            u[2] -= kdd * ang_acc[2]
-    return u
+            u0 -= kdd * ang_acc[0]
+            u1 -= kdd * ang_acc[1]
+            u2 -= kdd * ang_acc[2]
+    return u0, u1, u2
 
 
 @njit(cache=True)
@@ -428,19 +443,21 @@ def control(x, sp, P, Ainv, spins, att_euler, att_rates, ang_acc, Tref):
     else:
         pitch_ref = sp[SP_PITCH]
         roll_ref = sp[SP_ROLL]
-    e = np.empty(3)
-    e[0] = roll - roll_ref
-    e[1] = pitch - pitch_ref
-    e[2] = wrap(yaw - sp[SP_YAW])
-    rates = np.empty(3)
-    rates[0] = att_rates[0]
-    rates[1] = att_rates[1]
-    rates[2] = att_rates[2] - sp[SP_YAW_RATE]
     omega_r = 0.0
     b = P[P_B]
     for i in range(4):
         omega_r += spins[i] * math.sqrt(max(x[18 + i], 0.0) / b)
-    u = attitude_torque(P, e, rates, ang_acc, omega_r)
+    u = attitude_torque(
+        P,
+        roll - roll_ref,
+        pitch - pitch_ref,
+        wrap(yaw - sp[SP_YAW]),
+        att_rates[0],
+        att_rates[1],
+        att_rates[2] - sp[SP_YAW_RATE],
+        ang_acc,
+        omega_r,
+    )
     tilt = max(math.cos(roll) * math.cos(pitch), 0.5)
     u1 = m * (g + sp[SP_ACC + 2] - P[P_ALT_KP] * ez - P[P_ALT_KD] * evz) / tilt
     u1 = max(u1, 0.0)
@@ -501,6 +518,7 @@ def run_chunk(
     acc_ang = np.empty(3)
     gyro = np.empty(3)
     Tref = np.empty(4)
+    acc_b = np.empty(3)
     for i in range(4):
         Tref[i] = work[W_TREF + i]
     ground_enabled = P[P_GROUND] != 0.0
@@ -541,7 +559,6 @@ def run_chunk(
             fx_ = dx[3]
             fy_ = dx[4]
             fz_ = dx[5] + g
-            acc_b = np.empty(3)
             acc_b[0] = R[0] * fx_ + R[3] * fy_ + R[6] * fz_
             acc_b[1] = R[1] * fx_ + R[4] * fy_ + R[7] * fz_
             acc_b[2] = R[2] * fx_ + R[5] * fy_ + R[8] * fz_
