@@ -65,13 +65,16 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import signal
 
 from qtrhlog.conventions import AXES
 from qtrhlog.errors import UsageError
+
+if TYPE_CHECKING:
+    from scipy.signal import StateSpace
 
 TWO_PI = 2.0 * math.pi
 
@@ -362,7 +365,7 @@ def rotational_params(params: AbsorberParams) -> AbsorberParams:
 # -- time domain -----------------------------------------------------------------------------------
 
 
-def lti_base(params: AbsorberParams) -> signal.StateSpace:
+def lti_base(params: AbsorberParams) -> StateSpace:
     """Continuous state space: input frame acceleration ``a_y``, output chassis acceleration ``a1``.
 
     States are positions and velocities relative to the frame, ``z = [z1, z1', z2, z2']`` with
@@ -375,6 +378,8 @@ def lti_base(params: AbsorberParams) -> signal.StateSpace:
     Its transfer function is :func:`transmissibility_base` (acceleration transmissibility equals
     displacement transmissibility), DC gain exactly 1, no direct feed-through.
     """
+    from scipy import signal  # lazy: scipy.signal costs ~0.5 s to import
+
     m1, k1, c1 = params.m1_kg, params.k1_N_m, params.c1_N_s_m
     if not params.has_absorber:
         A = np.array([[0.0, 1.0], [-k1 / m1, -c1 / m1]])
@@ -407,6 +412,8 @@ def discretise_base(
     (``"bilinear"``) with the sample time ``T' = 2 tan(w_w T / 2) / w_w``, which is exactly Tustin
     with pre-warping at ``w_w``.
     """
+    from scipy import signal
+
     if not math.isfinite(fs_hz) or fs_hz <= 0:
         raise UsageError(f"sample rate must be > 0, got {fs_hz!r}")
     if prewarp_hz is None:
@@ -433,6 +440,8 @@ def filter_base(
     starts in steady state for the first sample (``sosfilt_zi`` scaled by it), so gravity or a
     constant offset causes no start-up transient.
     """
+    from scipy import signal
+
     x = np.asarray(accel_m_s2, dtype=np.float64)
     sos = discretise_base(params, fs_hz, prewarp_hz)
     zi = signal.sosfilt_zi(sos)  # (n_sections, 2), steady state for a unit step

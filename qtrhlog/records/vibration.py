@@ -11,13 +11,15 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from qtrhlog.conventions import AXES
-from qtrhlog.models.absorber import ThreeAxisAbsorber
+
+if TYPE_CHECKING:
+    from qtrhlog.models.absorber import ThreeAxisAbsorber
 
 
 class VibeVerdict(enum.StrEnum):
