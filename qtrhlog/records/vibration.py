@@ -40,9 +40,11 @@ def _f(v: Any) -> float | None:
 
 
 def _arr(a: NDArray[Any] | None) -> Any:
+    """Nested lists with non-finite values as None (strict JSON)."""
     if a is None:
         return None
-    return np.where(np.isfinite(a), a, np.nan).tolist()
+    a = np.asarray(a, dtype=np.float64)
+    return np.where(np.isfinite(a), a, None).tolist()
 
 
 def _axes_dict(v: Any) -> dict[str, float | None]:

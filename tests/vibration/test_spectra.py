@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -125,3 +126,16 @@ def test_no_motor_stream_is_reported(rng, synthetic_log):
     assert any("no motor stream" in n for n in rep.notes)
     d = rep.to_dict()
     assert d["rotor_indexed"] is None and set(d["dominant"]["peak_hz"]) == {"x", "y", "z"}
+
+
+def test_report_json_is_strict_with_nan_rotor_speeds(rng, synthetic_log):
+    """A PX4-like log (rotor speeds NaN) serialises to strict JSON (no NaN tokens), arrays included."""
+    import json
+
+    rep = analyse_vibration(synthetic_log(rng, rotor_speed_logged=False, duration_s=4.0))
+    psd = np.array(rep.psd.accel)
+    psd[0, 0] = np.nan  # a non-finite value must become null
+    rep = dataclasses.replace(rep, psd=dataclasses.replace(rep.psd, accel=psd))
+    doc = json.loads(json.dumps(rep.to_dict(arrays=True), allow_nan=False))
+    assert doc["arrays"]["psd_accel"][0][0] is None
+    assert doc["harmonic_rms_m_s2"] is None and doc["rotor_indexed"]["index_kind"] == "effort"
