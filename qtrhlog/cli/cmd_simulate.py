@@ -122,6 +122,9 @@ def simulate(
             overrides=overrides,
             progress=lambda f: bar.update(task, completed=f),
         )
+    from qtrhlog.cli.common import print_warnings
+
+    print_warnings(log.warnings)
     written = write_log(log, out)
     streams = ", ".join(f"{name} ({len(s)})" for name, s in log.streams().items())
     for p in written:

@@ -123,7 +123,7 @@ def initial_state(vehicle: VehicleParams, init: InitialState) -> NDArray[np.floa
     x = np.zeros(core.NX)
     x[0:3] = init.position_W_m
     x[3:6] = init.velocity_W_m_s
-    roll, pitch, yaw = init.euler_rad
+    roll, pitch, yaw = (float(a) for a in init.euler_rad)
     if vehicle.attitude_model is AttitudeModel.RIGID_BODY:
         R = np.empty(9)
         core.R_from_euler(roll, pitch, yaw, R)
@@ -132,7 +132,7 @@ def initial_state(vehicle: VehicleParams, init: InitialState) -> NDArray[np.floa
     else:
         x[6:9] = init.euler_rad
         rates = np.empty(3)
-        core.euler_rates_from_body_rate(roll, pitch, np.asarray(init.omega_B_rad_s, dtype=float), rates)
+        core.euler_rates_from_body_rate(roll, pitch, np.asarray(init.omega_B_rad_s, dtype=np.float64), rates)
         x[15:18] = rates
     x[18:22] = init.thrust_fraction * vehicle.hover_thrust_per_rotor_N
     return x

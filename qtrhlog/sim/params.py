@@ -240,6 +240,33 @@ class VehicleParams:
             * cb
         )
 
+    def drag_lever_ratio(self) -> float:
+        """``ρ = sinβ·(d/b) / (cosβ·l)``: drag reaction of a tilted rotor over the thrust lever arm.
+
+        For the QTRH frame, a rotor pair's differential thrust makes the pitch (roll) torque
+        ``cosβ·l·ΔT`` while the other pair's differential drag reaction adds ``sinβ·(d/b)·ΔT`` to it
+        (:mod:`qtrhlog.sim.geometry`). At ``ρ = 1`` (``tanβ = l·b/d``) the allocation is singular: a
+        thrust pattern then makes a horizontal force and no torque. With the printed ``d = b``,
+        ``l = 0.3 m`` and β = 15°, ρ = 0.89. Zero for the classic frame.
+        """
+        return (
+            math.sin(self.beta_rad)
+            * (self.d_used_N_m_s2 / self.b_N_s2)
+            / (math.cos(self.beta_rad) * self.arm_m)
+        )
+
+    def warnings(self) -> list[str]:
+        """Plain-language notes on parameter combinations that make the vehicle hard to fly."""
+        rho = self.drag_lever_ratio()
+        if 0.5 <= rho <= 2.0:
+            return [
+                f"QTRH allocation near-singular: sin(beta)*(d/b) / (cos(beta)*l) = {rho:.2f} (1 = singular); "
+                "the drag reaction of the tilted rotors cancels the thrust lever arm, leaving little "
+                "roll/pitch authority (the printed d = b is the cause; a hobby propeller has d/b ~ 0.02 m: "
+                "--set vehicle.drag_to_thrust_m=0.02)"
+            ]
+        return []
+
     def provenance(self) -> dict[str, Any]:
         """Derived values worth recording next to the configuration (both b values, d_l, g)."""
         return {
@@ -251,6 +278,7 @@ class VehicleParams:
             "hover_thrust_per_rotor_N": self.hover_thrust_per_rotor_N,
             "hover_rotor_speed_rad_s": self.hover_rotor_speed_rad_s,
             "dl_effective_N_s": self.dl_effective_N_s(),
+            "drag_lever_ratio": self.drag_lever_ratio(),
             "g_m_s2": self.g_m_s2,
             "source": "thesis section 6.1 printed values unless overridden",
         }

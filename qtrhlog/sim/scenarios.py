@@ -412,6 +412,8 @@ def run_config(cfg: SimConfig, *, progress: Callable[[float], None] | None = Non
             names=tuple(f"rotor{i + 1}" for i in range(4)),
         )
     log = _measure(cfg, traj, motors, rng, extra_meta)
+    if cfg.scenario is not Scenario.RIG and cfg.vehicle.warnings():
+        log = log.with_warning(*cfg.vehicle.warnings())
     if progress is not None:
         progress(1.0)
     return log
