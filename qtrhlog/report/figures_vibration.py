@@ -126,7 +126,7 @@ def fig_vibe(rep: VibrationReport) -> FigureItem:
             ax.text(v.t_s[0], y, " " + label, va="bottom", fontsize=7.5, color="#666666")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("level [m/s²]")
-    ax.legend(ncols=3)
+    ax.legend(ncols=3, loc="upper right")
     caption = (
         "ArduPilot VIBE-style level (accel minus its 5 Hz low-pass, squared, 2 Hz low-pass, square root), "
         f"at 10 Hz. Verdict: {v.verdict.value} (largest axis p95 {float(np.max(v.p95_m_s2)):.3g} m/s²)."
@@ -161,7 +161,7 @@ def fig_transmissibility(design: AbsorberDesign) -> FigureItem:
             p = design.psd_accel[m, i]
             ax2 = ax.twinx()
             ax2.semilogy(f[m], p, color="#cccccc", lw=0.6)
-            ax2.set_yticks([])
+            ax2.yaxis.set_visible(False)
         ax.set_title(f"axis {AXES[i]}: {design.axes[AXES[i]].target_hz:.4g} Hz")
         ax.set_xlabel("frequency [Hz]")
     axs[0].set_ylabel("|X1/Y| (chassis / frame)")
