@@ -355,6 +355,11 @@ def setpoint_at(table, t, P, out):
 def attitude_torque(P, e0, e1, e2, z2, z4, z6, ang_acc, omega_r):
     """Torques ``[u2, u3, u4]`` [N·m] of the chosen attitude law.
 
+    ``u2, u3, u4`` are body torques throughout (ERRATA: eq. 3.7 omits the arm length that eq. 3.10
+    includes; here the allocation turns torques into rotor thrusts, so eq. 3.10's ``l`` is absorbed).
+    Angular-acceleration feedback uses the angular acceleration at the sample (truth: ``ω̇`` of the
+    plant under the held command, i.e. one control period old; estimate: a low-passed gyro difference).
+
     ``e0, e1, e2`` = angle errors ``φ − φ_ref, θ − θ_ref, wrap(ψ − ψ_ref)``; ``z2, z4, z6`` =
     ``φ̇, θ̇, ψ̇ − ψ̇_ref`` (ζ2, ζ4, ζ6 of eq. 5.9); ``omega_r`` = ``Σ s_i Ω_i``.
 
