@@ -1,14 +1,15 @@
 """Score a many-alpha complementary-filter sweep against a reference (thesis figs. 7.4-7.5).
 
 The sweep gives roll and pitch for ``m`` alphas on one time base (``t_ns``). Interpolation onto
-the reference timestamps is linear in the values, so its indices and weights are computed once and
-applied to all alphas as array operations (no per-alpha ``np.interp``); angles are unwrapped along
-time first only when some |angle| comes within 0.5 rad of pi (roll or pitch near +-180 deg), which
-a tilt estimate on a rig or in a hover never does. Errors are wrapped and scored by RMS per
-alpha; the best alpha minimises the combined tilt RMS ``sqrt((roll^2 + pitch^2)/2)`` (an axis whose
-reference is absent is left out). Phases (e.g. ``vibration`` / ``no_vibration``) are scored the
-same way on their masks, each with its own best alpha. Alphas are processed in chunks so that
-memory stays bounded (about ``_CHUNK_VALUES`` error values at once) however many alphas are swept.
+the reference timestamps is linear, so its indices and weights are computed once for all alphas;
+angles are interpolated along the shorter arc (``x0 + w * wrap(x1 - x0)``), so no unwrapping is
+needed. Errors are wrapped and scored by RMS per alpha; the best alpha minimises the combined tilt
+RMS ``sqrt((roll^2 + pitch^2)/2)`` (an axis whose reference is absent is left out). Phases (e.g.
+``vibration`` / ``no_vibration``) are scored the same way on their masks, each with its own best
+alpha. Interpolation, wrapping and the per-alpha, per-phase sums happen in one compiled pass
+(:mod:`._sweep_kernel`): no temporary of the sweep's size, so memory stays bounded however many
+alphas are swept; when the sweep was recorded on the reference timestamps (the usual case,
+``run_cf_sweep(..., t_out_ns=reference.t_ns)``) no interpolation happens at all.
 """
 
 from __future__ import annotations
@@ -18,13 +19,9 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from qtrhlog.conventions import wrap_angle_rad
 from qtrhlog.errors import UsageError
 from qtrhlog.records.evaluation import AlphaSweepResult
 from qtrhlog.records.flightlog import AttitudeStream
-
-#: error values held in memory at once (alphas are processed in chunks of this many values)
-_CHUNK_VALUES = 4_000_000
 
 
 def _interp_weights(
@@ -32,26 +29,10 @@ def _interp_weights(
 ) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.bool_]]:
     inside = (t_target >= t_src[0]) & (t_target <= t_src[-1])
     tt = t_target[inside]
-    i = np.clip(np.searchsorted(t_src, tt, side="right") - 1, 0, t_src.size - 2)
+    i = np.clip(np.searchsorted(t_src, tt, side="right") - 1, 0, max(t_src.size - 2, 0))
     span = (t_src[i + 1] - t_src[i]).astype(np.float64)
     w = (tt - t_src[i]).astype(np.float64) / span
     return i, w, inside
-
-
-def _on_reference(v: NDArray[np.float64], i: NDArray[np.intp], w: NDArray[np.float64]) -> NDArray[np.float64]:
-    if np.nanmax(np.abs(v)) > np.pi - 0.5:
-        v = np.unwrap(v, axis=1)
-    return v[:, i] * (1.0 - w) + v[:, i + 1] * w
-
-
-def _sums(
-    err: NDArray[np.float64], mask: NDArray[np.bool_] | None
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Per-alpha sum of squared finite errors and their count (restricted to ``mask``)."""
-    if mask is not None:
-        err = err[:, mask]
-    ok = np.isfinite(err)
-    return np.where(ok, err * err, 0.0).sum(axis=1), ok.sum(axis=1)
 
 
 def _rms(ss: NDArray[np.float64], n: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -93,32 +74,33 @@ def evaluate_alpha_sweep(
         raise UsageError(f"sweep arrays must be ({a.size}, {t_ns.size}), got {roll.shape} and {pitch.shape}")
     if t_ns.size < 2:
         raise UsageError("the sweep needs at least 2 samples")
-    i, w, inside = _interp_weights(reference.t_ns, t_ns)
-    ref_r = reference.roll_rad[inside][None, :]
-    ref_p = reference.pitch_rad[inside][None, :]
+    from qtrhlog.evaluate._sweep_kernel import sq_err_sums
+
+    if t_ns.size == reference.t_ns.size and np.array_equal(t_ns, reference.t_ns):
+        # the sweep was recorded on the reference timestamps: no interpolation
+        inside = np.ones(t_ns.size, dtype=bool)
+        i = np.arange(t_ns.size, dtype=np.int64)
+        w = np.zeros(t_ns.size)
+    else:
+        i, w, inside = _interp_weights(reference.t_ns, t_ns)
+    n_in = int(np.count_nonzero(inside))
     masks = {name: (np.asarray(m, dtype=bool)[inside], how) for name, (m, how) in (phases or {}).items()}
     masks = {k: v for k, v in masks.items() if np.any(v[0])}
-    keys = [None, *masks]
-    acc = {
-        k: [
-            np.zeros(a.size),
-            np.zeros(a.size, dtype=np.int64),
-            np.zeros(a.size),
-            np.zeros(a.size, dtype=np.int64),
-        ]
-        for k in keys
-    }
-    # bounded memory: a few million error values at a time, whatever the number of alphas
-    step = max(1, int(_CHUNK_VALUES // max(1, int(np.count_nonzero(inside)))))
-    for c0 in range(0, a.size, step):
-        sl = slice(c0, min(a.size, c0 + step))
-        err_r = wrap_angle_rad(_on_reference(roll[sl], i, w) - ref_r)
-        err_p = wrap_angle_rad(_on_reference(pitch[sl], i, w) - ref_p)
-        for k in keys:
-            m = None if k is None else masks[k][0]
-            sr, nr = _sums(err_r, m)
-            sp, np_ = _sums(err_p, m)
-            acc[k][0][sl], acc[k][1][sl], acc[k][2][sl], acc[k][3][sl] = sr, nr, sp, np_
+    keys: list[str | None] = [None, *masks]
+    mk = np.zeros((len(masks), n_in), dtype=np.uint8)
+    for r, k in enumerate(masks):
+        mk[r] = masks[k][0]
+    i = np.ascontiguousarray(i, dtype=np.int64)
+    w = np.ascontiguousarray(w, dtype=np.float64)
+    sums = {}
+    for name, src, col in (("roll", roll, 0), ("pitch", pitch, 1)):
+        ref_row = np.ascontiguousarray(reference.euler_rad[inside, col], dtype=np.float64)
+        ss = np.zeros((a.size, len(keys)))
+        cnt = np.zeros((a.size, len(keys)), dtype=np.int64)
+        sq_err_sums(np.ascontiguousarray(src, dtype=np.float64), i, w, ref_row, mk, ss, cnt)
+        sums[name] = (ss, cnt)
+    (ss_r, n_r), (ss_p, n_p) = sums["roll"], sums["pitch"]
+    acc = {k: (ss_r[:, c], n_r[:, c], ss_p[:, c], n_p[:, c]) for c, k in enumerate(keys)}
     r_rms, p_rms = _rms(acc[None][0], acc[None][1]), _rms(acc[None][2], acc[None][3])
     comb, k = _best(a, r_rms, p_rms)
     if k < 0:

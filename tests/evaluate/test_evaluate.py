@@ -228,3 +228,18 @@ def test_vibration_detector_finds_injected_vibration(rng):
     # centred 0.5 s windows blur the edges by up to a quarter second each side
     assert np.all(m[(t >= 3.3) & (t < 5.7)])
     assert not np.any(m[(t < 2.7) | (t >= 6.3)])
+
+
+def test_alpha_sweep_wraps_errors_and_skips_nan():
+    # estimate at pi - 0.01 against a reference at -pi + 0.01: a 0.02 rad error, not 2 pi - 0.02;
+    # a NaN reference sample is left out (on the reference's own time base: no interpolation)
+    t = ns_from_seconds(np.arange(0, 1, 0.01))
+    n = t.size
+    ref = np.column_stack([np.full(n, -math.pi + 0.01), np.zeros(n), np.zeros(n)])
+    ref[3, 1] = np.nan
+    stream = AttitudeStream(t_ns=t, euler_rad=ref)
+    roll = np.full((1, n), math.pi - 0.01)
+    pitch = np.full((1, n), 0.03)
+    res = evaluate_alpha_sweep([0.98], t, roll, pitch, stream)
+    assert res.roll_rms_rad[0] == pytest.approx(0.02, abs=1e-12)
+    assert res.pitch_rms_rad[0] == pytest.approx(0.03, abs=1e-12)
