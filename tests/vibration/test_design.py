@@ -75,3 +75,30 @@ def test_whatif_attenuates_by_the_predicted_factor(rng, synthetic_log):
     tz = abs(complex(transmissibility_base(d.mount.z, rep.dominant.peak_hz[2])))
     assert d.axes["z"].ratio_at_target == pytest.approx(tz)
     assert w.vibe_after_m_s2 < w.vibe_before_m_s2
+
+
+def test_whatif_on_jittered_log_with_nan_keeps_timestamps_and_gaps(rng):
+    """Jittered clock (+-0.3 period) and a few NaN samples: the what-if resamples, filters and
+    interpolates back; timestamps are the input's, NaN rows stay NaN, and a 100 Hz tone is
+    attenuated by |T(100 Hz)| of the mount times the loss of the two linear interpolations: each
+    costs at most sinc^2(f/fs) in amplitude (offsets spread over a whole period), so the ratio to
+    |T| lies in [sinc(0.1)^4, 1] = [0.936, 1], up to 1 % of estimation scatter."""
+    from qtrhlog.models.absorber import three_axis
+    from qtrhlog.records import FlightLog, ImuStream
+
+    fs, f0, n = 1000.0, 100.0, 20000
+    t = (np.arange(n) + rng.uniform(-0.3, 0.3, n)) / fs
+    t_ns = np.rint(t * 1e9).astype(np.int64)
+    tone = 3.0 * np.sin(2 * np.pi * f0 * t)
+    acc = np.stack([tone, tone, 9.81 + tone], axis=1)
+    acc[500:503] = np.nan
+    log = FlightLog(imu=ImuStream(t_ns, np.zeros((n, 3)), acc))
+    mount = three_axis(0.05, [100.0, 100.0, 100.0], 0.1, absorber_zeta=0.05)
+    out = predict_mounted_log(log, mount)
+    np.testing.assert_array_equal(out.imu.t_ns, t_ns)
+    assert np.all(np.isnan(out.imu.accel_m_s2[500:503])) and np.isfinite(out.imu.accel_m_s2[600:]).all()
+    tail = slice(n // 2, n)
+    amp = np.std(out.imu.accel_m_s2[tail, 0]) * np.sqrt(2)
+    expected = 3.0 * abs(complex(transmissibility_base(mount.x, f0)))
+    assert np.sinc(f0 / fs) ** 4 - 0.01 <= amp / expected <= 1.01
+    assert np.mean(out.imu.accel_m_s2[tail, 2]) == pytest.approx(9.81, abs=0.01)
