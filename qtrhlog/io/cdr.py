@@ -266,8 +266,14 @@ def match_heads(
     cand = np.flatnonzero(ok)
     heads = gather(buf, starts[cand], layout.head_len)
     if layout.head_len % 8 == 0:
+        # Masked compare word by word: a few 1-D passes beat np.all over a short axis.
         words = heads.view("<u8")
-        good = np.all((words & layout.head_mask.view("<u8")) == layout.head_val.view("<u8"), axis=1)
+        good = np.ones(cand.size, dtype=bool)
+        for j, (mask, val) in enumerate(
+            zip(layout.head_mask.view("<u8"), layout.head_val.view("<u8"), strict=True)
+        ):
+            if mask:
+                good &= (words[:, j] & mask) == val
     else:
         good = np.all((heads & layout.head_mask) == layout.head_val, axis=1)
     ok[cand] = good

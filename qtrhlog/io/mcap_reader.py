@@ -213,10 +213,11 @@ def _read_fields(
 ) -> dict[str, NDArray[np.float64]]:
     out: dict[str, NDArray[np.float64]] = {}
     for w0, dt in plan:
-        items = np.ndarray(shape=(buf.size - dt.itemsize + 1,), dtype=dt, buffer=buf, strides=(1,))
-        rows = items[starts + w0]
+        # Gather opaque items (a plain copy per item; a structured-dtype gather is ~4x slower),
+        # then view the packed copy with the field layout.
+        rows = cdr.gather(buf, starts + w0, dt.itemsize).view(dt)[:, 0]
         for name in dt.names or ():
-            out[name] = rows[name]
+            out[name] = np.ascontiguousarray(rows[name])  # keep 8 B per value, not the window
     return out
 
 
