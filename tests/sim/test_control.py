@@ -175,3 +175,23 @@ def test_printed_d_makes_tilted_allocation_singular():
     assert abs(dets[1]) < 1e-12
     assert dets[0] * dets[2] < 0  # changes sign through the singularity
     assert abs(np.linalg.det(rotor_geometry(arm, 0.0).allocation(1.0))) > 0.1
+
+
+def test_body_drag_damps_the_classic_frame_without_velocity_feedback():
+    """Section 7.4 / fig. 7.13: with Kd = 0 and Kp = 7 deg/m the classic frame still settled in
+    flight because drag damped it. Linear drag c adds the velocity term c/m to eq. 5.28's
+    characteristic polynomial; c = 0.5 N*s/m (1/s on 0.5 kg) is enough here, c = 0 is not."""
+    c = ControlParams(
+        attitude=AttitudeController.FL, att_kp=7.0, att_kd=5.0, pos_kp_deg_m=7.0, pos_kd_deg_s_m=0.0
+    )
+    tab = loop.setpoint_table(4)
+    tab[:, core.SP_MODE] = 3.0
+    init = loop.InitialState(position_W_m=(-1.1, 0.9, 0.0), thrust_fraction=1.0)
+    r_end = []
+    for drag in (0.0, 0.5):
+        traj = loop.run_closed_loop(
+            VehicleParams(drag_linear_N_s_m=drag), c, tab, n_samples=3000, imu_rate_hz=50.0, init=init
+        )
+        r_end.append(np.hypot(traj.position_W_m[-500:, 0], traj.position_W_m[-500:, 1]).max())
+    assert r_end[0] > 10.0  # undamped: diverges
+    assert r_end[1] < 0.02  # drag-damped: settles
