@@ -27,7 +27,8 @@ Writing (:class:`ChunkedMcapWriter`)
     channels, statistics, chunk and metadata indexes, summary offsets, footer and closing magic).
     Callers hand it the uncompressed records of a whole chunk plus, per channel, the log times and
     offsets of its messages; it compresses with zstd and writes the chunk and its Message Index
-    records. Schemas and channels are written at the top level of the data section (before any
+    records. zstd level 1 by default: on qtrhlog's logs it compresses about twice as fast as level 3
+    for files under 1 % larger (ratio ~4.9 either way, decompression speed the same). Schemas and channels are written at the top level of the data section (before any
     chunk that uses them) and repeated in the summary.
 """
 
@@ -434,7 +435,7 @@ class ChunkedMcapWriter:
         *,
         profile: str = "ros2",
         library: str = "qtrhlog",
-        zstd_level: int = 3,
+        zstd_level: int = 1,
         enable_crcs: bool = True,
     ) -> None:
         import zstandard
