@@ -434,12 +434,11 @@ def _rig_trajectory(cfg: SimConfig, n: int, rng: np.random.Generator) -> Traject
     )
     R = Rotation.from_euler("ZYX", eul[:, ::-1]).as_matrix()
     w = np.empty((n, 3))
-    roll, pitch = eul[:, 0], eul[:, 1]
+    roll = eul[:, 0]
     # ZYX kinematics with ψ̇ = 0: ω = [φ̇, θ̇ cφ, −θ̇ sφ]
     w[:, 0] = rates[:, 0]
     w[:, 1] = rates[:, 1] * np.cos(roll)
     w[:, 2] = -rates[:, 1] * np.sin(roll)
-    del pitch
     zeros = np.zeros((n, 3))
     return Trajectory(
         t_s=t,
