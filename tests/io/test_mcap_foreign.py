@@ -280,3 +280,32 @@ def test_time_order_policy_and_zero_stamps(tmp_path: Path) -> None:
     assert any("backwards" in w for w in log.warnings) and any("duplicate" in w for w in log.warnings)
     np.testing.assert_array_equal(log.mag.t_ns, [10, 11, 12])
     assert any("log_time" in w and "/mag" in w for w in log.warnings)
+
+
+@pytest.mark.parametrize("layout", ["lz4", "unchunked"])
+def test_lz4_chunks_and_unchunked_files(tmp_path: Path, rng: np.random.Generator, layout: str) -> None:
+    """Other writers' choices: lz4 chunk compression, or no chunks at all (messages at top level)."""
+    from mcap.writer import CompressionType, IndexType, Writer
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    encode = serialize_dynamic("sensor_msgs/msg/Imu", IMU)["sensor_msgs/msg/Imu"]
+    t = 1000 + 1_000_000 * np.arange(50, dtype=np.int64)
+    g = rng.normal(size=(50, 3))
+    path = tmp_path / f"{layout}.mcap"
+    with open(path, "wb") as f:
+        if layout == "lz4":
+            w = Writer(f, compression=CompressionType.LZ4, chunk_size=2000)
+        else:
+            w = Writer(f, use_chunking=False, index_types=IndexType.NONE)
+        w.start(profile="ros2")
+        sid = w.register_schema("sensor_msgs/msg/Imu", "ros2msg", IMU.encode())
+        cid = w.register_channel("/camera/imu", "cdr", sid)
+        for i in range(50):
+            data = encode(_imu_msg(int(t[i]), FRAMES[i % 4], g[i], g[i] * 2))
+            w.add_message(cid, log_time=int(t[i]), data=data, publish_time=int(t[i]))
+        w.finish()
+    log = read_mcap(path)
+    assert log.warnings == ()
+    np.testing.assert_array_equal(log.imu.t_ns, t)
+    np.testing.assert_array_equal(log.imu.gyro_rad_s, g)
+    np.testing.assert_array_equal(log.imu.accel_m_s2, g * 2)
