@@ -144,3 +144,18 @@ def test_estimate_feedback_flies_on_the_onboard_filter_and_noise_can_destabilise
         **FAST,
     )
     assert np.abs(wild.truth.euler_rad()[:, :2]).max() > 3 * np.abs(calm.truth.euler_rad()[:, :2]).max()
+
+
+@pytest.mark.parametrize("scenario", ["rig", "turn"])
+def test_truth_body_rate_is_the_rate_of_the_truth_attitude(scenario):
+    """Ṙ = R·ω̂ (eq. 4.11): the central difference Rᵀ(R[k+1] − R[k−1])/(2dt) is ω̂ up to O(dt²·|ω̈|)."""
+    from scipy.spatial.transform import Rotation
+
+    log = simulate(scenario, seed=2, duration_s=12.0, imu_rate_hz=1000.0, vibration=False)
+    R = Rotation.from_quat(log.truth.quat_WB_xyzw).as_matrix()
+    dt = 1e-3
+    W = np.einsum("nji,njk->nik", R[1:-1], R[2:] - R[:-2]) / (2 * dt)
+    w_fd = np.stack([W[:, 2, 1], W[:, 0, 2], W[:, 1, 0]], axis=1)
+    w = log.truth.angular_velocity_B_rad_s[1:-1]
+    assert np.abs(w).max() > 0.3  # it really rotates
+    assert np.abs(w_fd - w).max() < 1e-3
