@@ -103,11 +103,12 @@ def windowed_spread(x: NDArray[np.float64], w: int) -> tuple[NDArray[np.float64]
     The signal is centred on its median first so that the ``E[x^2] - E[x]^2`` form keeps its
     precision (specific force ~ 9.8 m/s^2 against noise ~ 0.01 m/s^2).
     """
-    x0 = x - np.median(x, axis=0)
+    c = np.median(x[:: max(1, x.shape[0] // 20000)], axis=0)  # a subsample's median is centre enough
+    x0 = x - c
     m = _rolling_mean(x0, w)
     m2 = _rolling_mean(x0 * x0, w)
     var = np.clip(m2 - m * m, 0.0, None).sum(axis=1)
-    return np.sqrt(var), m + np.median(x, axis=0)
+    return np.sqrt(var), m + c
 
 
 def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -138,8 +139,11 @@ def detect_static_window(log: FlightLog, params: StaticWindowParams | None = Non
             np.full(n, np.nan),
             np.full(n, np.nan),
         )
-    g_fill = np.where(finite[:, None], gyro, np.median(gyro[finite], axis=0))
-    a_fill = np.where(finite[:, None], acc, np.median(acc[finite], axis=0))
+    if np.all(finite):
+        g_fill, a_fill = gyro, acc
+    else:
+        g_fill = np.where(finite[:, None], gyro, np.median(gyro[finite], axis=0))
+        a_fill = np.where(finite[:, None], acc, np.median(acc[finite], axis=0))
     s_g, mean_g = windowed_spread(g_fill, w)
     s_a, mean_a = windowed_spread(a_fill, w)
     # a window touching a non-finite sample is never static
