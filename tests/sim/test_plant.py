@@ -208,3 +208,22 @@ def test_rk4_agrees_with_solve_ivp(model):
     # RK4 global error ~ C h^4 with C of order the 5th derivative scale (~1 here): ~1e-12..1e-10
     assert np.abs(x - ref).max() < 1e-8
     assert np.abs(x - x0).max() > 0.1  # the state really moved
+
+
+def test_logged_kinematic_acceleration_is_the_derivative_of_velocity():
+    """The acceleration handed to the IMU model is f(x) at each sample: it must match the central
+    difference of the logged velocity to O(dt²·|jerk|) (thrust is continuous through the lag)."""
+    v = VehicleParams()
+    tab = _table(3.0)
+    traj = loop.run_closed_loop(
+        v,
+        ControlParams(att_kp=0.6, att_kd=0.2, pos_kp_deg_m=5.7, pos_kd_deg_s_m=8.6),
+        tab,
+        n_samples=3000,
+        imu_rate_hz=1000.0,
+        init=loop.InitialState(position_W_m=(1.0, -0.5, 0.3), thrust_fraction=1.0),
+    )
+    a_fd = (traj.velocity_W_m_s[2:] - traj.velocity_W_m_s[:-2]) / 2e-3
+    a = traj.accel_W_m_s2[1:-1]
+    assert np.abs(a).max() > 0.5
+    assert np.abs(a_fd - a).max() < 1e-3
