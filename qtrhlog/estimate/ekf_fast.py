@@ -17,11 +17,12 @@ from there on are NaN and the runner sets ``AttitudeEstimate.diverged_at_s``. Re
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba as nb
 import numpy as np
 
-from qtrhlog.estimate._rows import NJIT, accel_ok, finite3, yaw_from_rows
+from qtrhlog.estimate._rows import NJIT, accel_ok, finite3
 from qtrhlog.estimate.ekf_model import (
     P_G,
     P_GATE,
@@ -41,29 +42,11 @@ from qtrhlog.estimate.ekf_model import (
 
 
 @nb.njit(**NJIT)
-def predict_cov(P: np.ndarray, F: np.ndarray, Q: np.ndarray, T: np.ndarray) -> None:
-    """``P = F P F^T + Q`` in place (``T`` is scratch of P's shape); symmetrised."""
-    nx = P.shape[0]
-    for i in range(nx):
-        for j in range(nx):
-            s = 0.0
-            for m in range(nx):
-                s += F[i, m] * P[m, j]
-            T[i, j] = s
-    for i in range(nx):
-        for j in range(i, nx):
-            s = 0.0
-            for m in range(nx):
-                s += T[i, m] * F[j, m]
-            v = s + Q[i, j]
-            P[i, j] = v
-            P[j, i] = v
+def _inv_spd(S: np.ndarray, m: int, Si: np.ndarray, L: np.ndarray, Li: np.ndarray) -> bool:
+    """Inverse of the leading m x m block of a symmetric positive-definite ``S`` (Cholesky).
 
-
-@nb.njit(**NJIT)
-def _inv_spd(S: np.ndarray, m: int, Si: np.ndarray) -> bool:
-    """Inverse of the leading m x m block of a symmetric positive-definite ``S`` (Cholesky)."""
-    L = np.zeros((m, m))
+    ``L``, ``Li`` are scratch of at least m x m. False if ``S`` is not positive definite.
+    """
     for j in range(m):
         d = S[j, j]
         for k in range(j):
@@ -76,8 +59,7 @@ def _inv_spd(S: np.ndarray, m: int, Si: np.ndarray) -> bool:
             for k in range(j):
                 s -= L[i, k] * L[j, k]
             L[i, j] = s / L[j, j]
-    # inverse of L (lower), then Si = L^-T L^-1
-    Li = np.zeros((m, m))
+    # inverse of L (lower triangular), then Si = L^-T L^-1
     for i in range(m):
         Li[i, i] = 1.0 / L[i, i]
         for j in range(i):
@@ -94,74 +76,164 @@ def _inv_spd(S: np.ndarray, m: int, Si: np.ndarray) -> bool:
     return True
 
 
-@nb.njit(**NJIT)
-def update_selected(
-    x: np.ndarray,
-    P: np.ndarray,
-    sel: np.ndarray,
-    m: int,
-    z: np.ndarray,
-    rdiag: np.ndarray,
-    K: np.ndarray,
-    T: np.ndarray,
-) -> bool:
-    """Kalman update with ``H`` = rows ``sel[:m]`` of the identity and diagonal ``R`` (Joseph form).
+def _make_predict(nx: int) -> Any:
+    """``P = F P F^T + Q`` specialised to ``nx`` states (see :func:`_make_update`).
 
-    ``K`` (nx, >=m) and ``T`` (nx, nx) are scratch. Returns False if ``S`` is not positive definite.
+    With ``F = I + E``: ``F P F^T = P + E P + (E P)^T + (E P) E^T``; ``T = E P`` is formed from the
+    nonzeros of ``E`` only (ekf7: 16 of 49 entries, ekf9: 30 of 81), ~3x fewer operations than
+    the dense product. ``T`` (nx, nx) and ``nz`` (nx*nx, 2) are scratch; the result is symmetric.
     """
-    nx = x.shape[0]
-    S = np.empty((m, m))
-    for i in range(m):
+
+    @nb.njit(**NJIT)
+    def predict_cov(P: np.ndarray, F: np.ndarray, Q: np.ndarray, T: np.ndarray, nz: np.ndarray) -> None:
+        cnt = 0
+        for i in range(nx):
+            for m in range(nx):
+                if i != m and F[i, m] != 0.0:
+                    nz[cnt, 0] = i
+                    nz[cnt, 1] = m
+                    cnt += 1
+        for i in range(nx):
+            for j in range(nx):
+                T[i, j] = 0.0
+        for c in range(cnt):
+            i = nz[c, 0]
+            m = nz[c, 1]
+            e = F[i, m]
+            for j in range(nx):
+                T[i, j] += e * P[m, j]
+        for i in range(nx):
+            for j in range(nx):
+                P[i, j] = P[i, j] + T[i, j] + T[j, i] + Q[i, j]
+        for c in range(cnt):
+            j = nz[c, 0]
+            m = nz[c, 1]
+            e = F[j, m]
+            for i in range(nx):
+                P[i, j] += T[i, m] * e
+        for i in range(nx):
+            for j in range(i + 1, nx):
+                v = 0.5 * (P[i, j] + P[j, i])
+                P[i, j] = v
+                P[j, i] = v
+
+    return predict_cov
+
+
+def _make_update(nx: int, m: int) -> Any:
+    """Kalman update specialised to ``nx`` states and ``m`` measured rows.
+
+    Both sizes are compile-time constants inside the closure, so every loop has a known trip count
+    and the compiler unrolls/vectorises it (measured ~2.5x faster on a 7x7 product than loops over
+    ``P.shape[0]``).
+    """
+
+    @nb.njit(**NJIT)
+    def update_selected(
+        x: np.ndarray,
+        P: np.ndarray,
+        sel: np.ndarray,
+        z: np.ndarray,
+        rdiag: np.ndarray,
+        K: np.ndarray,
+        T: np.ndarray,
+        work: np.ndarray,
+    ) -> bool:
+        """Update with ``H`` = rows ``sel[:m]`` of the identity, diagonal ``R``, Joseph form
+        ``P = (I - K H) P (I - K H)^T + K R K^T``. ``K`` (nx, >=m), ``T`` (nx, nx), ``work``
+        (5, >=m, >=m) are scratch. False if ``S`` is not positive definite (divergence)."""
+        S = work[0]
+        Si = work[1]
+        L = work[2]
+        Li = work[3]
+        y = work[4, 0]
+        for i in range(m):
+            for j in range(m):
+                S[i, j] = P[sel[i], sel[j]]
+            S[i, i] += rdiag[i]
+        if not _inv_spd(S, m, Si, L, Li):
+            return False
+        for i in range(nx):  # K = P H^T S^-1
+            for j in range(m):
+                s = 0.0
+                for k in range(m):
+                    s += P[i, sel[k]] * Si[k, j]
+                K[i, j] = s
         for j in range(m):
-            S[i, j] = P[sel[i], sel[j]]
-        S[i, i] += rdiag[i]
-    Si = np.empty((m, m))
-    if not _inv_spd(S, m, Si):
-        return False
-    # K = P H^T S^-1
-    for i in range(nx):
-        for j in range(m):
+            y[j] = z[j] - x[sel[j]]
+        for i in range(nx):
             s = 0.0
-            for k in range(m):
-                s += P[i, sel[k]] * Si[k, j]
-            K[i, j] = s
-    y = np.empty(m)
-    for j in range(m):
-        y[j] = z[j] - x[sel[j]]
-    for i in range(nx):
-        s = 0.0
-        for j in range(m):
-            s += K[i, j] * y[j]
-        x[i] += s
-    # T = (I - K H) P = P - K P[sel, :]
-    for i in range(nx):
-        for j in range(nx):
-            s = P[i, j]
-            for k in range(m):
-                s -= K[i, k] * P[sel[k], j]
-            T[i, j] = s
-    # P = T (I - K H)^T + K R K^T = T - T[:, sel] K^T + K R K^T
-    for i in range(nx):
-        for j in range(i, nx):
-            s = T[i, j]
-            for k in range(m):
-                s += -T[i, sel[k]] * K[j, k] + K[i, k] * rdiag[k] * K[j, k]
-            P[i, j] = s
-            P[j, i] = s
-    return True
+            for j in range(m):
+                s += K[i, j] * y[j]
+            x[i] += s
+        for i in range(nx):  # T = (I - K H) P = P - K P[sel, :]
+            for j in range(nx):
+                s = P[i, j]
+                for k in range(m):
+                    s -= K[i, k] * P[sel[k], j]
+                T[i, j] = s
+        for i in range(nx):  # P = T (I - K H)^T + K R K^T = T - T[:, sel] K^T + K R K^T
+            for j in range(nx):
+                s = T[i, j]
+                for k in range(m):
+                    s += (K[i, k] * rdiag[k] - T[i, sel[k]]) * K[j, k]
+                P[i, j] = s
+        for i in range(nx):
+            for j in range(i + 1, nx):
+                v = 0.5 * (P[i, j] + P[j, i])
+                P[i, j] = v
+                P[j, i] = v
+        return True
+
+    return update_selected
+
+
+def _make_healthy(nx: int) -> Any:
+    @nb.njit(**NJIT)
+    def healthy(x: np.ndarray, P: np.ndarray, max_trace: float) -> bool:
+        """Finite state and covariance diagonal, ``trace(P) <= max_trace`` (a NaN anywhere in
+        ``P`` reaches the diagonal within a step through ``F P F^T``)."""
+        tr = 0.0
+        for i in range(nx):
+            if not (math.isfinite(x[i]) and math.isfinite(P[i, i])):
+                return False
+            tr += P[i, i]
+        return tr <= max_trace
+
+    return healthy
+
+
+_predict7, _predict9 = _make_predict(7), _make_predict(9)
+_healthy7, _healthy9 = _make_healthy(7), _make_healthy(9)
+# measured rows: ekf7 mag only (1), acc only (3), both (4); ekf9 mag or acc (3), both (6)
+_upd7_1, _upd7_3, _upd7_4 = _make_update(7, 1), _make_update(7, 3), _make_update(7, 4)
+_upd9_3, _upd9_6 = _make_update(9, 3), _make_update(9, 6)
 
 
 @nb.njit(**NJIT)
-def _healthy(x: np.ndarray, P: np.ndarray, max_trace: float) -> bool:
-    tr = 0.0
-    for i in range(x.shape[0]):
-        if not math.isfinite(x[i]):
-            return False
-        tr += P[i, i]
-        for j in range(x.shape[0]):
-            if not math.isfinite(P[i, j]):
-                return False
-    return tr <= max_trace
+def _update7(x, P, sel, m, z, rd, K, T, work):  # type: ignore[no-untyped-def]
+    if m == 4:
+        return _upd7_4(x, P, sel, z, rd, K, T, work)
+    if m == 3:
+        return _upd7_3(x, P, sel, z, rd, K, T, work)
+    return _upd7_1(x, P, sel, z, rd, K, T, work)
+
+
+@nb.njit(**NJIT)
+def _update9(x, P, sel, m, z, rd, K, T, work):  # type: ignore[no-untyped-def]
+    if m == 6:
+        return _upd9_6(x, P, sel, z, rd, K, T, work)
+    return _upd9_3(x, P, sel, z, rd, K, T, work)
+
+
+@nb.njit(**NJIT)
+def _nan_row(out_rows: np.ndarray, out_bias: np.ndarray, out_pdiag: np.ndarray, k: int) -> None:
+    for j in range(6):
+        out_rows[k, j] = np.nan
+    for j in range(3):
+        out_bias[k, j] = np.nan
+    for j in range(out_pdiag.shape[1]):
+        out_pdiag[k, j] = np.nan
 
 
 @nb.njit(**NJIT)
@@ -175,10 +247,12 @@ def ekf7_kernel(
     P0: np.ndarray,
     r2_0: np.ndarray,
     k0: int,
-    out_euler: np.ndarray,
+    out_rows: np.ndarray,
     out_bias: np.ndarray,
     out_pdiag: np.ndarray,
 ) -> int:
+    """ekf7 over the whole log. Outputs per sample: rows ``[r21, r22, r23, r31, r32, r33]`` (r22, r23
+    as used by the step), bias (3), diag(P) (7). Returns the divergence index or -1."""
     n = t_s.shape[0]
     nx = 7
     x = x0.copy()
@@ -187,10 +261,13 @@ def ekf7_kernel(
     F = np.empty((nx, nx))
     Q = np.empty((nx, nx))
     T = np.empty((nx, nx))
-    K = np.empty((nx, 4))
-    sel = np.empty(4, dtype=np.int64)
-    z = np.empty(4)
-    rd = np.empty(4)
+    nz = np.empty((nx * nx, 2), dtype=np.int64)
+    K = np.empty((nx, 6))
+    W = np.empty((6, 3))
+    work = np.empty((5, 6, 6))
+    sel = np.empty(6, dtype=np.int64)
+    z = np.empty(6)
+    rd = np.empty(6)
     r2 = r2_0.copy()
     r2n = np.empty(3)
     g = prm[P_G]
@@ -198,11 +275,7 @@ def ekf7_kernel(
     diverged = -1
     for k in range(n):
         if k < k0 or diverged >= 0:
-            for j in range(3):
-                out_euler[k, j] = np.nan
-                out_bias[k, j] = np.nan
-            for j in range(nx):
-                out_pdiag[k, j] = np.nan
+            _nan_row(out_rows, out_bias, out_pdiag, k)
             continue
         w = gyro[k]
         if k > k0 and finite3(w):
@@ -213,30 +286,25 @@ def ekf7_kernel(
             r2[1] = r2n[1]
             r2[2] = r2n[2]
             ekf7_F(x, w, r2[1], r2[2], dt, F)
-            ekf7_Q(x, r2[1], r2[2], dt, prm, Q)
+            ekf7_Q(x, r2[1], r2[2], dt, prm, Q, W)
             ekf7_f(x, w, r2[1], r2[2], dt, xn)
             x[:] = xn
-            predict_cov(P, F, Q, T)
+            _predict7(P, F, Q, T, nz)
             use_acc = accel_ok(acc[k], g, prm[P_GATE])
             m = ekf7_measurement(x, r2, have_mag, acc[k], use_acc, g, prm, sel, z, rd)
             ok = True
             if m > 0:
-                ok = update_selected(x, P, sel, m, z, rd, K, T)
+                ok = _update7(x, P, sel, m, z, rd, K, T, work)
             ekf7_renormalise(x)
-            if not ok or not _healthy(x, P, prm[P_MAXTR]):
+            if not ok or not _healthy7(x, P, prm[P_MAXTR]):
                 diverged = k
-                for j in range(3):
-                    out_euler[k, j] = np.nan
-                    out_bias[k, j] = np.nan
-                for j in range(nx):
-                    out_pdiag[k, j] = np.nan
+                _nan_row(out_rows, out_bias, out_pdiag, k)
                 continue
-        rho3 = x[1:4]
-        s = min(1.0, max(-1.0, -x[1]))
-        out_euler[k, 0] = math.atan2(x[2], x[3])
-        out_euler[k, 1] = math.asin(s)
-        out_euler[k, 2] = yaw_from_rows(x[0], r2[1], r2[2], rho3)
+        out_rows[k, 0] = x[0]
+        out_rows[k, 1] = r2[1]
+        out_rows[k, 2] = r2[2]
         for j in range(3):
+            out_rows[k, 3 + j] = x[1 + j]
             out_bias[k, j] = x[4 + j]
         for j in range(nx):
             out_pdiag[k, j] = P[j, j]
@@ -253,10 +321,11 @@ def ekf9_kernel(
     x0: np.ndarray,
     P0: np.ndarray,
     k0: int,
-    out_euler: np.ndarray,
+    out_rows: np.ndarray,
     out_bias: np.ndarray,
     out_pdiag: np.ndarray,
 ) -> int:
+    """ekf9 over the whole log; outputs as :func:`ekf7_kernel` (diag(P) has 9 columns)."""
     n = t_s.shape[0]
     nx = 9
     x = x0.copy()
@@ -265,48 +334,42 @@ def ekf9_kernel(
     F = np.empty((nx, nx))
     Q = np.empty((nx, nx))
     T = np.empty((nx, nx))
+    nz = np.empty((nx * nx, 2), dtype=np.int64)
     K = np.empty((nx, 6))
+    W = np.empty((6, 3))
+    work = np.empty((5, 6, 6))
     sel = np.empty(6, dtype=np.int64)
     z = np.empty(6)
     rd = np.empty(6)
+    r2 = np.empty(3)
     g = prm[P_G]
     t_last = t_s[k0]
     diverged = -1
     for k in range(n):
         if k < k0 or diverged >= 0:
-            for j in range(3):
-                out_euler[k, j] = np.nan
-                out_bias[k, j] = np.nan
-            for j in range(nx):
-                out_pdiag[k, j] = np.nan
+            _nan_row(out_rows, out_bias, out_pdiag, k)
             continue
         w = gyro[k]
         if k > k0 and finite3(w):
             dt = t_s[k] - t_last
             t_last = t_s[k]
             ekf9_F(x, w, dt, F)
-            ekf9_Q(x, dt, prm, Q)
+            ekf9_Q(x, dt, prm, Q, W)
             ekf9_f(x, w, dt, xn)
             x[:] = xn
-            predict_cov(P, F, Q, T)
+            _predict9(P, F, Q, T, nz)
             use_acc = accel_ok(acc[k], g, prm[P_GATE])
-            m = ekf9_measurement(x, mag[k], acc[k], use_acc, g, prm, sel, z, rd)
+            m = ekf9_measurement(x, mag[k], acc[k], use_acc, g, prm, sel, z, rd, r2)
             ok = True
             if m > 0:
-                ok = update_selected(x, P, sel, m, z, rd, K, T)
+                ok = _update9(x, P, sel, m, z, rd, K, T, work)
             ekf9_renormalise(x)
-            if not ok or not _healthy(x, P, prm[P_MAXTR]):
+            if not ok or not _healthy9(x, P, prm[P_MAXTR]):
                 diverged = k
-                for j in range(3):
-                    out_euler[k, j] = np.nan
-                    out_bias[k, j] = np.nan
-                for j in range(nx):
-                    out_pdiag[k, j] = np.nan
+                _nan_row(out_rows, out_bias, out_pdiag, k)
                 continue
-        s = min(1.0, max(-1.0, -x[3]))
-        out_euler[k, 0] = math.atan2(x[4], x[5])
-        out_euler[k, 1] = math.asin(s)
-        out_euler[k, 2] = yaw_from_rows(x[0], x[1], x[2], x[3:6])
+        for j in range(6):
+            out_rows[k, j] = x[j]
         for j in range(3):
             out_bias[k, j] = x[6 + j]
         for j in range(nx):

@@ -144,9 +144,12 @@ def _hat(v0: float, v1: float, v2: float, M: np.ndarray, r0: int) -> None:
 
 
 @nb.njit(**NJIT)
-def ekf7_Q(x: np.ndarray, r22: float, r23: float, dt: float, prm: np.ndarray, Q: np.ndarray) -> None:
-    """Process noise ``W (sigma_w^2/dt) W^T + sigma_b^2 dt I_b`` (see module docstring)."""
-    W = np.zeros((4, 3))
+def ekf7_Q(
+    x: np.ndarray, r22: float, r23: float, dt: float, prm: np.ndarray, Q: np.ndarray, W: np.ndarray
+) -> None:
+    """Process noise ``W (sigma_w^2/dt) W^T + sigma_b^2 dt I_b`` (see module docstring; ``W`` is
+    (>=6, 3) scratch)."""
+    W[0, 0] = 0.0
     W[0, 1] = -r23
     W[0, 2] = r22
     _hat(x[1], x[2], x[3], W, 1)
@@ -229,7 +232,6 @@ def ekf9_F(x: np.ndarray, gyro: np.ndarray, dt: float, F: np.ndarray) -> None:
     F[:, :] = 0.0
     for i in range(9):
         F[i, i] = 1.0
-    H = np.empty((3, 3))
     for r in range(2):
         o = 3 * r
         # -w^ dt
@@ -239,15 +241,18 @@ def ekf9_F(x: np.ndarray, gyro: np.ndarray, dt: float, F: np.ndarray) -> None:
         F[o + 1, o + 2] = wx
         F[o + 2, o] = wy
         F[o + 2, o + 1] = -wx
-        _hat(x[o], x[o + 1], x[o + 2], H, 0)
-        for i in range(3):
-            for j in range(3):
-                F[o + i, 6 + j] = -H[i, j] * dt
+        # -rho^ dt
+        F[o, 7] = x[o + 2] * dt
+        F[o, 8] = -x[o + 1] * dt
+        F[o + 1, 6] = -x[o + 2] * dt
+        F[o + 1, 8] = x[o] * dt
+        F[o + 2, 6] = x[o + 1] * dt
+        F[o + 2, 7] = -x[o] * dt
 
 
 @nb.njit(**NJIT)
-def ekf9_Q(x: np.ndarray, dt: float, prm: np.ndarray, Q: np.ndarray) -> None:
-    W = np.zeros((6, 3))
+def ekf9_Q(x: np.ndarray, dt: float, prm: np.ndarray, Q: np.ndarray, W: np.ndarray) -> None:
+    """Process noise of ekf9 (``W`` is (6, 3) scratch)."""
     _hat(x[0], x[1], x[2], W, 0)
     _hat(x[3], x[4], x[5], W, 3)
     qw = prm[P_SIGW] ** 2 * dt
@@ -293,10 +298,11 @@ def ekf9_measurement(
     sel: np.ndarray,
     z: np.ndarray,
     rdiag: np.ndarray,
+    r2: np.ndarray,
 ) -> int:
-    """Magnetometer row (tilt-compensated against the predicted third row) and ``acc/g``."""
+    """Magnetometer row (tilt-compensated against the predicted third row; ``r2`` scratch) and
+    ``acc/g``."""
     m = 0
-    r2 = np.empty(3)
     if mag_row(mag, x[3:6], r2):
         for j in range(3):
             sel[m] = j

@@ -24,7 +24,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from numpy.typing import NDArray
 
-from qtrhlog.estimate._rows import accel_ok, finite3, yaw_from_rows
+from qtrhlog.estimate._rows import accel_ok, finite3
 from qtrhlog.estimate.ekf_model import (
     P_G,
     P_GATE,
@@ -107,7 +107,7 @@ def ekf7_reference(
     P0: NDArray[np.float64],
     r2_0: NDArray[np.float64],
     k0: int,
-    out_euler: NDArray[np.float64],
+    out_rows: NDArray[np.float64],
     out_bias: NDArray[np.float64],
     out_pdiag: NDArray[np.float64],
 ) -> int:
@@ -122,13 +122,14 @@ def ekf7_reference(
     r2 = r2_0.copy()
     r2n = np.empty(3)
     Q = np.empty((7, 7))
+    W = np.empty((6, 3))
     sel = np.empty(4, dtype=np.int64)
     z = np.empty(4)
     rd = np.empty(4)
     g = prm[P_G]
     t_last = t_s[k0]
     diverged = -1
-    out_euler[:k0] = np.nan
+    out_rows[:k0] = np.nan
     out_bias[:k0] = np.nan
     out_pdiag[:k0] = np.nan
     for k in range(k0, t_s.shape[0]):
@@ -139,7 +140,7 @@ def ekf7_reference(
             x = np.ascontiguousarray(ekf.x[:, 0])
             have_mag = ekf7_r2_source(x, np.ascontiguousarray(mag[k]), r2, r2n)
             r2[:] = r2n
-            ekf7_Q(x, r2[1], r2[2], dt, prm, Q)
+            ekf7_Q(x, r2[1], r2[2], dt, prm, Q, W)
             ekf.Q = Q.copy()
             ekf.predict(u=(w, r2[1], r2[2], dt))
             a = np.ascontiguousarray(acc[k])
@@ -153,14 +154,12 @@ def ekf7_reference(
             ekf.x = x.reshape(-1, 1)
             if not ok or not _healthy(x, ekf.P, prm[P_MAXTR]):
                 diverged = k
-                out_euler[k:] = np.nan
+                out_rows[k:] = np.nan
                 out_bias[k:] = np.nan
                 out_pdiag[k:] = np.nan
                 break
         x = ekf.x[:, 0]
-        out_euler[k, 0] = np.arctan2(x[2], x[3])
-        out_euler[k, 1] = np.arcsin(np.clip(-x[1], -1.0, 1.0))
-        out_euler[k, 2] = yaw_from_rows(x[0], r2[1], r2[2], np.ascontiguousarray(x[1:4]))
+        out_rows[k] = (x[0], r2[1], r2[2], x[1], x[2], x[3])
         out_bias[k] = x[4:7]
         out_pdiag[k] = np.diag(ekf.P)
     return diverged
@@ -176,7 +175,7 @@ def ekf9_reference(
     x0: NDArray[np.float64],
     P0: NDArray[np.float64],
     k0: int,
-    out_euler: NDArray[np.float64],
+    out_rows: NDArray[np.float64],
     out_bias: NDArray[np.float64],
     out_pdiag: NDArray[np.float64],
 ) -> int:
@@ -189,13 +188,15 @@ def ekf9_reference(
     ekf.x = x0.reshape(-1, 1).copy()
     ekf.P = P0.copy()
     Q = np.empty((9, 9))
+    W = np.empty((6, 3))
+    r2 = np.empty(3)
     sel = np.empty(6, dtype=np.int64)
     z = np.empty(6)
     rd = np.empty(6)
     g = prm[P_G]
     t_last = t_s[k0]
     diverged = -1
-    out_euler[:k0] = np.nan
+    out_rows[:k0] = np.nan
     out_bias[:k0] = np.nan
     out_pdiag[:k0] = np.nan
     for k in range(k0, t_s.shape[0]):
@@ -204,27 +205,25 @@ def ekf9_reference(
             dt = t_s[k] - t_last
             t_last = t_s[k]
             x = np.ascontiguousarray(ekf.x[:, 0])
-            ekf9_Q(x, dt, prm, Q)
+            ekf9_Q(x, dt, prm, Q, W)
             ekf.Q = Q.copy()
             ekf.predict(u=(w, dt))
             a = np.ascontiguousarray(acc[k])
             use_acc = accel_ok(a, g, prm[P_GATE])
             xp = np.ascontiguousarray(ekf.x[:, 0])
-            m = ekf9_measurement(xp, np.ascontiguousarray(mag[k]), a, use_acc, g, prm, sel, z, rd)
+            m = ekf9_measurement(xp, np.ascontiguousarray(mag[k]), a, use_acc, g, prm, sel, z, rd, r2)
             ok = _update(ekf, sel, m, z, rd) if m > 0 else True
             x = np.ascontiguousarray(ekf.x[:, 0])
             ekf9_renormalise(x)
             ekf.x = x.reshape(-1, 1)
             if not ok or not _healthy(x, ekf.P, prm[P_MAXTR]):
                 diverged = k
-                out_euler[k:] = np.nan
+                out_rows[k:] = np.nan
                 out_bias[k:] = np.nan
                 out_pdiag[k:] = np.nan
                 break
         x = ekf.x[:, 0]
-        out_euler[k, 0] = np.arctan2(x[4], x[5])
-        out_euler[k, 1] = np.arcsin(np.clip(-x[3], -1.0, 1.0))
-        out_euler[k, 2] = yaw_from_rows(x[0], x[1], x[2], np.ascontiguousarray(x[3:6]))
+        out_rows[k] = x[0:6]
         out_bias[k] = x[6:9]
         out_pdiag[k] = np.diag(ekf.P)
     return diverged

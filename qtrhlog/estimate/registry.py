@@ -296,7 +296,7 @@ def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> Att
     rho2, rho3, k0 = initial_rows(inp, p.init_samples)
     prm = p.vector()
     n = inp.n
-    euler, bias, pdiag = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, nx))
+    rows, bias, pdiag = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, nx))
     mag = inp.mag_or_nan()
     if nx == 7:
         x0, P0 = ekf7_initial(p, rho2, rho3)
@@ -304,7 +304,7 @@ def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> Att
             from qtrhlog.estimate.ekf_reference import ekf7_reference as run7
         else:
             from qtrhlog.estimate.ekf_fast import ekf7_kernel as run7
-        div = run7(inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, mag, prm, x0, P0, rho2, k0, euler, bias, pdiag)
+        div = run7(inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, mag, prm, x0, P0, rho2, k0, rows, bias, pdiag)
         names = EKF7_STATE_NAMES
     else:
         x0, P0 = ekf9_initial(p, rho2, rho3)
@@ -312,8 +312,9 @@ def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> Att
             from qtrhlog.estimate.ekf_reference import ekf9_reference as run9
         else:
             from qtrhlog.estimate.ekf_fast import ekf9_kernel as run9
-        div = run9(inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, mag, prm, x0, P0, k0, euler, bias, pdiag)
+        div = run9(inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, mag, prm, x0, P0, k0, rows, bias, pdiag)
         names = EKF9_STATE_NAMES
+    euler = euler_from_rows(rows[:, :3], rows[:, 3:])
     notes, at = _ekf_notes(p, inp, int(div))
     notes.insert(0, f"engine: {engine.value}")
     return _estimate(
