@@ -49,11 +49,11 @@ class Assume(enum.StrEnum):
 OutFile = Annotated[Path | None, typer.Option("-o", "--out", help="Write the calibration JSON here.")]
 AssumeOpt = Annotated[Assume, typer.Option("--assume", help="Expected gravity direction at rest.")]
 TargetOpt = Annotated[
-    float, typer.Option("--target-bias-deg-s", help="Gyro-bias standard error the window must reach [deg/s].")
+    float, typer.Option("--target-bias-deg-s", help="Gyro-bias standard error the window must reach (deg/s).")
 ]
-WindowOpt = Annotated[float, typer.Option("--window-s", help="Sliding window of the static test [s].")]
+WindowOpt = Annotated[float, typer.Option("--window-s", help="Sliding window of the static test (s).")]
 MinDurationOpt = Annotated[
-    float, typer.Option("--min-duration-s", help="Shortest static stretch accepted [s].")
+    float, typer.Option("--min-duration-s", help="Shortest static stretch accepted (s).")
 ]
 
 
@@ -107,7 +107,7 @@ def _print(calib, out: Path | None) -> None:  # noqa: ANN001
     from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    console = Console(markup=False)
     w = calib.static_window
     console.print(
         f"static window {w.t_start_s:.3f}-{w.t_end_s:.3f} s ({w.duration_s:.2f} s, {w.n_samples} samples)"
@@ -117,11 +117,11 @@ def _print(calib, out: Path | None) -> None:  # noqa: ANN001
     t = Table(title="IMU calibration (thesis section 7.2)")
     for col in (
         "axis",
-        "gyro bias [deg/s]",
+        "gyro bias (deg/s)",
         "± stderr (white / batch)",
-        "gyro noise [deg/s]",
-        "accel mean [m/s²]",
-        "accel noise [m/s²]",
+        "gyro noise (deg/s)",
+        "accel mean (m/s²)",
+        "accel noise (m/s²)",
     ):
         t.add_column(col, justify="right")
     d = math.degrees

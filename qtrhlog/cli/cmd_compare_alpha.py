@@ -260,10 +260,10 @@ def _print(doc: dict[str, Any], res: Any) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    console = Console(markup=False)
     phases = doc["phases"]
     t = Table(title=f"complementary filter against {doc['reference'] or 'reference'} (RMS, deg)")
-    cols = ["α", "crossover [Hz]", "roll", "pitch", "tilt"]
+    cols = ["α", "crossover (Hz)", "roll", "pitch", "tilt"]
     extra = [p for p in ("no_vibration", "vibration", "flight") if p in phases]
     cols += [f"tilt ({p.replace('_', ' ')})" for p in extra]
     for c in cols:

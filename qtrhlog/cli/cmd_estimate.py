@@ -165,14 +165,14 @@ def _print(est: Any, ev: Any, calib_summary: dict[str, Any], out: Path | None) -
     from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    console = Console(markup=False)
     console.print(f"estimator {est.estimator} {dict(est.params) if est.params else ''}")
     console.print(f"calibration: {calib_summary['note'] or calib_summary['mode']}")
     if ev is None:
         console.print("no reference attitude or truth in the log: nothing to score against")
     else:
         t = Table(title=f"error against {ev.reference_source} ({ev.n_samples} samples)")
-        for c in ("axis", "RMS [deg]", "max |e| [deg]", "mean [deg]", "p95 [deg]"):
+        for c in ("axis", "RMS (deg)", "max |e| (deg)", "mean (deg)", "p95 (deg)"):
             t.add_column(c, justify="right")
         for name, m in ev.axes.items():
             if m is None:
