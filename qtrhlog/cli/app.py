@@ -79,6 +79,10 @@ def _register() -> None:
     app.command("vibration", help=cmd_vibration.__doc__, epilog=EXIT_CODES_HELP)(cmd_vibration.vibration)
     app.command("absorber", help=cmd_absorber.__doc__, epilog=EXIT_CODES_HELP)(cmd_absorber.absorber)
 
+    from qtrhlog.cli import cmd_reproduce
+
+    app.command("reproduce", help=cmd_reproduce.__doc__, epilog=EXIT_CODES_HELP)(cmd_reproduce.reproduce)
+
 
 _register()
 
