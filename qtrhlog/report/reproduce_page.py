@@ -40,10 +40,11 @@ SECTIONS = (
 
 
 def value_text(v: Any) -> str:
-    """A claim value as text: numbers via :func:`fmt`, ``[re, im]`` pairs as ``re ± im j``."""
+    """A claim value as text: numbers via :func:`fmt`, ``[re, im]`` float pairs as ``re ± im j``
+    (integer pairs such as matrix indices stay lists)."""
     if isinstance(v, list):
         if v and all(
-            isinstance(x, list) and len(x) == 2 and all(isinstance(y, int | float) for y in x) for x in v
+            isinstance(x, list) and len(x) == 2 and all(isinstance(y, float) for y in x) for x in v
         ):
             parts = []
             for re, im in v:
