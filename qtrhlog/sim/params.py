@@ -357,7 +357,10 @@ class OnboardImuParams:
     inside the compiled loop so that noise and vibration can destabilise the loop: gyro
     ``ω + b + n`` with white noise of density ``gyro_noise`` (σ per sample = density·√f_s) and a
     bias random walk; accelerometer specific force plus white noise and a vibration
-    ``A·(Ω_i/Ω_h)²·sin(phase_i)`` per rotor on all three axes.
+    ``A·(Ω_i/Ω_h)²·sin(phase_i)`` per rotor on all three axes. :func:`qtrhlog.sim.build_config`
+    fills every field not given with ``--set onboard.…`` from the logged IMU's
+    :class:`~qtrhlog.sim.sensors.ImuParams` (noise densities, bias size, mean vibration amplitude),
+    so the two IMUs share their statistics but not their realisation.
     """
 
     gyro_noise_rad_s_rthz: float = 1e-3

@@ -285,8 +285,6 @@ def build_config(
     imu_changes: dict[str, Any] = {}
     if not vibration:
         imu_changes["rotor_vibration"] = False
-        if "accel_vibration_m_s2" not in groups.get("onboard", {}):
-            onboard = dataclasses.replace(onboard, accel_vibration_m_s2=0.0)
     if sc is Scenario.HOVER and "accel_misalignment_rpy_rad" not in groups.get("imu", {}):
         imu_changes["accel_misalignment_rpy_rad"] = tuple(math.radians(a) for a in sp.hover_misalignment_deg)
     if sc is Scenario.HOVER and "gyro_bias_rad_s" not in groups.get("imu", {}):
@@ -305,6 +303,19 @@ def build_config(
         imu_changes["absorber"] = tuned_mount(f_tune)
     if imu_changes:
         imu = dataclasses.replace(imu, **imu_changes)
+    # the in-loop IMU of the on-board estimator takes its statistics from the logged IMU's model
+    # (same noise densities, bias size and vibration level; independent realisation)
+    mine = groups.get("onboard", {})
+    derived: dict[str, float] = {
+        "gyro_noise_rad_s_rthz": imu.gyro_noise_density_rad_s_sqrt_hz,
+        "gyro_bias_rw_rad_s2_rthz": imu.gyro_bias_random_walk_rad_s2_sqrt_hz,
+        "gyro_bias_initial_rad_s": max(abs(b) for b in imu.gyro_bias_rad_s) + imu.gyro_bias_sigma_rad_s,
+        "accel_noise_m_s2_rthz": imu.accel_noise_density_m_s2_sqrt_hz,
+        "accel_vibration_m_s2": (
+            float(np.mean(imu.vibration_accel_m_s2)) if (vibration and imu.rotor_vibration) else 0.0
+        ),
+    }
+    onboard = dataclasses.replace(onboard, **{k: v for k, v in derived.items() if k not in mine})
     if sc is Scenario.HOVER and dur < sp.hover_ground_s + sp.hover_spinup_s + 12.0:
         raise UsageError(
             f"hover needs at least {sp.hover_ground_s + sp.hover_spinup_s + 12.0:g} s "
@@ -511,7 +522,8 @@ def _flight_trajectory(
         tab[:, core.SP_VEL + 1] = speed * c
         tab[:, core.SP_ACC] = -radius * om**2 * c
         tab[:, core.SP_ACC + 1] = -radius * om**2 * s
-        tab[:, core.SP_YAW] = (om * t + math.pi / 2 + math.pi) % (2 * math.pi) - math.pi
+        # unwrapped: the table is interpolated linearly; the controller wraps the yaw error
+        tab[:, core.SP_YAW] = om * t + math.pi / 2
         tab[:, core.SP_YAW_RATE] = om
         # a counter-clockwise turn accelerates toward +y_B: negative roll (positive roll pushes −y_B)
         init = InitialState(
