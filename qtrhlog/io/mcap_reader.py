@@ -465,9 +465,8 @@ def _choose(
     if chosen is None:
         chosen = sorted(candidates, key=lambda c: (-len(c), c.topic))[0]
     others = ", ".join(f"{c.topic} ({c.type_name}, {len(c)} msgs)" for c in candidates if c is not chosen)
-    warnings.append(
-        f"{stream}: several channels match; using {chosen.topic}, not {others}; choose with {option}"
-    )
+    how = f"choose with {option}" if option.startswith("--") else option
+    warnings.append(f"{stream}: several channels match; using {chosen.topic}, not {others}; {how}")
     return chosen
 
 
@@ -614,7 +613,9 @@ def read_mcap(
     motor_ch = next((c for c in joints if c.topic == rm.TOPIC_MOTORS), None)
     if motor_ch is None:
         named = [c for c in joints if "motor" in c.topic.lower() or "rotor" in c.topic.lower()]
-        motor_ch = _choose("motors", named, None, "(rename the topic to /motors)", None, warnings, chans)
+        motor_ch = _choose(
+            "motors", named, None, "publish the rotors on /motors to choose", None, warnings, chans
+        )
     truth_ch = next((c for c in by_type.get(m.ODOMETRY, []) if c.topic == rm.TOPIC_TRUTH), None)
     bias_ch = next((c for c in by_type.get(m.VECTOR3_STAMPED, []) if c.topic == rm.TOPIC_GYRO_BIAS), None)
 

@@ -309,3 +309,54 @@ def test_lz4_chunks_and_unchunked_files(tmp_path: Path, rng: np.random.Generator
     np.testing.assert_array_equal(log.imu.t_ns, t)
     np.testing.assert_array_equal(log.imu.gyro_rad_s, g)
     np.testing.assert_array_equal(log.imu.accel_m_s2, g * 2)
+
+
+def test_reference_tiers_and_reference_topic(tmp_path: Path, rng: np.random.Generator) -> None:
+    """An EulerAttitude channel beats a PoseStamped one by default (with a warning naming it);
+    --reference-topic picks the other; /thermopile is never taken as the reference."""
+    from qtrhlog.io.ros2_msgs import schema_text
+
+    path = tmp_path / "refs.mcap"
+    truth = write_foreign_bag(path, rng, with_mag=False)  # has /mocap/pose (PoseStamped)
+    # Copy it, payloads untouched, adding two EulerAttitude channels (mcap's plain writer).
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    with open(path, "rb") as f:
+        old = list(make_reader(f).iter_messages(log_time_order=False))
+    out = tmp_path / "refs2.mcap"
+    euler_type = "qtrhlog_msgs/msg/EulerAttitude"
+    encode = serialize_dynamic(euler_type, schema_text(euler_type))[euler_type]
+    with open(out, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2")
+        schema_ids: dict[str, int] = {}
+        channel_ids: dict[str, int] = {}
+        for s, c, m in old:
+            if s.name not in schema_ids:
+                schema_ids[s.name] = w.register_schema(s.name, s.encoding, s.data)
+            if c.topic not in channel_ids:
+                channel_ids[c.topic] = w.register_channel(c.topic, "cdr", schema_ids[s.name])
+            w.add_message(channel_ids[c.topic], m.log_time, m.data, m.publish_time)
+        sid = w.register_schema(euler_type, "ros2msg", schema_text(euler_type).encode())
+        for topic, src in (("/rig/pots", "potentiometer"), ("/thermopile", "thermopile")):
+            cid = w.register_channel(topic, "cdr", sid)
+            for i in range(5):
+                msg = {
+                    "header": {"stamp": {"sec": i, "nanosec": 0}, "frame_id": "world"},
+                    "roll": 0.1 * i,
+                    "pitch": -0.1 * i,
+                    "yaw": float("nan"),
+                    "source": src,
+                }
+                w.add_message(cid, i * 10**9, encode(msg), i * 10**9)
+        w.finish()
+    log = read_mcap(out)
+    assert log.reference.source == "potentiometer"
+    np.testing.assert_array_equal(log.reference.euler_rad[:, 0], 0.1 * np.arange(5))
+    assert np.all(np.isnan(log.reference.yaw_rad))
+    assert log.thermopile.source == "thermopile"
+    assert any("/mocap/pose" in w and "--reference-topic" in w for w in log.warnings)
+    mocap = read_mcap(out, reference_topic="/mocap/pose")
+    np.testing.assert_allclose(mocap.reference.euler_rad, truth["/mocap/pose"]["euler"], atol=1e-12)
