@@ -22,7 +22,7 @@ from typing import Annotated
 
 import typer
 
-from qtrhlog.sim.params import AttitudeController, Feedback, Frame, GainUnits, Scenario
+from qtrhlog.sim.choices import AttitudeController, Feedback, Frame, GainUnits, Scenario
 
 
 def simulate(

@@ -8,53 +8,45 @@ Public API::
              inner_gains=None, x0=None, y0=None, feedback=None, overrides=None,
              progress=None) -> FlightLog
 
-Modules: :mod:`.params` (frozen parameter dataclasses, TOML presets), :mod:`.geometry` (rotor
-layout and allocation), :mod:`.core` (the compiled plant, controllers and RK4 loop), :mod:`.loop`
-(driver), :mod:`.trajectories` (reference motions), :mod:`.scenarios` (scenarios and
-:func:`simulate`), :mod:`.sensors` (IMU, magnetometer, potentiometers, thermopile).
+Modules: :mod:`.choices` (Enums), :mod:`.params` (frozen parameter dataclasses, TOML presets),
+:mod:`.geometry` (rotor layout and allocation), :mod:`.core` (the compiled plant, controllers and
+RK4 loop), :mod:`.loop` (driver), :mod:`.trajectories` (reference motions), :mod:`.scenarios`
+(scenarios and :func:`simulate`), :mod:`.sensors` (IMU, magnetometer, potentiometers, thermopile).
 ``simulate`` never writes files; ``qtrhlog simulate`` writes the log with :func:`qtrhlog.io.write_log`.
+
+Names are imported lazily (PEP 562) so that ``import qtrhlog.sim.choices`` or
+``import qtrhlog.sim.sensors`` does not pull in numba or the scenarios.
 """
 
-from qtrhlog.sim.params import (
-    AttitudeController,
-    AttitudeModel,
-    ControlParams,
-    Feedback,
-    Frame,
-    GainUnits,
-    LiftCoupling,
-    OnboardImuParams,
-    Scenario,
-    VehicleParams,
-    thesis_ch6_preset,
-)
+from __future__ import annotations
 
-_SCENARIO_NAMES = ("ScenarioParams", "SimConfig", "build_config", "run_config", "simulate")
+from typing import Any
+
+_WHERE = {
+    "AttitudeController": "choices",
+    "AttitudeModel": "choices",
+    "Feedback": "choices",
+    "Frame": "choices",
+    "GainUnits": "choices",
+    "LiftCoupling": "choices",
+    "Scenario": "choices",
+    "ControlParams": "params",
+    "OnboardImuParams": "params",
+    "VehicleParams": "params",
+    "thesis_ch6_preset": "params",
+    "ScenarioParams": "scenarios",
+    "SimConfig": "scenarios",
+    "build_config": "scenarios",
+    "run_config": "scenarios",
+    "simulate": "scenarios",
+}
+
+__all__ = sorted(_WHERE)
 
 
-def __getattr__(name: str):  # noqa: ANN202 - lazy import keeps numba out of `import qtrhlog.sim.sensors`
-    if name in _SCENARIO_NAMES:
-        from qtrhlog.sim import scenarios
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        import importlib
 
-        return getattr(scenarios, name)
+        return getattr(importlib.import_module(f"qtrhlog.sim.{_WHERE[name]}"), name)
     raise AttributeError(f"module 'qtrhlog.sim' has no attribute {name!r}")
-
-
-__all__ = [
-    "AttitudeController",
-    "AttitudeModel",
-    "ControlParams",
-    "Feedback",
-    "Frame",
-    "GainUnits",
-    "LiftCoupling",
-    "OnboardImuParams",
-    "Scenario",
-    "ScenarioParams",
-    "SimConfig",
-    "VehicleParams",
-    "build_config",
-    "run_config",
-    "simulate",
-    "thesis_ch6_preset",
-]
