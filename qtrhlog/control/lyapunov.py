@@ -39,6 +39,8 @@ class LyapunovSetup:
     J: float = 0.1 * 0.005
     omega_r_rad_s: float = 0.0
     k: tuple[float, float, float, float, float, float] = (50.0, 1.0, 50.0, 1.0, 50.0, 1.0)
+    #: use eq. 5.13's u4 as printed (no Iz on (k5/k6) ζ5): then L̇ is sign-indefinite (for tests)
+    printed_u4: bool = False
 
 
 def control(s: LyapunovSetup, z: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -47,7 +49,8 @@ def control(s: LyapunovSetup, z: NDArray[np.float64]) -> NDArray[np.float64]:
     Jw = s.J * s.omega_r_rad_s
     u2 = -((k1 / k2) * s.Ix * z[0] + z[3] * z[5] * (s.Iy - s.Iz) - Jw * z[3]) - z[1]
     u3 = -((k3 / k4) * s.Iy * z[2] + z[1] * z[5] * (s.Iz - s.Ix) + Jw * z[1]) - z[3]
-    u4 = -((k5 / k6) * s.Iz * z[4] + z[1] * z[3] * (s.Ix - s.Iy)) - z[5]
+    iz = 1.0 if s.printed_u4 else s.Iz
+    u4 = -((k5 / k6) * iz * z[4] + z[1] * z[3] * (s.Ix - s.Iy)) - z[5]
     return np.array([u2, u3, u4])
 
 
