@@ -380,8 +380,8 @@ class LinearScan:
             return
         msg = (
             f"truncated or damaged MCAP: {why} at byte {pos} of {self.size}; the last {lost} bytes "
-            f"({lost / max(self.size, 1):.1%}) could not be read; every complete chunk before them was "
-            f"kept ({self.message_count} messages read)"
+            f"({lost / max(self.size, 1):.1%}) could not be read; {self.message_count} messages before "
+            "the damage were read"
         )
         if note:
             msg += f"; {note}"
