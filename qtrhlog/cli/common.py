@@ -12,7 +12,10 @@ import typer
 LogArg = Annotated[
     Path,
     typer.Argument(
-        help="Flight log: .mcap (ROS 2 messages), .csv (canonical or vendor columns) or .ulg (PX4).",
+        help=(
+            "Flight log: .mcap (ROS 2 messages), .csv (canonical or vendor columns), .ulg (PX4) or "
+            ".bin/.log (ArduPilot DataFlash)."
+        ),
         show_default=False,
     ),
 ]
@@ -24,7 +27,18 @@ MagTopic = Annotated[
 ]
 ReferenceTopic = Annotated[
     str | None,
-    typer.Option("--reference-topic", help="MCAP topic of the reference attitude when several match."),
+    typer.Option(
+        "--reference-topic",
+        help="MCAP topic of the reference attitude when several match; ArduPilot: ATT (default) or AHR2.",
+    ),
+]
+ImuInstance = Annotated[
+    int | None,
+    typer.Option(
+        "--imu-instance",
+        min=0,
+        help="ArduPilot DataFlash only: which IMU to read (0 = IMU, 1 = IMU2, ...; default 0).",
+    ),
 ]
 GyroUnits = Annotated[
     str | None,
@@ -45,6 +59,7 @@ def load_log(
     reference_topic: str | None = None,
     gyro_units: str | None = None,
     accel_units: str | None = None,
+    imu_instance: int | None = None,
 ) -> Any:
     """Read a log through :func:`qtrhlog.io.read_log` and print its warnings on stderr."""
     from qtrhlog.io import read_log
@@ -56,6 +71,7 @@ def load_log(
         reference_topic=reference_topic,
         gyro_units=gyro_units,
         accel_units=accel_units,
+        imu_instance=imu_instance,
     )
     print_warnings(log.warnings)
     return log
@@ -139,6 +155,13 @@ def resolve_calibration(log: Any, spec: str) -> tuple[Any, Any, dict[str, Any]]:
     }
     if spec == "none":
         summary["note"] = "calibration disabled (--calibration none)"
+        return log, None, summary
+    from qtrhlog.records.calibration import CALIBRATION_METADATA_KEY
+
+    if CALIBRATION_METADATA_KEY in log.metadata:
+        msg = "the log is already calibrated (metadata record qtrhlog.calibration); not applied again"
+        typer.echo(f"qtrhlog: note: {msg}", err=True)
+        summary["note"] = msg
         return log, None, summary
     if spec == "auto":
         try:

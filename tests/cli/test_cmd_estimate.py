@@ -191,3 +191,10 @@ def test_compare_alpha_json_schema_and_figures(capsys, rig_path, tmp_path):
     assert json.loads((out / "sweep.json").read_text())["best_alpha"] == d["best_alpha"]
     rc, text, _ = _run(capsys, "compare-alpha", rig_path, "--alphas", "0.95,0.98")
     assert rc == 0 and "best α" in text
+
+
+def test_an_already_calibrated_log_is_not_calibrated_twice(capsys, rig_path, tmp_path):
+    out = tmp_path / "calibrated.mcap"
+    assert _run(capsys, "estimate", rig_path, "-e", "cf", "-o", out)[0] == 0
+    d, err = _json(capsys, "estimate", out, "-e", "cf")
+    assert "already calibrated" in err and d["calibration"]["applied"] is False
