@@ -159,3 +159,12 @@ def test_truth_body_rate_is_the_rate_of_the_truth_attitude(scenario):
     w = log.truth.angular_velocity_B_rad_s[1:-1]
     assert np.abs(w).max() > 0.3  # it really rotates
     assert np.abs(w_fd - w).max() < 1e-3
+
+
+def test_progress_is_monotone_and_ends_at_one_and_absorber_reaches_the_imu_model():
+    seen: list[float] = []
+    simulate("attitude", duration_s=1.0, imu_rate_hz=100.0, progress=seen.append)
+    assert seen[-1] == 1.0 and all(b >= a for a, b in zip(seen, seen[1:], strict=False)) and len(seen) > 5
+    cfg = build_config("hover", absorber=True)
+    assert cfg.imu.absorber is not None  # the section 4.5 mount, tuned by the sensor model
+    assert build_config("hover").imu.absorber is None
