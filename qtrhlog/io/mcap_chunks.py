@@ -28,8 +28,9 @@ Writing (:class:`ChunkedMcapWriter`)
     Callers hand it the uncompressed records of a whole chunk plus, per channel, the log times and
     offsets of its messages; it compresses with zstd and writes the chunk and its Message Index
     records. zstd level 1 by default: on qtrhlog's logs it compresses about twice as fast as level 3
-    for files under 1 % larger (ratio ~4.9 either way, decompression speed the same). Schemas and channels are written at the top level of the data section (before any
-    chunk that uses them) and repeated in the summary.
+    for files under 1 % larger (ratio ~4.9 either way, decompression speed the same). Schemas and
+    channels are written at the top level of the data section (before any chunk that uses them)
+    and repeated in the summary.
 """
 
 from __future__ import annotations
