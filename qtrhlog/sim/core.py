@@ -18,6 +18,7 @@ Plant (see :mod:`qtrhlog.sim.geometry` for the rotor layout and the vector sums)
   re-orthonormalisation after every step; small angle: eq. 3.7 (yaw coupling ``φ̇θ̇``, corrected),
   which is the same equation with the Euler rates in place of ω;
 * ``τ = Σ r_i × (T'_i p_i) − Σ s_i (d/b) T_i p_i − ω × Σ J s_i Ω_i p_i`` (eqs. 3.14-3.17, 3.1);
+  like the thesis, the reaction torque of rotor *acceleration* ``J s_i Ω̇_i p_i`` is left out;
 * velocity-lift coupling (section 3.3, sign corrected per ERRATA): ``ΔL_i = k_l·Ω_i·(−V_B·p_i)``,
   either added to the thrust (``full``) or applied as torque only (``torque``, eq. 6.1);
 * actuator lag ``Ṫ_i = (T_ref,i − T_i)/τ_d`` (eq. 3.9, applied per rotor; the thesis applies it
