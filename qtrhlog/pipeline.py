@@ -285,7 +285,7 @@ def _calibrate(
                 raise UsageError("--calibration FILE needs a file")
             calibration = _load_calibration(config.calibration_file)
         else:
-            calibration = cal.calibrate(log)
+            calibration = cal.calibrate(log, _calibration_params(cal, log))
         calibrated = cal.apply_calibration(log, calibration)
     except QtrhlogError as exc:
         if isinstance(exc, UsageError):
@@ -301,6 +301,22 @@ def _calibrate(
     m["applied"] = True
     m["source"] = "file" if config.calibration == CalibrationMode.FILE else "estimated from the log"
     return calibration, calibrated, m, ""
+
+
+def _calibration_params(cal: Any, log: FlightLog) -> Any:
+    """Level tilt reference, or the log's reference attitude when it has one.
+
+    The static window's mean specific force is compared with the direction gravity should have. A
+    vehicle resting on uneven ground (PX4's sample.ulg sits 6.6 deg nose-up) is not level: taking
+    "level" would call its real tilt a misalignment and rotate every estimate off by it. When the
+    log has a reference attitude (potentiometers, motion capture, the onboard estimate), its roll
+    and pitch during the window say how the vehicle stood, and only the difference is misalignment.
+    """
+    from qtrhlog.calibrate import CalibrationParams, TiltReference
+
+    if log.reference is not None and np.any(np.isfinite(log.reference.euler_rad[:, :2])):
+        return CalibrationParams(tilt_reference=TiltReference.REFERENCE)
+    return CalibrationParams()
 
 
 def _load_calibration(path: str) -> Any:

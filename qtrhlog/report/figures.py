@@ -63,6 +63,21 @@ def _plot(ax: Any, t: np.ndarray, y: np.ndarray, **kw: Any) -> None:
     ax.plot(td, yd, **kw)
 
 
+#: Estimators left out of the multi-estimator time plots: the accelerometer-only baseline is
+#: vibration-dominated and would hide every filter (it has its own figure, 7.10, and its numbers
+#: stay in the tables).
+NOT_PLOTTED = ("accel",)
+
+
+def _plotted(names: Any) -> list[str]:
+    return [n for n in names if n.split("/")[0] not in NOT_PLOTTED]
+
+
+def _imu_estimator(result: AnalysisResult, products: AnalysisProducts) -> str:
+    """The "IMU" of fig. 7.10: the complementary filter (section 4.2) when it ran, else the best."""
+    return "cf" if "cf" in products.estimates else _best(result, products)
+
+
 def _best(result: AnalysisResult, products: AnalysisProducts) -> str:
     name = result.metrics.get("best_estimator", {}).get("name")
     if name in products.estimates:
@@ -158,7 +173,8 @@ def fig_attitude(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
                     alpha=0.45,
                     label=ref[2],
                 )
-            for i, (est_name, est) in enumerate(products.estimates.items()):
+            for i, est_name in enumerate(_plotted(products.estimates)):
+                est = products.estimates[est_name]
                 _plot(
                     ax,
                     _rel_s(est.t_ns, t0),
@@ -176,9 +192,8 @@ def fig_attitude(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
             "fig_7_8_roll_pitch",
             "attitude",
             "Roll and pitch",
-            "Roll and pitch (ZYX Euler angles of R_WB) from every estimator"
-            + (f", with the {ref[2]} in grey" if ref else "")
-            + ". Thesis fig. 7.8.",
+            "Roll and pitch (ZYX Euler angles of R_WB) from every estimator but the accelerometer-only "
+            "baseline (fig. 7.10)" + (f", with the {ref[2]} in grey" if ref else "") + ". Thesis fig. 7.8.",
             png,
         )
     ]
@@ -217,7 +232,7 @@ def fig_accel_pitch(result: AnalysisResult, products: AnalysisProducts) -> list[
     tilt = products.derived.get("accel_tilt_rad")
     if tilt is None or not products.estimates or products.derived_t_ns is None:
         raise FigureSkipped("no estimate or accelerometer tilt")
-    name = _best(result, products)
+    name = _imu_estimator(result, products)
     est = products.estimates[name]
     t0 = products.log.t_start_ns
     with styled():
@@ -259,7 +274,8 @@ def fig_accel_pitch(result: AnalysisResult, products: AnalysisProducts) -> list[
 
 
 def fig_estimator_error(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
-    series = products.extras.get("error_series") or {}
+    all_series = products.extras.get("error_series") or {}
+    series = {k: all_series[k] for k in _plotted(all_series)}
     if not series:
         raise FigureSkipped("no error series from the evaluate stage")
     t0 = products.log.t_start_ns
@@ -288,8 +304,9 @@ def fig_estimator_error(result: AnalysisResult, products: AnalysisProducts) -> l
                 f"estimator_error_vs_{target}",
                 "estimator_error",
                 f"Error against the {target}",
-                f"Estimate minus {target} per Euler angle (wrapped to ±180°), after time association by the "
-                "evaluate stage.",
+                f"Estimate minus {target} per Euler angle (wrapped to ±180°) on the {target}'s timestamps, "
+                "from the evaluate stage's time association. The accelerometer-only baseline is left out "
+                "(its numbers are in the table).",
                 png,
             )
         )

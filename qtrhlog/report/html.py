@@ -60,6 +60,8 @@ table{border-collapse:collapse;width:100%;font-size:.88rem;font-variant-numeric:
 th,td{padding:5px 8px;border-bottom:1px solid var(--line);text-align:left;vertical-align:top}
 th{font-weight:600;color:var(--muted);background:#f9fafc;white-space:nowrap}
 td.n{text-align:right;white-space:nowrap}
+td.t{overflow-wrap:anywhere;color:var(--ink)}
+ul.notes{font-size:.84rem;color:var(--muted);margin:8px 0 0;padding-left:20px}
 td.k{font-family:ui-monospace,SFMono-Regular,Menlo,Consolas,monospace;font-size:.8rem;overflow-wrap:anywhere;
 width:62%}
 .skip{color:var(--muted)}
@@ -176,7 +178,7 @@ def summary_card(m: Mapping[str, Any]) -> str:
 
 
 def metric_table(m: Mapping[str, Any], prefix: str, title: str = "") -> str:
-    """Every numeric leaf under ``prefix`` as a key / value / unit table."""
+    """Every leaf under ``prefix`` as a key / value table; prose (verdicts, notes) as a list below."""
     try:
         sub = lookup(m, prefix)
     except (KeyError, IndexError, TypeError):
@@ -184,20 +186,28 @@ def metric_table(m: Mapping[str, Any], prefix: str, title: str = "") -> str:
     if not isinstance(sub, Mapping):
         return ""
     rows = []
+    notes: list[str] = []
     for key, v in flatten(sub, prefix + "."):
         if isinstance(v, list) and any(isinstance(x, list) for x in v):
             continue
-        rows.append(
-            f'<tr><td class="k">{esc(key[len(prefix) + 1 :])}</td><td class="n">{num(m, key)}</td></tr>'
-        )
+        if isinstance(v, list) and v and all(isinstance(x, str) for x in v):
+            notes += v
+            continue
+        if isinstance(v, str) and len(v) > 80:
+            notes.append(v)
+            continue
+        leaf = esc(key[len(prefix) + 1 :])
+        rows.append(f'<tr><td class="k">{leaf}</td><td class="{_cls(v)}">{num(m, key)}</td></tr>')
     if not rows:
         return ""
     head = f"<h3>{esc(title)}</h3>" if title else ""
+    prose = '<ul class="notes">' + "".join(f"<li>{esc(n)}</li>" for n in notes) + "</ul>" if notes else ""
     return (
         head
         + '<div class="scroll"><table><tr><th>metric</th><th>value</th></tr>'
         + "".join(rows)
         + "</table></div>"
+        + prose
     )
 
 
@@ -339,6 +349,15 @@ def render_html(
     return "\n".join(parts) + "\n"
 
 
+def _cls(v: Any) -> str:
+    """Table cell class: right-aligned, unwrapped numbers; wrapping text for everything else."""
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        return "n"
+    if isinstance(v, list) and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v):
+        return "n" if len(v) <= 4 else "t"
+    return "t"
+
+
 def provenance_table(m: Mapping[str, Any]) -> str:
     p = m["provenance"]
     rows = [
@@ -370,5 +389,5 @@ def all_metrics_table(m: Mapping[str, Any]) -> str:
     ):
         if isinstance(v, list) and any(isinstance(x, list) for x in v):
             continue
-        rows.append(f'<tr><td class="k">{esc(key)}</td><td class="n">{num(m, key)}</td></tr>')
+        rows.append(f'<tr><td class="k">{esc(key)}</td><td class="{_cls(v)}">{num(m, key)}</td></tr>')
     return '<div class="scroll"><table><tr><th>key</th><th>value</th></tr>' + "".join(rows) + "</table></div>"
