@@ -7,7 +7,8 @@ scored per body axis over the whole run and over its final ``final_fraction`` (a
 
 NEES (normalised estimation error squared, Bar-Shalom et al., *Estimation with Applications to
 Tracking and Navigation*, 2001, sec. 5.4.2). For the states the estimate names (``state_names``) that
-truth defines -- rotation-matrix entries ``r11 … r33`` and gyro biases (``bx``/``b_x``/``bias_x`` …) --
+truth defines -- rotation-matrix entries ``r11 … r33``, Euler angles ``roll``/``pitch``/``yaw`` (per-axis
+filters such as ``kf1d``; errors wrapped) and gyro biases (``bx``/``b_x``/``bias_x`` …) --
 ``NEES_k = sum_i (x_hat_i - x_i)^2 / P_ii``. Only the covariance *diagonal* is available
 (:class:`~qtrhlog.records.AttitudeEstimate.state_cov_diag`), so cross-covariances are ignored: an
 approximation, and the rows of R obey a unit-norm constraint that makes the full covariance
@@ -25,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
+from qtrhlog.conventions import EULER_NAMES, euler_from_R_WB, wrap_angle_rad
 from qtrhlog.evaluate.metrics import axis_metrics
 from qtrhlog.records.calibration import CALIBRATION_METADATA_KEY
 from qtrhlog.records.estimate import AttitudeEstimate
@@ -92,9 +94,14 @@ def nees(estimate: AttitudeEstimate, log: FlightLog, confidence: float = 0.95) -
     cols: list[int] = []
     truth_cols: list[NDArray[np.float64]] = []
     names: list[str] = []
+    angular: list[bool] = []
     for j, name in enumerate(estimate.state_names):
         key = name.lower()
-        if (m := _R_NAME.match(key)) is not None:
+        if key in EULER_NAMES:  # per-axis filters (kf1d) carry the angle itself as a state
+            if R is None:
+                R = truth_R_on(log.truth, t)
+            truth_cols.append(euler_from_R_WB(R)[:, EULER_NAMES.index(key)])
+        elif (m := _R_NAME.match(key)) is not None:
             if R is None:
                 R = truth_R_on(log.truth, t)
             truth_cols.append(R[:, int(m.group(1)) - 1, int(m.group(2)) - 1])
@@ -108,6 +115,7 @@ def nees(estimate: AttitudeEstimate, log: FlightLog, confidence: float = 0.95) -
             continue
         cols.append(j)
         names.append(name)
+        angular.append(key in EULER_NAMES)
     if not cols:
         return None
     x_hat = _state_values(estimate, cols)
@@ -119,6 +127,7 @@ def nees(estimate: AttitudeEstimate, log: FlightLog, confidence: float = 0.95) -
     if not np.any(ok):
         return None
     e = x_hat[ok] - x_true[ok]
+    e[:, angular] = wrap_angle_rad(e[:, angular])
     nees_k = np.sum(e * e / P[ok], axis=1)
     d = len(cols)
     k = int(nees_k.size)
@@ -153,7 +162,9 @@ def _state_values(estimate: AttitudeEstimate, cols: list[int]) -> NDArray[np.flo
     out = []
     for j in cols:
         key = estimate.state_names[j].lower()
-        if (m := _R_NAME.match(key)) is not None:
+        if key in EULER_NAMES:
+            out.append(e[:, EULER_NAMES.index(key)])
+        elif (m := _R_NAME.match(key)) is not None:
             out.append(R[:, int(m.group(1)) - 1, int(m.group(2)) - 1])
         elif (m := _B_NAME.match(key)) is not None:
             if estimate.gyro_bias_rad_s is None:

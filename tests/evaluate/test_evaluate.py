@@ -243,3 +243,26 @@ def test_alpha_sweep_wraps_errors_and_skips_nan():
     res = evaluate_alpha_sweep([0.98], t, roll, pitch, stream)
     assert res.roll_rms_rad[0] == pytest.approx(0.02, abs=1e-12)
     assert res.pitch_rms_rad[0] == pytest.approx(0.03, abs=1e-12)
+
+
+def test_nees_on_euler_states_wraps_the_angle_error():
+    # a per-axis filter with state "roll" near +pi while truth is near -pi: error 0.02, not 2 pi - 0.02
+    t = np.arange(0, 2, 0.01)
+    n = t.size
+    q = quat_xyzw_from_euler(-math.pi + 0.01, 0.0, 0.0)
+    truth = TruthStream(
+        t_ns=ns_from_seconds(t),
+        position_W_m=np.zeros((n, 3)),
+        velocity_W_m_s=np.zeros((n, 3)),
+        quat_WB_xyzw=np.tile(q, (n, 1)),
+        angular_velocity_B_rad_s=np.zeros((n, 3)),
+    )
+    est = _estimate(
+        t,
+        np.tile([math.pi - 0.01, 0.0, 0.0], (n, 1)),
+        state_cov_diag=np.full((n, 1), 1e-4),
+        state_names=("roll",),
+    )
+    ev = evaluate(est, _imu_log(t, truth=truth), phases=False)
+    assert ev.nees.mean_nees == pytest.approx(0.02**2 / 1e-4, rel=1e-6)  # = 4
+    assert ev.nees.states == ("roll",) and ev.nees.dof == 1
