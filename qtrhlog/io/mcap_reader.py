@@ -142,14 +142,28 @@ class _Acc:
     schema: Any
     layouts: list[cdr.Layout] = field(default_factory=list)
     plans: list[Any] = field(default_factory=list)
-    parts: list[
-        tuple[NDArray[np.int64], NDArray[np.int64], dict[str, NDArray[np.float64]], NDArray[np.int64]]
-    ] = field(default_factory=list)
+    #: decoded blocks, one list per column (stamp, log_time, string id, each field)
+    columns: dict[str, list[NDArray[Any]]] = field(default_factory=dict)
     strings: list[dict[str, Any]] = field(default_factory=list)
     layout_string_id: list[int] = field(default_factory=list)
     decoder: Any = None
     generic_count: int = 0
     failed: int = 0
+
+    def add(
+        self,
+        stamp: NDArray[np.int64],
+        log_time: NDArray[np.int64],
+        fields: Mapping[str, NDArray[np.float64]],
+        string_id: NDArray[np.int64],
+    ) -> None:
+        for name, block in {"stamp": stamp, "log_time": log_time, "string_id": string_id, **fields}.items():
+            self.columns.setdefault(name, []).append(block)
+
+    def join(self, name: str) -> NDArray[Any]:
+        """One column, concatenated; its blocks are released (keeps the peak memory down)."""
+        blocks = self.columns.pop(name)
+        return _stack(blocks) if blocks[0].ndim == 2 else np.concatenate(blocks)
 
     def string_index(self, s: dict[str, Any]) -> int:
         for i, known in enumerate(self.strings):
@@ -332,14 +346,14 @@ def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None
         return
     if len(groups) == 1 and groups[0][0].size == n:  # the common case: one shape, nothing generic
         sel, stamps, vals, sid = groups[0]
-        acc.parts.append((stamps, log_t, vals, np.full(n, sid, dtype=np.int64)))
+        acc.add(stamps, log_t, vals, np.full(n, sid, dtype=np.int64))
         return
     pos = np.concatenate([g[0] for g in groups])
     order = np.argsort(pos, kind="stable")
     stamp_all = np.concatenate([g[1] for g in groups])[order]
     sid_all = np.concatenate([np.full(g[0].size, g[3], dtype=np.int64) for g in groups])[order]
     fields_all = {name: _stack([g[2][name] for g in groups])[order] for name in spec}
-    acc.parts.append((stamp_all, log_t[pos[order]], fields_all, sid_all))
+    acc.add(stamp_all, log_t[pos[order]], fields_all, sid_all)
 
 
 def _stack(parts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
@@ -385,22 +399,24 @@ def scan_channels(path: str | os.PathLike[str]) -> tuple[LinearScan, list[Channe
             _decode_batch(acc, batch, np.flatnonzero(batch.channel_id == cid))
     out = []
     for _cid, acc in sorted(accs.items()):
-        if acc is None or not acc.parts:
+        if acc is None or not acc.columns:
             continue
         if acc.failed:
             scan.warnings.append(
                 f"{acc.topic}: {acc.failed} message(s) could not be decoded and were skipped"
             )
+        fields = {name: acc.join(name) for name in EXTRACT[acc.type_name]}
+        stamp, log_time, sid = acc.join("stamp"), acc.join("log_time"), acc.join("string_id")
         out.append(
             ChannelData(
                 acc.topic,
                 acc.type_name,
                 acc.metadata,
-                np.concatenate([pt[0] for pt in acc.parts]),
-                np.concatenate([pt[1] for pt in acc.parts]),
-                {name: _stack([pt[2][name] for pt in acc.parts]) for name in EXTRACT[acc.type_name]},
+                stamp,
+                log_time,
+                fields,
                 acc.strings,
-                np.concatenate([pt[3] for pt in acc.parts]),
+                sid,
                 acc.generic_count,
             )
         )
