@@ -195,3 +195,21 @@ def test_body_drag_damps_the_classic_frame_without_velocity_feedback():
         r_end.append(np.hypot(traj.position_W_m[-500:, 0], traj.position_W_m[-500:, 1]).max())
     assert r_end[0] > 10.0  # undamped: diverges
     assert r_end[1] < 0.02  # drag-damped: settles
+
+
+def test_eq_5_38_example_eigenvalues_reveal_the_thesis_used_g_10():
+    """Section 5.3's worked example (Iy = 1, d_l = 1, Kpr = 10, Kdr = 8, K'px = 1) prints
+    λ = −6.69, −1.2460, −0.0288 ± 1.0944i for eq. 5.38. That matrix (with the damping sign the
+    plant uses: pitch torque −d_l·Ẋ) reproduces all four values to the printed digits with
+    g = 10 m/s², not 9.81 (which gives −1.2492 and ±1.0829i): the thesis's g, which it never
+    states (ERRATA "Parameters"), was 10 in this example."""
+
+    def eig(g):
+        A = np.array([[0, 1, 0, 0], [-10, -8, -1, -1], [0, 0, 0, 1], [g, 0, 0, 0]], dtype=float)
+        return np.sort_complex(np.linalg.eigvals(A))
+
+    printed = np.array([-6.69, -1.2460, -0.0288 - 1.0944j, -0.0288 + 1.0944j])
+    got = eig(10.0)
+    assert np.real(got[0]) == pytest.approx(-6.69, abs=0.01)
+    assert np.abs(got[1:] - np.sort_complex(printed)[1:]).max() < 1e-4
+    assert np.abs(eig(9.81)[1:] - np.sort_complex(printed)[1:]).max() > 1e-2
