@@ -6,9 +6,14 @@ Per axis, state ``x = [theta, b]`` (angle [rad], gyro bias [rad/s]) and gyro rat
     prediction (eq. 4.20):  x(k+1) = [[1, -dt], [0, 1]] x(k) + [dt, 0] omega_g(k+1)
                             P = F P F^T + Q,   Q = diag(q_angle dt, q_bias dt)
     measurement (eq. 4.21, corrected per ERRATA: theta_m = asin(-acc/g)), H = [1, 0]:
-        pitch axis: theta_m = asin(-acc_x / g)  (clipped to [-1, 1]), gyro y
-        roll axis:  phi_m = atan2(acc_y, acc_z) (eq. 4.3; equals asin(acc_y/g) at zero pitch and is
-                    defined for any |acc|), gyro x
+        pitch axis: theta_m = asin(-acc_x / g), gyro y
+        roll axis:  phi_m = asin(acc_y / (g cos(pitch_hat))), gyro x
+    (arguments clipped to [-1, 1]; ``pitch_hat`` is the pitch filter's previous estimate). At rest
+    ``acc = g rho3``, so ``-acc_x/g = sin(pitch)`` and ``acc_y/(g cos(pitch)) = sin(roll)``: both
+    exact at any constant attitude (|roll| < pi/2). Both measurements are linear in one
+    accelerometer axis, deliberately: eq. 4.3's ``atan2(acc_y, acc_z)`` (or any ratio with
+    ``acc_z``) is badly biased when vibration drives ``acc_z`` through zero (measured on the
+    simulator's hover: 0.15-0.19 rad roll error in flight with ratio forms, 0.03 rad linear).
     update (section 2.2) with the Joseph form P = (I-KH) P (I-KH)^T + K R K^T.
 
 ``q_angle`` and ``q_bias`` are continuous-time densities (angle random walk^2 [rad^2/s] and bias
@@ -114,7 +119,8 @@ def kf1d_kernel(
                 n11 = p11 + q_b * dt
                 if use:
                     if ax == 0:
-                        zm = math.atan2(a[1], a[2])  # eq. 4.3
+                        c = math.cos(th[1]) * g
+                        zm = math.asin(min(1.0, max(-1.0, a[1] / c)))  # eq. 4.21 corrected, roll axis
                     else:
                         zm = math.asin(min(1.0, max(-1.0, -a[0] / g)))  # eq. 4.21 corrected
                     s = n00 + r

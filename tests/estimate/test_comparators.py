@@ -22,7 +22,9 @@ from qtrhlog.estimate import run_estimator
 BOUND_RAD = 0.01
 
 
-@pytest.mark.parametrize("name, module", [("imufusion", "imufusion"), ("madgwick", "ahrs"), ("mahony", "ahrs")])
+@pytest.mark.parametrize(
+    "name, module", [("imufusion", "imufusion"), ("madgwick", "ahrs"), ("mahony", "ahrs")]
+)
 def test_comparator_agrees_with_cf(name, module):
     pytest.importorskip(module)
     s = synth(12000, motion=Motion(amp=(0.2, 0.15, 0.5)), with_mag=True)
