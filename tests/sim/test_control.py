@@ -213,3 +213,23 @@ def test_eq_5_38_example_eigenvalues_reveal_the_thesis_used_g_10():
     assert np.real(got[0]) == pytest.approx(-6.69, abs=0.01)
     assert np.abs(got[1:] - np.sort_complex(printed)[1:]).max() < 1e-4
     assert np.abs(eig(9.81)[1:] - np.sort_complex(printed)[1:]).max() > 1e-2
+
+
+def test_eq_5_24_printed_eigenvalues_use_the_symmetric_inertias():
+    """Section 5.2 prints, for unity PD gains on eq. 5.24, λ = −1.08, −12.8, −1.03 (twice),
+    −26.73 (twice). Those are the roots of ``I s² + s + 1`` for I = 0.036, 0.036 and 0.072 kg·m²:
+    the nominal inertias *before* the non-symmetry factors 0.9 and 0.8 that the same page (and
+    section 6.1) applies; with Ix = 0.0324 and Iz = 0.0576 the roots are −1.035/−29.8 and
+    −1.065/−16.3 instead. (J·Ω_r = 0 at the origin, as the thesis argues; its ±0.0005i is not
+    reproduced by that argument.)"""
+
+    def roots(I_kg_m2):
+        return np.sort(np.roots([I_kg_m2, 1.0, 1.0]).real)
+
+    printed = {0.036: (-26.73, -1.03), 0.072: (-12.8, -1.08)}
+    for inertia, (fast, slow) in printed.items():
+        r = roots(inertia)
+        assert r[0] == pytest.approx(fast, abs=0.01) and r[1] == pytest.approx(slow, abs=0.01)
+    v = VehicleParams()
+    assert roots(v.Ixx_kg_m2)[0] == pytest.approx(-29.83, abs=0.01)
+    assert roots(v.Izz_kg_m2)[0] == pytest.approx(-16.30, abs=0.01)
