@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from qtrhlog.report.decimate import minmax_envelope
 from qtrhlog.report.figures import Figure
 from qtrhlog.report.style import AXIS_COLOURS, SERIES_COLOURS, new_figure, png_bytes, styled
 
@@ -246,8 +247,8 @@ def _position(key: str, title: str, caption: str, runs: list[Any]) -> Figure:
     def draw() -> Any:
         f = new_figure(len(runs), height_per_row_in=2.2)
         for ax, r in zip(f.axes, runs, strict=True):
-            ax.plot(r.t_s, r.position_W_m[:, 0], color=AXIS_COLOURS[0], label="X")
-            ax.plot(r.t_s, r.position_W_m[:, 1], color=AXIS_COLOURS[1], label="Y")
+            ax.plot(*minmax_envelope(r.t_s, r.position_W_m[:, 0]), color=AXIS_COLOURS[0], label="X")
+            ax.plot(*minmax_envelope(r.t_s, r.position_W_m[:, 1]), color=AXIS_COLOURS[1], label="Y")
             verdict = (
                 f"stable, 2 % {r.settling_s:.1f} s"
                 if r.stable

@@ -28,9 +28,13 @@ LIBRARIES = ("numpy", "scipy", "numba", "matplotlib")
 EXTRA_CSS = """
 .holds-true{background:var(--goodbg);color:var(--good)}.holds-partly{background:var(--warnbg);color:var(--warn)}
 .holds-false{background:var(--badbg);color:var(--bad)}
-td.note{font-size:.8rem;color:var(--muted);min-width:260px}
-td.v{font-family:ui-monospace,SFMono-Regular,Menlo,Consolas,monospace;font-size:.78rem;max-width:260px;
-overflow-wrap:anywhere}
+td.note{font-size:.8rem;color:var(--muted);min-width:240px}
+td.v{font-family:ui-monospace,SFMono-Regular,Menlo,Consolas,monospace;font-size:.78rem;min-width:120px;
+max-width:220px;overflow-wrap:break-word}
+#claims td.k{width:12%;min-width:110px}
+#claims td.st{min-width:170px}
+#claims .badge{white-space:nowrap;margin-left:0}
+main{max-width:1280px}
 """
 SECTIONS = (
     ("ch3", "Chapter 3: discrete model (fig. 3.3)"),
@@ -104,7 +108,7 @@ def claims_table(claims: Sequence[Mapping[str, Any]]) -> str:
         text, cls = holds_text(c["holds"])
         rows.append(
             f'<tr id="claim-{esc(c["id"])}" data-claim="{esc(c["id"])}"><td class="k">{esc(c["id"])}</td>'
-            f"<td>{esc(c['section'])}</td><td>{esc(c['statement'])}</td>"
+            f"<td>{esc(c['section'])}</td><td class=\"st\">{esc(c['statement'])}</td>"
             f'<td class="v">{esc(value_text(c["thesis"]))}</td>'
             f'<td class="v">{esc(value_text(c["computed"]))}</td>'
             f'<td><span class="badge {cls}">{esc(text)}</span></td>'

@@ -3,8 +3,10 @@ no sensor models: the figures show the plant's response).
 
 Every run uses :func:`qtrhlog.sim.loop.run_closed_loop` with :class:`~qtrhlog.sim.VehicleParams`
 defaults (the printed section 6.1 values: m = 0.5 kg, τ = 0.1 s, l = 0.3 m, Ix, Iy, Iz, J as printed,
-b from the hover condition, g = 9.81 m/s²), the rigid-body plant and a 100 Hz control rate with the
-physics integrated at 1 kHz (RK4). Choices the thesis does not state, each recorded in the run:
+b from the hover condition, g = 9.81 m/s²), the rigid-body plant and a 1 kHz control rate with the
+physics integrated at 1 kHz (RK4) -- close to the continuous Simulink model of chapter 6: at 100 Hz
+the torque-reading gains (kd/Ix ≈ 90 1/s) put a visible zero-order-hold ripple on the response.
+Choices the thesis does not state, each recorded in the run:
 
 * Attitude runs (figs. 6.1-6.4): the altitude loop holds the height; PD gains (eq. 5.20) are torques.
   Feedback linearisation (eq. 5.16) is run with both gain readings (ERRATA): ``torque`` (the printed
@@ -44,7 +46,7 @@ from qtrhlog.sim.params import (
     VehicleParams,
 )
 
-CONTROL_RATE_HZ = 100.0
+CONTROL_RATE_HZ = 1000.0
 ATTITUDE_DURATION_S = 10.0
 POSITION_DURATION_S = 100.0
 QTRH_D_OVER_B = 0.02

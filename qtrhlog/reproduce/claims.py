@@ -662,9 +662,34 @@ def fig6_1_pd(ctx: Context) -> Claim:
         computed=_settling(runs),
         holds=ok,
         note=(
-            "Simulator, rigid-body plant with the 0.1 s rotor lag, 100 Hz control. The thesis gives no "
-            f"settling times. Three-axis start (fig. 6.2, kp = kd = 3): {three.settling_s:.2f} s against "
-            f"{runs[0].settling_s:.2f} s for roll alone (the thesis: fig. 6.1 converges faster than 6.2)."
+            "Simulator, rigid-body plant with the 0.1 s rotor lag, 1 kHz control. The thesis gives no "
+            f"settling times; the 2 % band is 0.02 rad. Three-axis start (fig. 6.2): "
+            f"{three.settling_s:.2f} s "
+            "(see fig6.2-coupling-slower)."
+        ),
+    )
+
+
+def fig6_2_coupling(ctx: Context) -> Claim:
+    one = ctx.ch6.pd_sweep[0]
+    three = ctx.ch6.pd_three_axis
+    e1 = float(np.abs(one.error[one.t_s >= 2.0]).max()) / abs(float(one.error[0]))
+    e3 = float(np.abs(three.error[three.t_s >= 2.0]).max()) / abs(float(three.error[0]))
+    return Claim(
+        id="fig6.2-coupling-slower",
+        section="6.1",
+        statement="Fig. 6.1 vs 6.2 (PD, kp = kd = 3): the roll-only start converges faster than the "
+        "three-axis start (1, 0.9, −1) rad, because of the coupling; computed = 2 % settling times [s] "
+        "of [roll only, three axes]",
+        thesis=None,
+        computed=[one.settling_s, three.settling_s],
+        holds=bool(
+            one.settling_s is not None and three.settling_s is not None and one.settling_s < three.settling_s
+        ),
+        note=(
+            "Three-axis settling on the largest |angle| relative to its initial 1 rad. Remaining error "
+            f"after 2 s relative to the start: {e1:.4f} (roll only) vs {e3:.4f} (three axes). The coupling "
+            "terms (φ̇ψ̇, gyroscopic J·Ω_r) are small against the 0.1 s rotor lag at these gains."
         ),
     )
 
@@ -688,7 +713,8 @@ def _fl(ctx: Context, units: str, cid: str) -> Claim:
             f"PD with the same gains: {', '.join(f'{s:.2f}' for s in _settling(pd))} s. holds: FL faster for "
             "every kp (True), some ('partly'), none (False). Reading 'torque' applies the printed N·m/rad "
             "directly (FL then only cancels the small couplings: ≈ PD); 'acceleration' multiplies by the "
-            "inertia as eq. 5.16 is written (a different, slower-stiffness loop)."
+            "inertia as eq. 5.16 is written, so the loop is φ̈ = −kp·φ − kd·φ̇ (eq. 5.17, poles eq. 5.19) "
+            "behind the rotor lag. Faster = at least 5 ms shorter."
         ),
     )
 
@@ -910,6 +936,7 @@ CLAIMS: dict[str, Callable[[Context], Claim]] = {
     "eq4.25-jacobian": eq4_25_jacobian,
     "sec6.1-thrust-factor": sec6_1_thrust,
     "fig6.1-pd-settling": fig6_1_pd,
+    "fig6.2-coupling-slower": fig6_2_coupling,
     "fig6.3-fl-settling": fig6_3_fl,
     "fig6.3-fl-settling-acceleration": fig6_3_fl_acc,
     "fig6.4-fl-three-axis": fig6_4_fl3,
