@@ -26,7 +26,10 @@ Scenarios (``Scenario``):
 ``turn``
     A level coordinated turn (section 4.4): constant speed on a circle at constant bank; the
     position loop tracks the circle with its centripetal feedforward and the heading follows the
-    velocity, so the accelerometer reads ≈ ``[0, 0, g/cos φ]`` (eq. 4.32).
+    velocity, so the accelerometer reads ≈ ``[0, 0, g/cos φ]`` (eq. 4.32). Meant for the classic
+    frame: on the QTRH frame the velocity coupling torque ``d_l·V`` (1 N·m at 5 m/s with
+    d_l = 0.2 N·s) exceeds the roll/pitch authority of the flying gains and the vehicle flips
+    (reduce ``--dl`` or ``scenario.turn_speed_m_s``).
 
 Controller feedback (``feedback`` / ``--feedback``): with ``truth`` (default) the attitude law sees
 the true attitude and Euler rates; with ``estimate`` it sees the on-board complementary filter of
