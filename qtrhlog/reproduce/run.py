@@ -43,6 +43,10 @@ def compute_all(
     claims: list[Claim] = []
     skipped: list[tuple[str, str]] = []
     t0 = time.perf_counter()
+    if progress is not None:
+        progress("chapter 6 simulations")
+    _ = ctx.ch6  # shared by the chapter 6 claims and figures; timed on its own
+    timings["chapter6_runs"] = time.perf_counter() - t0
     for cid, fn in CLAIMS.items():
         if only is not None and cid not in only:
             continue
