@@ -9,6 +9,8 @@ Steps: time association (:mod:`.associate`), latency by cross-correlation (:mod:
 reported, not compensated unless asked), wrapped per-axis errors (:mod:`.metrics`), per-phase
 errors (:mod:`.phases`), and against truth the bias error and NEES (:mod:`.consistency`). An axis
 whose reference is NaN throughout (e.g. a potentiometer rig has no yaw) is reported absent (None).
+Without a magnetometer the initial heading offset is removed before yaw is scored (see
+:func:`evaluate`).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from typing import Literal
 
 import numpy as np
 
-from qtrhlog.conventions import EULER_NAMES, NS_PER_S
+from qtrhlog.conventions import EULER_NAMES, NS_PER_S, wrap_angle_rad
 from qtrhlog.errors import MissingStreamError, UsageError
 from qtrhlog.evaluate.associate import estimate_on_reference
 from qtrhlog.evaluate.consistency import bias_error, nees
@@ -57,8 +59,17 @@ def evaluate(
     compensate_latency: bool = False,
     max_lag_s: float = 0.5,
     phases: bool = True,
+    align_yaw: bool | None = None,
+    yaw_align_s: float = 1.0,
 ) -> AttitudeEvaluation | None:
-    """Score ``estimate`` against the log's reference (or truth); None when the log has neither."""
+    """Score ``estimate`` against the log's reference (or truth); None when the log has neither.
+
+    Heading without a magnetometer: an estimator then has no absolute heading and starts yaw at an
+    arbitrary value (0), so the raw yaw error is dominated by the unobservable initial offset. With
+    ``align_yaw`` (default: when the log has no magnetometer) the circular mean of the yaw error over
+    the first ``yaw_align_s`` seconds of overlap is removed before scoring yaw -- what remains is
+    drift -- and the offset is reported (``yaw_offset_removed_rad``).
+    """
     ref = reference_of(log, against)
     if ref is None:
         return None
@@ -71,6 +82,17 @@ def evaluate(
         notes.append(f"errors computed after compensating a latency of {latency.latency_s:.4f} s")
     est = estimate_on_reference(estimate.attitude, ref, shift_ns=shift_ns)
     err = angle_errors_rad(est, ref.euler_rad)
+    yaw_offset = None
+    if (log.mag is None if align_yaw is None else align_yaw) and np.any(np.isfinite(err[:, 2])):
+        ok = np.flatnonzero(np.isfinite(err[:, 2]))
+        t_first = ref.t_ns[ok[0]]
+        head = ok[ref.t_ns[ok] <= t_first + int(yaw_align_s * NS_PER_S)]
+        yaw_offset = float(np.angle(np.mean(np.exp(1j * err[head, 2]))))
+        err[:, 2] = wrap_angle_rad(err[:, 2] - yaw_offset)
+        notes.append(
+            f"yaw: no magnetometer, so no absolute heading; the initial offset {yaw_offset:+.4f} rad "
+            f"(mean over the first {yaw_align_s:g} s) was removed before scoring"
+        )
     axes = {name: axis_metrics(err[:, i]) for i, name in enumerate(EULER_NAMES)}
     for name, m in axes.items():
         if m is None:
@@ -104,4 +126,5 @@ def evaluate(
         bias_error=bias_error(estimate, log),
         nees=nees(estimate, log),
         notes=tuple(notes),
+        yaw_offset_removed_rad=yaw_offset,
     )

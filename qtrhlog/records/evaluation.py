@@ -15,6 +15,7 @@ Every record has ``to_dict()`` giving plain JSON-ready Python with stable keys (
                  "grid_dt_s", "axes", "note"} | null,
      "bias_error": {"overall": {"x": {"rms_rad_s", ...}, ...}, "final": {...}, "note"} | null,
      "nees": {...} | null,
+     "yaw_offset_removed_rad": float | null,   # initial heading offset taken out (no magnetometer)
      "notes": [...]}
 
 ``p95`` is the 95th percentile of the *absolute* error; ``mean`` is the signed mean (the bias of the
@@ -178,6 +179,7 @@ class AttitudeEvaluation:
     bias_error: BiasError | None = None
     nees: NeesResult | None = None
     notes: tuple[str, ...] = ()
+    yaw_offset_removed_rad: float | None = None
 
     @property
     def absent_axes(self) -> tuple[str, ...]:
@@ -206,6 +208,7 @@ class AttitudeEvaluation:
             "latency": None if self.latency is None else self.latency.to_dict(),
             "bias_error": None if self.bias_error is None else self.bias_error.to_dict(),
             "nees": None if self.nees is None else self.nees.to_dict(),
+            "yaw_offset_removed_rad": _clean(self.yaw_offset_removed_rad),
             "notes": list(self.notes),
         }
 

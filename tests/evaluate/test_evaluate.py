@@ -22,6 +22,7 @@ from qtrhlog.records import (
     AttitudeStream,
     FlightLog,
     ImuStream,
+    MagStream,
     MotorStream,
     StaticWindow,
     TruthStream,
@@ -94,7 +95,7 @@ def test_yaw_crossing_pi_interpolates_through_pi():
     est = np.column_stack([np.zeros_like(t), np.zeros_like(t), np.angle(np.exp(1j * (yaw + 0.01)))])
     tr = t[::10]
     ref = AttitudeStream(t_ns=ns_from_seconds(tr), euler_rad=np.column_stack([0 * tr, 0 * tr, yaw[::10]]))
-    ev = evaluate(_estimate(t, est), _imu_log(t, reference=ref), phases=False)
+    ev = evaluate(_estimate(t, est), _imu_log(t, reference=ref), phases=False, align_yaw=False)
     assert ev.axes["yaw"].max_abs == pytest.approx(0.01, abs=1e-9)
 
 
@@ -266,3 +267,19 @@ def test_nees_on_euler_states_wraps_the_angle_error():
     ev = evaluate(est, _imu_log(t, truth=truth), phases=False)
     assert ev.nees.mean_nees == pytest.approx(0.02**2 / 1e-4, rel=1e-6)  # = 4
     assert ev.nees.states == ("roll",) and ev.nees.dof == 1
+
+
+def test_initial_heading_offset_removed_without_magnetometer():
+    # gyro-only heading starts at 0 while the reference says 1.0 rad, then drifts 0.01 rad/s: without
+    # a magnetometer only the drift is scored (offset = mean error over the first second = 1.005)
+    t = np.arange(0, 10, 0.01)
+    ref = np.column_stack([0 * t, 0 * t, np.full(t.size, 1.0)])
+    est = np.column_stack([0 * t, 0 * t, 0.01 * t])
+    log = _imu_log(t, reference=AttitudeStream(t_ns=ns_from_seconds(t), euler_rad=ref))
+    ev = evaluate(_estimate(t, est), log, phases=False)
+    assert ev.yaw_offset_removed_rad == pytest.approx(-1.0 + 0.01 * 0.5, abs=1e-3)
+    drift = 0.01 * t - 0.005
+    assert ev.axes["yaw"].rms == pytest.approx(float(np.sqrt(np.mean(drift**2))), rel=1e-3)
+    with_mag = log.replace(mag=MagStream(t_ns=log.imu.t_ns, mag_T=np.tile([0.0, 2e-5, -4e-5], (t.size, 1))))
+    ev = evaluate(_estimate(t, est), with_mag, phases=False)
+    assert ev.yaw_offset_removed_rad is None and ev.axes["yaw"].max_abs > 0.9
