@@ -25,6 +25,7 @@ import typer
 from qtrhlog.cli.common import (
     AccelUnits,
     GyroUnits,
+    ImuInstance,
     ImuTopic,
     LogArg,
     MagTopic,
@@ -88,6 +89,7 @@ def analyse(
     reference_topic: ReferenceTopic = None,
     gyro_units: GyroUnits = None,
     accel_units: AccelUnits = None,
+    imu_instance: ImuInstance = None,
 ) -> None:
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -102,6 +104,7 @@ def analyse(
         reference_topic=reference_topic,
         gyro_units=gyro_units,
         accel_units=accel_units,
+        imu_instance=imu_instance,
     )
     console = Console(stderr=True)
     with Progress(

@@ -22,6 +22,7 @@ import typer
 from qtrhlog.cli.common import (
     AccelUnits,
     GyroUnits,
+    ImuInstance,
     ImuTopic,
     LogArg,
     MagTopic,
@@ -42,6 +43,7 @@ def convert(
     reference_topic: ReferenceTopic = None,
     gyro_units: GyroUnits = None,
     accel_units: AccelUnits = None,
+    imu_instance: ImuInstance = None,
 ) -> None:
     from qtrhlog.errors import UsageError
     from qtrhlog.io import WRITE_SUFFIXES, write_log
@@ -60,6 +62,7 @@ def convert(
         reference_topic=reference_topic,
         gyro_units=gyro_units,
         accel_units=accel_units,
+        imu_instance=imu_instance,
     )
     if suffix == ".csv":
         dropped = streams_not_written(flight, per_stream=per_stream)

@@ -29,6 +29,7 @@ from qtrhlog.cli.common import (
     AccelUnits,
     CalibrationOpt,
     GyroUnits,
+    ImuInstance,
     ImuTopic,
     JsonFlag,
     LogArg,
@@ -74,6 +75,7 @@ def estimate(
     reference_topic: ReferenceTopic = None,
     gyro_units: GyroUnits = None,
     accel_units: AccelUnits = None,
+    imu_instance: ImuInstance = None,
 ) -> None:
     from qtrhlog.errors import UsageError
     from qtrhlog.estimate import available_estimators, run_estimator
@@ -95,6 +97,7 @@ def estimate(
         reference_topic=reference_topic,
         gyro_units=gyro_units,
         accel_units=accel_units,
+        imu_instance=imu_instance,
     )
     calibrated, calib, calib_summary = resolve_calibration(flight, calibration)
     params: dict[str, Any] = {} if alpha is None else {"alpha": alpha}

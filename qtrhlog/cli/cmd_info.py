@@ -21,6 +21,7 @@ from __future__ import annotations
 from qtrhlog.cli.common import (
     AccelUnits,
     GyroUnits,
+    ImuInstance,
     ImuTopic,
     JsonFlag,
     LogArg,
@@ -40,6 +41,7 @@ def info(
     reference_topic: ReferenceTopic = None,
     gyro_units: GyroUnits = None,
     accel_units: AccelUnits = None,
+    imu_instance: ImuInstance = None,
 ) -> None:
     from qtrhlog.io.summary import summarize
 
@@ -50,6 +52,7 @@ def info(
         reference_topic=reference_topic,
         gyro_units=gyro_units,
         accel_units=accel_units,
+        imu_instance=imu_instance,
     )
     summary = summarize(flight, path=str(log))
     if flight.source.format == "mcap":

@@ -8,7 +8,8 @@ format      recognised by                  reader
 MCAP        ``\\x89MCAP0\\r\\n``           :func:`qtrhlog.io.mcap_reader.read_mcap`
 PX4 ULog    ``ULog\\x01\\x12\\x35``        :func:`qtrhlog.io.ulog_reader.read_ulog`
 CSV         suffix ``.csv`` (text)         :func:`qtrhlog.io.csv_reader.read_csv`
-DataFlash   ``\\xa3\\x95`` (ArduPilot)     not supported yet (:class:`UnsupportedFormatError`)
+DataFlash   ``\\xa3\\x95`` (ArduPilot .bin);   :func:`qtrhlog.io.dataflash_reader.read_dataflash`
+            text starting ``FMT,`` (.log)
 =========== ============================== =================================================
 
 A per-stream CSV set (``OUT.imu.csv``, ``OUT.mag.csv`` …, written by ``--per-stream``) is read by
@@ -28,6 +29,7 @@ Inputs are only ever opened for reading. Every output goes through :func:`atomic
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -42,7 +44,7 @@ ULOG_MAGIC = b"ULog\x01\x12\x35"
 DATAFLASH_HEAD = b"\xa3\x95"
 
 #: The formats :func:`read_log` knows, by name (``fmt=`` values).
-READ_FORMATS = ("mcap", "ulog", "csv")
+READ_FORMATS = ("mcap", "ulog", "csv", "dataflash")
 #: Suffix -> format for writing.
 WRITE_SUFFIXES = {".mcap": "mcap", ".csv": "csv"}
 
@@ -59,10 +61,11 @@ __all__ = [
 
 
 def detect_format(path: str | os.PathLike[str]) -> str:
-    """The format name of ``path`` (``"mcap"``, ``"ulog"`` or ``"csv"``), by magic bytes then suffix.
+    """The format name of ``path`` (``"mcap"``, ``"ulog"``, ``"dataflash"`` or ``"csv"``), by magic
+    bytes then suffix.
 
-    Raises :class:`LogNotFoundError` for a missing path, :class:`UnsupportedFormatError` for an
-    ArduPilot DataFlash log, and :class:`InputError` for a folder, an empty file or unknown content.
+    Raises :class:`LogNotFoundError` for a missing path and :class:`InputError` for a folder, an
+    empty file or unknown content.
     """
     p = Path(path)
     if not p.exists():
@@ -85,14 +88,18 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     if head.startswith(ULOG_MAGIC):
         return "ulog"
     if head.startswith(DATAFLASH_HEAD):
-        raise UnsupportedFormatError("ArduPilot DataFlash logs are not supported yet", path=p)
+        return "dataflash"
     suffix = p.suffix.lower()
+    if suffix != ".csv" and is_text_dataflash(head):
+        return "dataflash"
     if suffix == ".mcap":
         raise InputError("has suffix .mcap but does not start with the MCAP magic bytes", path=p)
     if suffix in (".ulg", ".ulog"):
         raise InputError("has suffix .ulg but does not start with the ULog magic bytes", path=p)
     if suffix in (".bin", ".log") and head[:1] == b"\xa3":
-        raise UnsupportedFormatError("ArduPilot DataFlash logs are not supported yet", path=p)
+        raise UnsupportedFormatError(
+            "starts like an ArduPilot DataFlash log but lacks its 0xA3 0x95 header", path=p
+        )
     if suffix in (".csv", ".txt"):
         if b"\x00" not in head:  # UTF-8 or a single-byte encoding such as latin-1
             return "csv"
@@ -100,6 +107,11 @@ def detect_format(path: str | os.PathLike[str]) -> str:
     if _is_text(head) and any(sep in head for sep in (b",", b";", b"\t")):
         return "csv"
     raise InputError("unknown log format (not MCAP, PX4 ULog or CSV)", path=p)
+
+
+def is_text_dataflash(head: bytes) -> bool:
+    """Whether ``head`` (a file's first bytes) starts like a text DataFlash log (``FMT, 128, ...``)."""
+    return re.match(rb"(\xef\xbb\xbf)?FMT, *\d+ *,", head) is not None
 
 
 def _is_text(head: bytes) -> bool:
@@ -122,14 +134,19 @@ def read_log(
     reference_topic: str | None = None,
     gyro_units: str | None = None,
     accel_units: str | None = None,
+    imu_instance: int | None = None,
+    check_plausibility: bool = True,
 ) -> FlightLog:
     """Read any supported log into a :class:`~qtrhlog.records.FlightLog`.
 
     ``fmt`` forces a format (one of :data:`READ_FORMATS`); otherwise it is detected by
-    :func:`detect_format`. Topic options apply to MCAP, unit options to CSV; options that do not
-    apply to the detected format are ignored. The returned log's ``source`` records the path, the
-    format and the file's sha256; its ``warnings`` list every repair the reader made (see the
-    module docstring for the time-order policy).
+    :func:`detect_format`. Topic options apply to MCAP (``reference_topic`` also to DataFlash,
+    where it names the message, ``ATT`` or ``AHR2``), unit options to CSV, ``imu_instance`` to
+    DataFlash (IMU, IMU2 …); options that do not apply to the detected format are ignored. The
+    returned log's ``source`` records the path, the format and the file's sha256; its ``warnings``
+    list every repair the reader made (see the module docstring for the time-order policy) and,
+    with ``check_plausibility``, what :func:`qtrhlog.io.plausibility.plausibility_warnings` found
+    implausible (gyro in deg/s declared as rad/s, saturation, clock jumps).
     """
     p = Path(path)
     if fmt is None:
@@ -138,6 +155,26 @@ def read_log(
         raise UsageError(f"unknown format {fmt!r}; choose one of {', '.join(READ_FORMATS)}")
     elif not p.exists() and fmt != "csv":
         raise LogNotFoundError("no such file", path=p)
+    log = _read(p, fmt, imu_topic, mag_topic, reference_topic, gyro_units, accel_units, imu_instance)
+    if check_plausibility:
+        from qtrhlog.io.plausibility import plausibility_warnings
+
+        found = plausibility_warnings(log)
+        if found:
+            log = log.with_warning(*(f"{p}: {w}" for w in found))
+    return log
+
+
+def _read(
+    p: Path,
+    fmt: str,
+    imu_topic: str | None,
+    mag_topic: str | None,
+    reference_topic: str | None,
+    gyro_units: str | None,
+    accel_units: str | None,
+    imu_instance: int | None,
+) -> FlightLog:
     if fmt == "mcap":
         from qtrhlog.io.mcap_reader import read_mcap
 
@@ -146,6 +183,10 @@ def read_log(
         from qtrhlog.io.ulog_reader import read_ulog
 
         return read_ulog(p)
+    if fmt == "dataflash":
+        from qtrhlog.io.dataflash_reader import read_dataflash
+
+        return read_dataflash(p, imu_instance=imu_instance, reference_message=reference_topic)
     from qtrhlog.io.csv_reader import read_csv
 
     return read_csv(p, gyro_units=gyro_units, accel_units=accel_units)

@@ -57,20 +57,24 @@ def test_random_bytes(capsys, tmp_path: Path, rng) -> None:
     assert_one_line_error(err, str(p), "unknown log format")
 
 
-def test_ardupilot_dataflash_is_not_supported_yet(capsys, tmp_path: Path) -> None:
-    # A DataFlash log starts with the message header 0xA3 0x95 then the FMT message id 0x80.
+def test_garbage_dataflash_is_one_line_error(capsys, tmp_path: Path) -> None:
+    # A DataFlash log starts with the message header 0xA3 0x95 then the FMT message id 0x80;
+    # this one has the header and nothing readable after it.
     p = tmp_path / "flight.bin"
     p.write_bytes(b"\xa3\x95\x80\x80YFMT\x00BBnNZ" + bytes(64))
     rc, _, err = run(capsys, "info", str(p))
     assert rc == 3
-    assert_one_line_error(err, str(p), "ArduPilot DataFlash logs are not supported yet")
+    assert_one_line_error(err, str(p))
 
 
 @pytest.mark.shared
-def test_real_ardupilot_bin(capsys, shared_data: Path) -> None:
-    rc, _, err = run(capsys, "info", str(shared_data / "ardupilot" / "test.BIN"))
-    assert rc == 3
-    assert_one_line_error(err, "not supported yet")
+def test_real_ardupilot_bin_reads_with_a_truncation_warning(capsys, shared_data: Path) -> None:
+    p = shared_data / "ardupilot" / "test.BIN"
+    rc, out, err = run(capsys, "info", str(p), "--json")
+    assert rc == 0, err
+    assert "Traceback" not in err
+    assert "qtrhlog: warning:" in err and "the last 24 bytes" in err
+    assert '"format": "dataflash"' in out
 
 
 def test_csv_with_missing_columns(capsys, tmp_path: Path) -> None:

@@ -22,7 +22,7 @@ def test_one_file_round_trip_is_exact(log: FlightLog) -> None:
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "log.csv"
         assert write_log(log, path) == [path]
-        back = read_log(path)
+        back = read_log(path, check_plausibility=False)  # random values are not physical
     assert back.warnings == ()
     assert_same_log(log, back)
 
@@ -36,8 +36,8 @@ def test_per_stream_round_trip_is_exact(log: FlightLog) -> None:
         assert sorted(p.name for p in written) == sorted(f"log.{name}.csv" for name in log.streams())
         assert not out.exists()
         # the set is read by naming OUT.csv (absent) or any member
-        back = read_log(out)
-        back_member = read_log(written[-1])
+        back = read_log(out, check_plausibility=False)
+        back_member = read_log(written[-1], check_plausibility=False)
     assert_same_log(log, back)
     assert_same_log(log, back_member)
 
@@ -63,5 +63,5 @@ def test_one_file_interpolates_other_streams_onto_imu_and_leaves_outside_empty(t
     inside = (table.t_s >= 0.2) & (table.t_s <= 0.6)
     np.testing.assert_allclose(table.mag_y_T[inside], 2e-5 * table.t_s[inside], rtol=1e-12)
     assert table.mag_x_T[~inside].isna().all()
-    back = read_log(path)
+    back = read_log(path, check_plausibility=False)  # random values are not physical
     assert len(back.mag) == int(inside.sum())  # the mag stream now lives on the IMU time base

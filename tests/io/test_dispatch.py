@@ -29,8 +29,13 @@ def test_magic_bytes_win_over_the_suffix(tmp_path: Path) -> None:
 def test_dataflash_empty_folder_missing_unknown(tmp_path: Path) -> None:
     df = tmp_path / "x.csv"  # even with a .csv suffix, DataFlash bytes are recognised
     df.write_bytes(b"\xa3\x95\x80\x80YFMT")
-    with pytest.raises(UnsupportedFormatError, match="ArduPilot DataFlash logs are not supported yet"):
-        detect_format(df)
+    assert detect_format(df) == "dataflash"
+    with pytest.raises(InputError, match=str(df)):  # header only: nothing readable
+        read_log(df)
+    near = tmp_path / "y.bin"
+    near.write_bytes(b"\xa3\x00\x80" + bytes(16))
+    with pytest.raises(UnsupportedFormatError, match="lacks its 0xA3 0x95 header"):
+        detect_format(near)
     empty = tmp_path / "e.ulg"
     empty.write_bytes(b"")
     with pytest.raises(InputError, match="empty"):

@@ -1,0 +1,639 @@
+"""Read ArduPilot DataFlash logs (binary ``.bin`` and text ``.log``) into a FlightLog.
+
+pymavlink's DataFlash reader (``pymavlink.DFReader``, imported lazily: it costs ~0.7 s) parses the
+format definitions (FMT), the unit and multiplier tables (UNIT, MULT, FMTU) and indexes every
+message by type. For binary logs the wanted messages are then decoded a whole type at a time with
+numpy from pymavlink's offsets (the same bytes, the same ``struct`` layout pymavlink uses; its
+per-message decoder is the oracle in the tests); text logs go through pymavlink's text reader.
+
+Messages
+
+=============== ========= ======================================================================
+message         stream    conversion
+=============== ========= ======================================================================
+``IMU``         imu       ``GyrX..Z`` [rad/s], ``AccX..Z`` [m/s^2] in FRD -> FLU ``(x, -y, -z)``.
+                          Instance (``--imu-instance N``, default 0): ArduPilot < 4.1 logs
+                          instance N as ``IMU``, ``IMU2``, ``IMU3``; newer logs one ``IMU``
+                          message with an instance column ``I``.
+``MAG``         mag       ``MagX..Z`` [milligauss] (1 mG = 1e-7 T), FRD -> FLU; instance 0
+                          (``MAG`` or ``I == 0``)
+``ATT``         reference ``Roll, Pitch, Yaw`` [deg] of NED <- FRD -> qtrhlog's ZYX Euler angles by
+                          :func:`~qtrhlog.conventions.euler_from_ned_frd_euler`; source
+                          ``"ardupilot ATT"`` (the main EKF's attitude). ``--reference-topic AHR2``
+                          chooses the secondary (DCM) estimate instead (source
+                          ``"ardupilot AHR2"``); AHR2 is also used when ATT is absent.
+``RCOU``        motors    output PWM [us] (effort unit ``"us"``); rotor speed is not logged (NaN).
+                          Channels whose ``SERVOn_FUNCTION`` (``RCn_FUNCTION`` on old firmware)
+                          parameter is a motor (33-40) or throttle (70, 73, 74) are kept and named
+                          ``motorK`` / ``throttle``; without those parameters every channel that
+                          is ever non-zero is kept (``C1`` ...), with a warning.
+=============== ========= ======================================================================
+
+Units
+    Where the log has FMTU (ArduPilot >= 3.9), each field's unit and multiplier come from it (UNIT
+    and MULT tables); a format character that carries its own scale (``c``, ``C``, ``e``, ``E``:
+    x0.01; ``L``: x1e-7) is applied instead, as pymavlink and ArduPilot do, never both. Older logs
+    have no FMTU: the units above (ArduPilot's documented defaults) are used. A unit qtrhlog cannot
+    convert for a stream it needs is an error naming the message, field and unit.
+
+Time
+    ``TimeUS`` [µs since boot] or, in old logs, ``TimeMS`` [ms]; ``t_ns`` is nanoseconds since
+    boot. The time-order policy of :mod:`qtrhlog.io` (sort, drop repeated stamps, warn) applies.
+
+Damage
+    A log cut off mid-record (battery pulled) or with corrupt bytes keeps every complete message
+    pymavlink found; the warning says how many bytes could not be read (the partial last record,
+    unframed bytes). pymavlink prints its own diagnostics; they are captured, not shown.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import re
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from qtrhlog.conventions import euler_from_ned_frd_euler, vec_flu_from_frd
+from qtrhlog.errors import CorruptLogError, InvalidStreamError, MissingStreamError, UsageError
+from qtrhlog.io import is_text_dataflash
+from qtrhlog.io.atomic import sha256_file
+from qtrhlog.records import (
+    AttitudeStream,
+    FlightLog,
+    ImuStream,
+    LogSource,
+    MagStream,
+    MotorStream,
+    sort_and_dedup_time,
+)
+
+HEAD = b"\xa3\x95"
+REFERENCE_MESSAGES = ("ATT", "AHR2")
+
+#: Unit strings (ArduPilot's UNIT table) -> factor to SI for the quantities qtrhlog reads.
+UNIT_TO_SI: Mapping[str, float] = {
+    "rad/s": 1.0,
+    "deg/s": math.pi / 180.0,
+    "m/s/s": 1.0,
+    "Gauss": 1e-4,  # tesla per gauss
+    "G": 1e-4,
+    "mGauss": 1e-7,
+    "deg": math.pi / 180.0,
+    "degheading": math.pi / 180.0,
+    "rad": 1.0,
+    "us": 1.0,  # PWM stays in microseconds (effort unit "us")
+    "": 1.0,
+}
+
+#: Defaults for logs without FMTU: (unit, multiplier) per field, ArduPilot's LogStructure.h.
+DEFAULT_UNITS: Mapping[str, tuple[str, float]] = {
+    **{f"Gyr{a}": ("rad/s", 1.0) for a in "XYZ"},
+    **{f"Acc{a}": ("m/s/s", 1.0) for a in "XYZ"},
+    **{f"Mag{a}": ("Gauss", 1e-3) for a in "XYZ"},  # milligauss
+    "Roll": ("deg", 1.0),
+    "Pitch": ("deg", 1.0),
+    "Yaw": ("degheading", 1.0),
+    **{f"C{i}": ("us", 1.0) for i in range(1, 33)},
+}
+
+#: struct characters of pymavlink's layouts -> numpy dtypes (little endian).
+_STRUCT_TO_NUMPY = {
+    "b": "i1",
+    "B": "u1",
+    "h": "<i2",
+    "H": "<u2",
+    "i": "<i4",
+    "I": "<u4",
+    "q": "<i8",
+    "Q": "<u8",
+    "f": "<f4",
+    "d": "<f8",
+    "e": "<f2",
+}
+
+#: SERVOn_FUNCTION values that drive a rotor: motor1..8 and (planes, VTOL) throttle.
+_MOTOR_FUNCTIONS = {
+    **{33 + k: f"motor{k + 1}" for k in range(8)},
+    70: "throttle",
+    73: "throttle_left",
+    74: "throttle_right",
+}
+
+
+@dataclass(frozen=True)
+class _Message:
+    """The decoded messages of one type: columns as numpy arrays (numbers scaled, strings as str)."""
+
+    name: str
+    columns: Mapping[str, NDArray[Any]]
+    units: Mapping[str, str]
+
+    def __len__(self) -> int:
+        return len(next(iter(self.columns.values()))) if self.columns else 0
+
+
+def _numpy_dtype(fmt: Any) -> np.dtype:
+    """The numpy record dtype of a pymavlink ``DFFormat`` (its ``msg_struct`` without ``<``)."""
+    fields = []
+    for name, char in zip(fmt.columns, re.findall(r"\d*[a-zA-Z]", fmt.msg_struct[1:]), strict=False):
+        fields.append((name, f"S{char[:-1]}" if char.endswith("s") else _STRUCT_TO_NUMPY[char]))
+    return np.dtype(fields)
+
+
+def _pymavlink() -> Any:
+    try:
+        from pymavlink import DFReader
+    except ImportError as exc:  # pragma: no cover - pymavlink is a runtime dependency
+        raise UsageError("reading ArduPilot logs needs pymavlink (pip install 'pymavlink>=2.4,<3')") from exc
+    return DFReader
+
+
+@contextlib.contextmanager
+def _captured_output(sink: io.StringIO) -> Iterator[None]:
+    """Capture what pymavlink prints, from Python (``print``) and from its compiled indexer (which
+    writes to file descriptors 1 and 2 directly), into ``sink``."""
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        saved = []
+        try:
+            for fd in (1, 2):
+                try:
+                    saved.append((fd, os.dup(fd)))
+                    os.dup2(tmp.fileno(), fd)
+                except OSError:  # no such descriptor (embedded interpreter): Python-level only
+                    pass
+            with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+                yield
+        finally:
+            for fd, copy in saved:
+                os.dup2(copy, fd)
+                os.close(copy)
+            tmp.seek(0)
+            sink.write(tmp.read().decode("utf-8", errors="replace"))
+
+
+def _open(p: Path, text: bool) -> tuple[Any, str]:
+    """Open ``p`` with pymavlink; return the reader and what pymavlink printed meanwhile."""
+    DFReader = _pymavlink()
+    sink = io.StringIO()
+    try:
+        with _captured_output(sink):
+            reader = (DFReader.DFReader_text if text else DFReader.DFReader_binary)(str(p))
+    # pymavlink's parser raises whatever its struct/str/dict handling meets on damaged bytes
+    # (struct.error, KeyError, IndexError, ValueError, UnicodeDecodeError, bare Exception): at this
+    # third-party boundary every one of them means "the file cannot be parsed".
+    except Exception as exc:
+        _close_half_built(exc, DFReader.DFReader)
+        raise CorruptLogError(
+            f"cannot be parsed as an ArduPilot DataFlash log ({type(exc).__name__}: {exc})", path=p
+        ) from exc
+    return reader, sink.getvalue()
+
+
+def _close(reader: Any) -> None:
+    """Close pymavlink's file handle and memory map (its ``close`` assumes both exist)."""
+    for name in ("data_map", "filehandle"):
+        handle = getattr(reader, name, None)
+        if handle is not None:
+            with contextlib.suppress(Exception):
+                handle.close()
+
+
+def _close_half_built(exc: BaseException, cls: type) -> None:
+    """Close the files of a pymavlink reader whose constructor raised (found in the traceback)."""
+    tb = exc.__traceback__
+    while tb is not None:
+        obj = tb.tb_frame.f_locals.get("self")
+        if isinstance(obj, cls):
+            _close(obj)
+        tb = tb.tb_next
+
+
+class _Binary:
+    """Bulk numpy decoding of a binary log from pymavlink's format table and offsets."""
+
+    def __init__(self, p: Path) -> None:
+        self.path = p
+        self.reader, self.pymavlink_output = _open(p, text=False)
+        _close(self.reader)  # the index and formats are built; the bytes are read once here
+        self.data = np.frombuffer(p.read_bytes(), dtype=np.uint8)
+        self.fmtu = self._fmtu()
+
+    def names(self) -> set[str]:
+        r = self.reader
+        return {r.formats[t].name for t in r.formats if r.offsets[t]}
+
+    def complete_offsets(self, t: int) -> NDArray[np.int64]:
+        """Offsets of the complete, framed messages of type ``t`` (a cut-off last one is dropped)."""
+        fmt = self.reader.formats[t]
+        ofs = np.asarray(self.reader.offsets[t], dtype=np.int64)
+        ofs = ofs[ofs + fmt.len <= self.data.size]
+        if ofs.size:  # pymavlink's fast indexer trusts the header; keep only framed records
+            ok = (self.data[ofs] == HEAD[0]) & (self.data[ofs + 1] == HEAD[1]) & (self.data[ofs + 2] == t)
+            ofs = ofs[ok]
+        return ofs
+
+    def damage(self) -> list[str]:
+        """What could not be read: a cut-off last record and unframed (corrupt) bytes elsewhere."""
+        covered = 0
+        last_end = 0
+        partial = ""
+        size = int(self.data.size)
+        for t, fmt in self.reader.formats.items():
+            if fmt.len <= 0 or not self.reader.offsets[t]:
+                continue
+            ofs = self.complete_offsets(t)
+            covered += int(ofs.size) * int(fmt.len)
+            if ofs.size:
+                last_end = max(last_end, int(ofs[-1]) + int(fmt.len))
+            cut = [o for o in self.reader.offsets[t][-2:] if o + fmt.len > size]
+            if cut:
+                partial = f"an incomplete {fmt.name} message of {fmt.len} bytes"
+        notes = []
+        trailing = size - last_end
+        if trailing > 0:
+            what = partial or "bytes that do not form a message"
+            notes.append(f"the log ends mid-record: the last {trailing} bytes ({what}) were lost")
+        middle = size - covered - trailing
+        if middle > 0:
+            notes.append(f"{middle} corrupt or unframed bytes inside the log were skipped")
+        return notes
+
+    def raw(self, name: str) -> NDArray[Any] | None:
+        """The structured array of every complete ``name`` message, or None when absent."""
+        t = self.reader.name_to_id.get(name)
+        if t is None or t not in self.reader.formats:
+            return None
+        fmt = self.reader.formats[t]
+        try:
+            dtype = _numpy_dtype(fmt)
+        except KeyError:
+            return None
+        if dtype.itemsize + 3 != fmt.len:
+            raise CorruptLogError(
+                f"format of {name} declares {fmt.len} bytes but its fields take {dtype.itemsize + 3}",
+                path=self.path,
+            )
+        ofs = self.complete_offsets(t)
+        if ofs.size == 0:
+            return None
+        idx = (ofs + 3)[:, None] + np.arange(dtype.itemsize)[None, :]
+        return np.ascontiguousarray(self.data[idx]).view(dtype).reshape(-1)
+
+    def _fmtu(self) -> dict[str, tuple[str, str]]:
+        """Message name -> (UnitIds, MultIds) from the FMTU messages (empty for old logs)."""
+        rec = self.raw("FMTU")
+        if rec is None:
+            return {}
+        out = {}
+        for ftype, units, mults in zip(rec["FmtType"], rec["UnitIds"], rec["MultIds"], strict=True):
+            fmt = self.reader.formats.get(int(ftype))
+            if fmt is not None:
+                out[fmt.name] = (_cstr(units), _cstr(mults))
+        return out
+
+    def message(self, name: str) -> _Message | None:
+        rec = self.raw(name)
+        if rec is None:
+            return None
+        fmt = self.reader.formats[self.reader.name_to_id[name]]
+        cols: dict[str, NDArray[Any]] = {}
+        units: dict[str, str] = {}
+        unit_ids, mult_ids = self.fmtu.get(name, ("", ""))
+        for i, col in enumerate(fmt.columns):
+            v = rec[col]
+            if v.dtype.kind == "S":
+                cols[col] = np.array([_cstr(s) for s in v], dtype=object)
+                continue
+            own = fmt.msg_mults[i]
+            unit, mult = _unit_and_mult(
+                col,
+                unit_ids[i : i + 1],
+                mult_ids[i : i + 1],
+                self.reader.unit_lookup,
+                self.reader.mult_lookup,
+                bool(unit_ids),
+            )
+            if own is not None:  # the format character carries the scale (ArduPilot: never both)
+                mult = own
+            cols[col] = v if col in ("TimeUS", "TimeMS") else v.astype(np.float64) * mult
+            units[col] = unit
+        return _Message(name, cols, units)
+
+
+class _Text:
+    """A text log through pymavlink's text reader, one message at a time."""
+
+    def __init__(self, p: Path) -> None:
+        self.path = p
+        self.reader, self.pymavlink_output = _open(p, text=True)
+        self._cache: dict[str, list[Any]] = {}
+        self.fmtu: dict[str, tuple[str, str]] = {}
+        self._lines = 0
+        self._read_all()
+
+    def _read_all(self) -> None:
+        sink = io.StringIO()
+        r = self.reader
+        try:
+            with _captured_output(sink):
+                while True:
+                    m = r.recv_msg()
+                    if m is None:
+                        break
+                    self._cache.setdefault(m.get_type(), []).append(m)
+        except Exception as exc:  # pymavlink's text parser on damaged lines; see _open
+            if not self._cache:
+                raise CorruptLogError(
+                    f"cannot be parsed as an ArduPilot text log ({exc})", path=self.path
+                ) from exc
+            self.pymavlink_output += f"stopped at a damaged line: {exc}\n"
+        finally:
+            _close(r)
+        self.pymavlink_output += sink.getvalue()
+        type_names = {}  # the text reader keys formats by name: map ids through the FMT lines
+        for m in self._cache.get("FMT", []):
+            with contextlib.suppress(AttributeError, TypeError, ValueError):
+                type_names[int(m.Type)] = str(m.Name)
+        for m in self._cache.get("FMTU", []):
+            with contextlib.suppress(AttributeError, TypeError, ValueError):
+                name = type_names.get(int(m.FmtType))
+                if name is not None:
+                    self.fmtu[name] = (str(m.UnitIds), str(m.MultIds))
+
+    def names(self) -> set[str]:
+        return set(self._cache)
+
+    def damage(self) -> list[str]:
+        if "stopped at a damaged line" in self.pymavlink_output:
+            return ["the text log has a damaged line; kept the messages before it"]
+        return []
+
+    def message(self, name: str) -> _Message | None:
+        msgs = self._cache.get(name)
+        if not msgs:
+            return None
+        fmt = msgs[0].fmt
+        unit_ids, mult_ids = self.fmtu.get(name, ("", ""))
+        cols: dict[str, NDArray[Any]] = {}
+        units: dict[str, str] = {}
+        for i, col in enumerate(fmt.columns):
+            try:
+                values = [getattr(m, col) for m in msgs]
+            except AttributeError:
+                continue
+            if any(isinstance(v, str) for v in values):
+                cols[col] = np.array(values, dtype=object)
+                continue
+            unit, mult = _unit_and_mult(
+                col,
+                unit_ids[i : i + 1],
+                mult_ids[i : i + 1],
+                self.reader.unit_lookup,
+                self.reader.mult_lookup,
+                bool(unit_ids),
+            )
+            if fmt.msg_mults[i] is not None:  # pymavlink already applied the format's own scale
+                mult = 1.0
+            if col in ("TimeUS", "TimeMS"):
+                cols[col] = np.array(values, dtype=np.int64)
+            else:
+                cols[col] = np.asarray(values, dtype=np.float64) * mult
+            units[col] = unit
+        return _Message(name, cols, units)
+
+
+def _cstr(b: bytes) -> str:
+    return b.split(b"\x00", 1)[0].decode("utf-8", errors="replace")
+
+
+def _unit_and_mult(
+    col: str,
+    unit_id: str,
+    mult_id: str,
+    unit_lookup: Mapping[str, str],
+    mult_lookup: Mapping[str, float],
+    has_fmtu: bool,
+) -> tuple[str, float]:
+    """(unit string, multiplier) of one field: from FMTU when the log has it, else the defaults."""
+    if not has_fmtu:
+        return DEFAULT_UNITS.get(col, ("", 1.0))
+    unit = unit_lookup.get(unit_id, "") if unit_id else ""
+    mult = mult_lookup.get(mult_id, 1.0) if mult_id else 1.0
+    if mult_id in ("-", "?") or mult == 0:  # "no multiplier" / "not worked out yet"
+        mult = 1.0
+    return unit, float(mult)
+
+
+def _si(msg: _Message, cols: tuple[str, ...], stream: str, path: Path) -> NDArray[np.float64]:
+    """The named columns as an (n, k) float64 array in SI units."""
+    out = np.empty((len(msg), len(cols)))
+    for j, c in enumerate(cols):
+        if c not in msg.columns:
+            raise MissingStreamError(f"{msg.name} has no {c} field", path=path, stream=stream)
+        unit = msg.units.get(c, "")
+        if unit not in UNIT_TO_SI:
+            raise InvalidStreamError(
+                f"{msg.name}.{c} is in {unit!r}, which qtrhlog cannot convert", path=path, stream=stream
+            )
+        out[:, j] = msg.columns[c] * UNIT_TO_SI[unit]
+    return out
+
+
+def _time_ns(msg: _Message, stream: str, path: Path) -> NDArray[np.int64]:
+    if "TimeUS" in msg.columns:
+        return np.asarray(msg.columns["TimeUS"]).astype(np.int64) * np.int64(1000)
+    if "TimeMS" in msg.columns:
+        return np.asarray(msg.columns["TimeMS"]).astype(np.int64) * np.int64(1_000_000)
+    raise MissingStreamError(f"{msg.name} has neither TimeUS nor TimeMS", path=path, stream=stream)
+
+
+def _instance(src: _Binary | _Text, base: str, instance: int) -> tuple[_Message | None, list[int]]:
+    """Instance ``instance`` of ``base`` (IMU, MAG): the ``I`` column (new logs) or IMU2/IMU3 (old)."""
+    msg = src.message(base)
+    if msg is not None and "I" in msg.columns:
+        inst = np.asarray(msg.columns["I"]).astype(np.int64)
+        present = sorted({int(i) for i in np.unique(inst)})
+        if instance not in present:
+            return None, present
+        keep = inst == instance
+        return _Message(msg.name, {k: v[keep] for k, v in msg.columns.items()}, msg.units), present
+    names = src.names()
+    present = [k for k in range(9) if (base if k == 0 else f"{base}{k + 1}") in names]
+    if instance not in present:
+        return None, present
+    return (msg if instance == 0 else src.message(f"{base}{instance + 1}")), present
+
+
+def _repaired(t: NDArray[np.int64], stream: str, warnings: list[str]) -> NDArray[np.intp]:
+    _, order, w = sort_and_dedup_time(t, stream)
+    warnings.extend(w)
+    return order
+
+
+def _parameters(src: _Binary | _Text) -> dict[str, str]:
+    msg = src.message("PARM")
+    if msg is None or "Name" not in msg.columns or "Value" not in msg.columns:
+        return {}
+    return {str(n): repr(float(v)) for n, v in zip(msg.columns["Name"], msg.columns["Value"], strict=True)}
+
+
+def _motors(
+    src: _Binary | _Text, params: Mapping[str, str], path: Path, warnings: list[str]
+) -> MotorStream | None:
+    msg = src.message("RCOU")
+    if msg is None:
+        return None
+    chans = sorted((int(c[1:]), c) for c in msg.columns if re.fullmatch(r"C\d+", c))
+    chosen: list[tuple[str, str]] = []  # (column, name)
+    functions = {}
+    for k, _ in chans:
+        for key in (f"SERVO{k}_FUNCTION", f"RC{k}_FUNCTION"):
+            if key in params:
+                functions[k] = int(float(params[key]))
+                break
+    if functions:
+        chosen = [
+            (c, _MOTOR_FUNCTIONS[functions[k]]) for k, c in chans if functions.get(k) in _MOTOR_FUNCTIONS
+        ]
+        if not chosen:
+            warnings.append(
+                "motors: no RCOU channel drives a motor (SERVOn_FUNCTION 33-40, 70); no motors stream"
+            )
+            return None
+    else:
+        chosen = [(c, c) for _, c in chans if np.any(msg.columns[c] != 0)]
+        if not chosen:
+            return None
+        warnings.append("motors: no SERVOn_FUNCTION parameters; every used RCOU channel is kept (PWM, us)")
+    t = _time_ns(msg, "motors", path)
+    i = _repaired(t, "motors", warnings)
+    effort = _si(msg, tuple(c for c, _ in chosen), "motors", path)[i]
+    names = [n for _, n in chosen]
+    names = [n if names.count(n) == 1 else f"{n}_{c}" for c, n in chosen]
+    return MotorStream(t[i], np.full(effort.shape, np.nan), effort, effort_unit="us", names=tuple(names))
+
+
+def read_dataflash(
+    path: str | os.PathLike[str],
+    *,
+    imu_instance: int | None = None,
+    reference_message: str | None = None,
+) -> FlightLog:
+    """Read an ArduPilot DataFlash log (binary or text); see the module docstring.
+
+    ``imu_instance`` chooses the IMU (0 = the first, default); ``reference_message`` is ``"ATT"``
+    (default) or ``"AHR2"``.
+    """
+    p = Path(path)
+    instance = 0 if imu_instance is None else int(imu_instance)
+    if instance < 0:
+        raise UsageError(f"--imu-instance must be >= 0, got {instance}")
+    if reference_message is not None and reference_message.upper() not in REFERENCE_MESSAGES:
+        raise UsageError(
+            f"ArduPilot reference must be one of {', '.join(REFERENCE_MESSAGES)}, got {reference_message!r}",
+            path=p,
+        )
+    with open(p, "rb") as f:
+        head = f.read(64)
+    text = is_text_dataflash(head)
+    src: _Binary | _Text = _Text(p) if text else _Binary(p)
+    try:
+        return _build(src, p, text, instance, reference_message)
+    except (InvalidStreamError, MissingStreamError) as exc:
+        if exc.path:
+            raise
+        raise type(exc)(exc.problem, path=p, stream=exc.stream) from exc
+
+
+def _build(
+    src: _Binary | _Text, p: Path, text: bool, instance: int, reference_message: str | None
+) -> FlightLog:
+    warnings: list[str] = []
+    names = src.names()
+    if not names - {"FMT"}:
+        raise CorruptLogError("no DataFlash messages could be read (not an ArduPilot log?)", path=p)
+
+    imu_msg, present = _instance(src, "IMU", instance)
+    if imu_msg is None:
+        if present:
+            raise MissingStreamError(
+                f"no IMU instance {instance}; the log has instance(s) {', '.join(map(str, present))}",
+                path=p,
+                stream="imu",
+            )
+        raise MissingStreamError("no IMU messages: the log has no IMU data", path=p, stream="imu")
+    t = _time_ns(imu_msg, "imu", p)
+    i = _repaired(t, "imu", warnings)
+    gyro = _si(imu_msg, ("GyrX", "GyrY", "GyrZ"), "imu", p)[i]
+    accel = _si(imu_msg, ("AccX", "AccY", "AccZ"), "imu", p)[i]
+    imu = ImuStream(t[i], vec_flu_from_frd(gyro), vec_flu_from_frd(accel))
+
+    mag = None
+    mag_msg, _ = _instance(src, "MAG", 0)
+    if mag_msg is not None:
+        t = _time_ns(mag_msg, "mag", p)
+        i = _repaired(t, "mag", warnings)
+        mag = MagStream(t[i], vec_flu_from_frd(_si(mag_msg, ("MagX", "MagY", "MagZ"), "mag", p)[i]))
+
+    reference = None
+    wanted = (reference_message or "ATT").upper()
+    ref_msg = src.message(wanted)
+    if ref_msg is None and reference_message is None:
+        wanted = "AHR2"
+        ref_msg = src.message(wanted)
+    elif ref_msg is None:
+        raise MissingStreamError(f"no {wanted} messages in the log", path=p, stream="reference")
+    if ref_msg is not None:
+        t = _time_ns(ref_msg, "reference", p)
+        i = _repaired(t, "reference", warnings)
+        rpy = _si(ref_msg, ("Roll", "Pitch", "Yaw"), "reference", p)[i]
+        reference = AttitudeStream(
+            t[i], euler_from_ned_frd_euler(rpy[:, 0], rpy[:, 1], rpy[:, 2]), source=f"ardupilot {wanted}"
+        )
+
+    params = _parameters(src)
+    motors = _motors(src, params, p, warnings)
+
+    damage = src.damage()
+    if damage:
+        warnings.append(
+            "the log is truncated or damaged: " + "; ".join(damage) + f" (of {p.stat().st_size} bytes); "
+            f"kept every complete message ({len(imu)} IMU samples up to t = {imu.t_ns[-1] / 1e9:.3f} s)"
+        )
+    version = ""
+    msgs = src.message("MSG")
+    if msgs is not None and "Message" in msgs.columns and len(msgs):
+        version = str(msgs.columns["Message"][0])
+    metadata = {
+        "ardupilot": {
+            "firmware": version,
+            "format": "text" if text else "binary",
+            "imu_instance": str(instance),
+        },
+    }
+    if params:
+        metadata["ardupilot_parameters"] = params
+    log = FlightLog(
+        imu=imu,
+        mag=mag,
+        reference=reference,
+        motors=motors,
+        metadata=metadata,
+        source=LogSource(path=str(p), format="dataflash", sha256=sha256_file(p)),
+        warnings=tuple(f"{p}: {w}" for w in warnings),
+    )
+    return log
