@@ -140,6 +140,7 @@ def estimate_json(est: Any, ev: Any, calib_summary: dict[str, Any]) -> dict[str,
         "latency": None if d is None else d["latency"],
         "bias_error": None if d is None else d["bias_error"],
         "nees": None if d is None else d["nees"],
+        "yaw_offset_removed_rad": None if d is None else d["yaw_offset_removed_rad"],
         "notes": list(est.notes) if d is None else d["notes"],
         "diverged_at_s": est.diverged_at_s,
     }
