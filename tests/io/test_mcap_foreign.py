@@ -360,3 +360,49 @@ def test_reference_tiers_and_reference_topic(tmp_path: Path, rng: np.random.Gene
     assert any("/mocap/pose" in w and "--reference-topic" in w for w in log.warnings)
     mocap = read_mcap(out, reference_topic="/mocap/pose")
     np.testing.assert_allclose(mocap.reference.euler_rad, truth["/mocap/pose"]["euler"], atol=1e-12)
+
+
+def test_big_endian_messages_go_to_the_generic_decoder(tmp_path: Path, rng: np.random.Generator) -> None:
+    """Big-endian CDR has no fixed little-endian layout: those messages are decoded one by one by
+    mcap-ros2-support, interleaved in file order with little-endian ones on the fast path."""
+    from io import BytesIO
+
+    from mcap.writer import Writer
+    from mcap_ros2._cdr import CdrWriter, EncapsulationKind
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    encode_le = serialize_dynamic("sensor_msgs/msg/Imu", IMU)["sensor_msgs/msg/Imu"]
+
+    def encode_be(t: int, g: np.ndarray) -> bytes:
+        out = BytesIO()
+        w = CdrWriter(out, kind=EncapsulationKind.CDR_BE)
+        w.write_int32(t // 10**9)
+        w.write_uint32(t % 10**9)
+        w.write_string("imu")
+        for value in [0.0, 0.0, 0.0, 1.0] + [-1.0] + [0.0] * 8 + list(g) + [0.0] * 9 + list(-g) + [0.0] * 9:
+            w.write_float64(float(value))
+        return out.getvalue()
+
+    t = 1_000_000 * np.arange(40, dtype=np.int64)
+    g = rng.normal(size=(40, 3))
+    big = np.arange(40) % 3 == 1
+    path = tmp_path / "mixed_endian.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2")
+        cid = w.register_channel(
+            "/imu", "cdr", w.register_schema("sensor_msgs/msg/Imu", "ros2msg", IMU.encode())
+        )
+        for i in range(40):
+            if big[i]:
+                data = encode_be(int(t[i]), g[i])
+            else:
+                data = encode_le(_imu_msg(int(t[i]), "imu", g[i], -g[i]))
+            w.add_message(cid, log_time=int(t[i]), data=data, publish_time=int(t[i]))
+        w.finish()
+    _, chans = scan_channels(path)
+    assert chans[0].generic == int(big.sum())
+    log = read_mcap(path)
+    np.testing.assert_array_equal(log.imu.t_ns, t)
+    np.testing.assert_array_equal(log.imu.gyro_rad_s, g)
+    np.testing.assert_array_equal(log.imu.accel_m_s2, -g)
