@@ -29,6 +29,7 @@ import typer
 from qtrhlog.cli.common import (
     AccelUnits,
     GyroUnits,
+    ImuInstance,
     ImuTopic,
     JsonFlag,
     LogArg,
@@ -70,6 +71,7 @@ def calibrate(
     reference_topic: ReferenceTopic = None,
     gyro_units: GyroUnits = None,
     accel_units: AccelUnits = None,
+    imu_instance: ImuInstance = None,
 ) -> None:
     from qtrhlog.calibrate import CalibrationParams, StaticWindowParams, TiltReference
     from qtrhlog.calibrate import calibrate as run_calibration
@@ -87,6 +89,7 @@ def calibrate(
         reference_topic=reference_topic,
         gyro_units=gyro_units,
         accel_units=accel_units,
+        imu_instance=imu_instance,
     )
     params = CalibrationParams(
         window=StaticWindowParams(window_s=window_s, min_duration_s=min_duration_s),

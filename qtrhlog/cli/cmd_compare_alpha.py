@@ -33,6 +33,7 @@ from qtrhlog.cli.common import (
     AccelUnits,
     CalibrationOpt,
     GyroUnits,
+    ImuInstance,
     ImuTopic,
     JsonFlag,
     LogArg,
@@ -115,6 +116,7 @@ def compare_alpha(
     reference_topic: ReferenceTopic = None,
     gyro_units: GyroUnits = None,
     accel_units: AccelUnits = None,
+    imu_instance: ImuInstance = None,
 ) -> None:
     from rich.console import Console
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -131,6 +133,7 @@ def compare_alpha(
         reference_topic=reference_topic,
         gyro_units=gyro_units,
         accel_units=accel_units,
+        imu_instance=imu_instance,
     )
     console = Console(stderr=True)
     with Progress(
