@@ -287,3 +287,44 @@ def run_chapter6() -> Chapter6:
     return Chapter6(
         pd_sweep=pd, pd_three_axis=pd3, fl_sweep=fl, fl_three_axis=fl3, position=pos, qtrh_variants=variants
     )
+
+
+@dataclass(frozen=True, eq=False)
+class LyapunovSimRun:
+    """The simulator's Lyapunov law (eq. 5.13 corrected, with the rotor lag) on the small-angle plant
+    (eq. 3.7 = eq. 5.9): L of eq. 5.10 along the run (k1/k2 = ``lyap_k_ratio``, k2 = k4 = k6 = 1)."""
+
+    t_s: NDArray[np.float64]
+    L: NDArray[np.float64]
+    L_dot: NDArray[np.float64]  #: numerical derivative of L
+    k_ratio: float
+
+
+def euler_rates(euler: NDArray[np.float64], omega_B: NDArray[np.float64]) -> NDArray[np.float64]:
+    """ZYX Euler-angle rates from body rates: φ̇ = p + (q sφ + r cφ) tan θ, θ̇ = q cφ − r sφ,
+    ψ̇ = (q sφ + r cφ)/cos θ."""
+    ph, th = euler[:, 0], euler[:, 1]
+    p, q, r = omega_B[:, 0], omega_B[:, 1], omega_B[:, 2]
+    a = q * np.sin(ph) + r * np.cos(ph)
+    return np.column_stack([p + a * np.tan(th), q * np.cos(ph) - r * np.sin(ph), a / np.cos(th)])
+
+
+def lyapunov_sim_run(duration_s: float = ATTITUDE_DURATION_S) -> LyapunovSimRun:
+    from qtrhlog.sim.params import AttitudeModel
+
+    v = VehicleParams(attitude_model=AttitudeModel.SMALL_ANGLE)
+    c = ControlParams(attitude=AttitudeController.LYAPUNOV)
+    n = int(round(duration_s * CONTROL_RATE_HZ))
+    traj = loop.run_closed_loop(
+        v,
+        c,
+        _attitude_table(),
+        n_samples=n,
+        imu_rate_hz=CONTROL_RATE_HZ,
+        init=loop.InitialState(euler_rad=THREE_AXIS, thrust_fraction=1.0),
+    )
+    eul = euler_from_R_WB(traj.R_WB)
+    rates = euler_rates(eul, traj.omega_B_rad_s)
+    k = c.lyap_k_ratio
+    L = 0.5 * (k * (eul**2).sum(axis=1) + (rates**2).sum(axis=1))
+    return LyapunovSimRun(t_s=traj.t_s, L=L, L_dot=np.gradient(L, traj.t_s), k_ratio=k)

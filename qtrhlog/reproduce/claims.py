@@ -357,6 +357,10 @@ def eq5_14_lyapunov(ctx: Context) -> Claim:
     L0 = float(run.L[0])
     mx = run.max_L_dot
     agree = float(np.max(np.abs(run.L_dot - run.L_dot_eq5_14)))
+    from qtrhlog.reproduce.ch6 import lyapunov_sim_run
+
+    sim = lyapunov_sim_run()
+    pos = sim.L_dot > 1e-6 * float(sim.L[0])
     return Claim(
         id="eq5.14-lyapunov-decrease",
         section="5.2",
@@ -369,7 +373,16 @@ def eq5_14_lyapunov(ctx: Context) -> Claim:
             f"computed = [max dL/dt, max |angle| at 10 s]; L(0) = {L0:.3f}; dL/dt from the simulated "
             f"derivative agrees with eq. 5.14 to {agree:.1e}. k1/k2 = k3/k4 = k5/k6 = 50 1/s², k2 = "
             "k4 = k6 = 1 "
-            "(the thesis gives no k values); no actuator lag (the proof's model)."
+            "(the thesis gives no k values); no actuator lag (the proof's model). The simulator's law "
+            "(same k, with the 0.1 s rotor lag, small-angle plant): max dL/dt = "
+            f"{float(sim.L_dot.max()):.3g} "
+            f"(positive on {100 * float(pos.mean()):.1f} % of the run), L from {float(sim.L[0]):.1f} to "
+            f"{float(sim.L[-1]):.2g}: "
+            + (
+                "dL/dt ≤ 0 holds there too."
+                if not pos.any()
+                else "the lag voids the proof's L̇ ≤ 0 locally although the run converges."
+            )
         ),
     )
 
