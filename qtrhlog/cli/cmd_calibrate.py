@@ -1,18 +1,22 @@
 """Estimate the IMU calibration from the static samples before take-off (thesis section 7.2).
 
-Finds the static window (low gyro/accelerometer spread relative to the log's own noise floor,
-motors off or idle where logged, the longest such stretch before the first significant motion)
-and over it estimates: the accelerometer misalignment correction acc_corrected = R_correction · acc
-(eq. 7.1) -- two tilt angles; rotation about gravity is unobservable from one pose and reported as
-unresolved -- the gyro bias and noise floor per axis with standard errors, the accelerometer norm
-against g, and a verdict on whether the window resolves the bias below the target.
+Finds the static window (low gyro/accelerometer spread relative to the log's
+own noise floor, motors off or idle where logged, the longest such stretch
+before the first significant motion) and over it estimates: the
+accelerometer misalignment correction acc_corrected = R_correction · acc
+(eq. 7.1) -- two tilt angles; rotation about gravity is unobservable from
+one pose and reported as unresolved -- the gyro bias and noise floor per
+axis with standard errors, the accelerometer norm against g, and a verdict
+on whether the window resolves the bias below the target.
 
---assume level (default): the vehicle stands level at rest (mean specific force = +g z_B).
---assume reference: the log's reference attitude at rest is right (expected g·[r31, r32, r33]).
+--assume level (default): the vehicle stands level at rest (mean specific
+force = +g z_B).
+--assume reference: the log's reference attitude at rest is right (expected
+g·[r31, r32, r33]).
 
--o FILE writes the calibration JSON that --calibration FILE of the estimating commands reads
-(format: qtrhlog.records.calibration). --json prints the same object on stdout.
-Exit 3 when the log has no static window.
+-o FILE writes the calibration JSON that --calibration FILE of the
+estimating commands reads (format: qtrhlog.records.calibration). --json
+prints the same object on stdout. Exit 3 when the log has no static window.
 
 Example: qtrhlog calibrate flight.ulg -o calib.json
 """

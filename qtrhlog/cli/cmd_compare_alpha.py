@@ -1,23 +1,27 @@
-"""Sweep the complementary filter's alpha against the reference (thesis section 7.1, figs. 7.4-7.5).
+"""Sweep the complementary filter's alpha against the reference (thesis figs. 7.4-7.5).
 
-Runs the corrected complementary filter (section 4.2, ERRATA) for every alpha in one compiled
-pass, scores roll and pitch against the log's reference attitude (potentiometers; simulation truth
-when there is no reference) and prints the table, the best alpha -- the one minimising the tilt
-RMS sqrt((roll² + pitch²)/2) -- and its crossover frequency (where |H_lpf| = |H_hpf|, eq. 4.13).
-When the log has a vibration phase (from its metadata, else detected from the high-passed
-accelerometer spread) the table also gives the RMS with and without vibration, each with its own
-best alpha.
+Runs the corrected complementary filter (section 4.2, ERRATA) for every
+alpha in one compiled pass, scores roll and pitch against the log's
+reference attitude (potentiometers; simulation truth when there is no
+reference) and prints the table, the best alpha -- the one minimising the
+tilt RMS sqrt((roll² + pitch²)/2) -- and its crossover frequency (where
+|H_lpf| = |H_hpf|, eq. 4.13). When the log has a vibration phase (from its
+metadata, else detected from the high-passed accelerometer spread) the table
+also gives the RMS with and without vibration, each with its own best alpha.
 
---alphas: start:stop:count (count values from start to stop inclusive, evenly spaced, count >= 2,
-start < stop), or a comma-separated list (0.9,0.98,0.99), or one value. Every alpha must lie in
-(0, 1); anything else exits 2.
+--alphas: start:stop:count (count values from start to stop inclusive,
+evenly spaced, count >= 2, start < stop), or a comma-separated list
+(0.9,0.98,0.99), or one value. Every alpha must lie in (0, 1); anything else
+exits 2.
 
--o DIR writes sweep.json (the --json object), sweep.csv (alpha, roll_rms_rad, pitch_rms_rad,
-combined_rms_rad, crossover_hz) and the figures fig7_4_alpha.png (estimates for several alpha
-against the reference) and, with vibration, fig7_5_alpha_vibration.png.
+-o DIR writes sweep.json (the --json object), sweep.csv (alpha,
+roll_rms_rad, pitch_rms_rad, combined_rms_rad, crossover_hz) and the figures
+fig7_4_alpha.png (estimates for several alpha against the reference) and,
+with vibration, fig7_5_alpha_vibration.png.
 
---json prints {"alphas": [...], "roll_rms_rad": [...], "pitch_rms_rad": [...], "best_alpha",
-"best_crossover_hz", "combined_rms_rad", "phases", "calibration", ...}.
+--json prints {"alphas": [...], "roll_rms_rad": [...], "pitch_rms_rad":
+[...], "best_alpha", "best_crossover_hz", "combined_rms_rad", "phases",
+"calibration", ...}.
 
 Example: qtrhlog compare-alpha rig.mcap --alphas 0.9:0.999:100 -o alpha/
 """

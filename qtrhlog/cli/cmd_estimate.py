@@ -1,19 +1,24 @@
 """Run one attitude estimator over a log and score it against the log's reference.
 
-The IMU is calibrated first (--calibration, default auto: from the static samples before
-take-off). The estimate is scored against the reference attitude stream, or simulation truth when
-the log has no reference (--against): per axis RMS, max |error|, mean (bias) and 95th percentile
-of |error|, with angles wrapped to ±π; the latency of the estimate behind the reference is
-estimated by cross-correlating angular rates and reported, not compensated (--compensate-latency
-shifts the estimate first). Axes the reference does not measure (NaN) are reported absent.
+The IMU is calibrated first (--calibration, default auto: from the static
+samples before take-off). The estimate is scored against the reference
+attitude stream, or simulation truth when the log has no reference
+(--against): per axis RMS, max |error|, mean (bias) and 95th percentile of
+|error|, with angles wrapped to ±π; the latency of the estimate behind the
+reference is estimated by cross-correlating angular rates and reported, not
+compensated (--compensate-latency shifts the estimate first). Axes the
+reference does not measure (NaN) are reported absent.
 
--o OUT.csv writes t_s, roll_rad, pitch_rad, yaw_rad (plus bias_x_rad_s, bias_y_rad_s,
-bias_z_rad_s for filters that estimate the gyro bias); t_s is seconds since the log's epoch.
--o OUT.mcap writes the input's streams plus /estimate/<name> (view it in Foxglove, PlotJuggler).
+-o OUT.csv writes t_s, roll_rad, pitch_rad, yaw_rad (plus bias_x_rad_s,
+bias_y_rad_s, bias_z_rad_s for filters that estimate the gyro bias); t_s is
+seconds since the log's epoch.
+-o OUT.mcap writes the input's streams plus /estimate/<name> (view it in
+Foxglove, PlotJuggler).
 
---json prints {"estimator", "params", "metrics": {"roll": {"rms_rad", "max_abs_rad", "mean_rad",
-"p95_rad", "n"}, "pitch": ..., "yaw": ...}, "latency_s", "calibration", ...}; "metrics" is {}
-without a reference, and an axis the reference does not measure is null.
+--json prints {"estimator", "params", "metrics": {"roll": {"rms_rad",
+"max_abs_rad", "mean_rad", "p95_rad", "n"}, "pitch": ..., "yaw": ...},
+"latency_s", "calibration", ...}; "metrics" is {} without a reference, and
+an axis the reference does not measure is null.
 
 Example: qtrhlog estimate flight.ulg --estimator ekf7 --json
 """
