@@ -284,7 +284,8 @@ def test_time_order_policy_and_zero_stamps(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("layout", ["lz4", "unchunked"])
 def test_lz4_chunks_and_unchunked_files(tmp_path: Path, rng: np.random.Generator, layout: str) -> None:
-    """Other writers' choices: lz4 chunk compression, or no chunks at all (messages at top level)."""
+    """Other writers' choices: lz4 chunk compression, or no chunks at all (messages at top level),
+    and payloads with trailing padding."""
     from mcap.writer import CompressionType, IndexType, Writer
     from mcap_ros2._dynamic import serialize_dynamic
 
@@ -302,6 +303,7 @@ def test_lz4_chunks_and_unchunked_files(tmp_path: Path, rng: np.random.Generator
         cid = w.register_channel("/camera/imu", "cdr", sid)
         for i in range(50):
             data = encode(_imu_msg(int(t[i]), FRAMES[i % 4], g[i], g[i] * 2))
+            data += b"\x00" * (i % 3)  # trailing padding, as some DDS serialisers add
             w.add_message(cid, log_time=int(t[i]), data=data, publish_time=int(t[i]))
         w.finish()
     log = read_mcap(path)
@@ -309,6 +311,7 @@ def test_lz4_chunks_and_unchunked_files(tmp_path: Path, rng: np.random.Generator
     np.testing.assert_array_equal(log.imu.t_ns, t)
     np.testing.assert_array_equal(log.imu.gyro_rad_s, g)
     np.testing.assert_array_equal(log.imu.accel_m_s2, g * 2)
+    assert scan_channels(path)[1][0].generic == 0  # padded payloads are just more shapes
 
 
 def test_reference_tiers_and_reference_topic(tmp_path: Path, rng: np.random.Generator) -> None:
