@@ -262,10 +262,10 @@ def _generic_decoder(acc: _Acc) -> Any:
         if acc.schema is None or acc.schema.encoding != "ros2msg":
             acc.decoder = False
         else:
-            from mcap_ros2._dynamic import generate_dynamic
+            from mcap_ros2.decoder import DecoderFactory
 
             try:
-                acc.decoder = generate_dynamic(acc.schema.name, acc.schema.data.decode())[acc.schema.name]
+                acc.decoder = DecoderFactory().decoder_for("cdr", acc.schema) or False
             except Exception:  # noqa: BLE001 - an unparsable schema means no fallback
                 acc.decoder = False
     return acc.decoder
