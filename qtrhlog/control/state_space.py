@@ -132,3 +132,46 @@ def position_loop_poly(
     ``θ_ref = −(Kpx X + Kdx Ẋ)`` (torque-unit inner gains). Characteristic polynomial in s:
     ``Iy τ s⁵ + Iy s⁴ + kd s³ + (kp + g d_l τ) s² + g (kp Kdx + d_l) s + g kp Kpx``."""
     return np.array([Iy * tau, Iy, kd, kp + g * dl * tau, g * (kp * kdx + dl), g * kp * kpx])
+
+
+def position_loop_matrix(
+    Iy: float,
+    mass_kg: float,
+    kp: float,
+    kd: float,
+    kpx: float,
+    kdx: float,
+    dl: float,
+    g: float,
+    tau: float,
+    *,
+    horizontal_per_torque_1_m: float = 0.0,
+    drag_N_s_m: float = 0.0,
+) -> NDArray[np.float64]:
+    """State matrix of the linearised one-axis position loop, ``x = [θ, θ̇, X, Ẋ, u]`` (u = the lagged
+    pitch torque), with two effects of tilted rotors that eq. 6.1 leaves out:
+
+        Iy θ̈ = u − d_l Ẋ                                   (eq. 5.34)
+        m Ẍ = m g θ + h·u − c Ẋ                             (eq. 5.31 plus the two terms)
+        τ u̇ = −u + kp (θ_ref − θ) − kd θ̇,  θ_ref = −(Kpx X + Kdx Ẋ)   (eqs. 3.9, 5.26 corrected)
+
+    ``h = horizontal_per_torque_1_m``: a pitch torque made by the pair 1-3 of rotors tilted by β,
+    ``τ_y = l cos β (T3 − T1)``, comes with the horizontal force ``sin β (T3 − T1) = (tan β / l) τ_y``
+    (kept by the vector-sum model, dropped by eq. 3.32 -- ERRATA). ``c = drag_N_s_m``: the lift changes
+    ``ΔL_i`` act along the tilted axes and also sum to a horizontal force ``−c Ẋ``; for the same ``ΔL_i``
+    that give the torque ``−d_l Ẋ``, ``c = d_l tan β / l``. With ``h = c = 0`` the characteristic
+    polynomial is :func:`position_loop_poly` (divided by ``Iy τ``)."""
+    A = np.zeros((5, 5))
+    A[0, 1] = 1.0
+    A[1, 3] = -dl / Iy
+    A[1, 4] = 1.0 / Iy
+    A[2, 3] = 1.0
+    A[3, 0] = g
+    A[3, 3] = -drag_N_s_m / mass_kg
+    A[3, 4] = horizontal_per_torque_1_m / mass_kg
+    A[4, 0] = -kp / tau
+    A[4, 1] = -kd / tau
+    A[4, 2] = -kp * kpx / tau
+    A[4, 3] = -kp * kdx / tau
+    A[4, 4] = -1.0 / tau
+    return A

@@ -782,6 +782,30 @@ def _position(ctx: Context, stem: str, units: str, thesis_stable: bool, fig: str
             state_space.position_loop_poly(Iy, kp, kd, math.radians(0.6), math.radians(kdx), dl, g, TAU_S)
         ).real.max()
     )
+    if frame.value == "qtrh":
+        tb = math.tan(math.radians(15.0))
+
+        def rm(h: float, c: float) -> float:
+            A = state_space.position_loop_matrix(
+                Iy,
+                0.5,
+                kp,
+                kd,
+                math.radians(0.6),
+                math.radians(kdx),
+                dl,
+                g,
+                TAU_S,
+                horizontal_per_torque_1_m=h,
+                drag_N_s_m=c,
+            )
+            return float(np.linalg.eigvals(A).real.max())
+
+        extra += (
+            " Linearised with the tilted rotors' extra terms (control.state_space.position_loop_matrix): "
+            f"+ horizontal thrust (tan β/l)·τ_y → {rm(tb / ARM_M, 0.0):+.4f} 1/s; + the lift-force "
+            f"drag d_l·tan β/l → {rm(tb / ARM_M, dl * tb / ARM_M):+.4f} 1/s."
+        )
     second = "settling time [s]" if run.stable else "growth rate [1/s]"
     return Claim(
         id=f"{stem}-{units}",
@@ -793,8 +817,8 @@ def _position(ctx: Context, stem: str, units: str, thesis_stable: bool, fig: str
         holds=run.stable == thesis_stable,
         note=(
             f"Simulator, FL inner loop kp = 7, kd = 5, KpX = 0.6 deg/m, KdX = {kdx:g} deg·s/m, from "
-            f"(−1.1, 0.9) m, 100 s; {second}. Linearised one-axis loop (eqs. 5.28, 5.34, rotor lag): "
-            f"right-most pole {lin:+.4f} 1/s.{extra}"
+            f"(−1.1, 0.9) m, 100 s; {second}. Linearised one-axis loop as eq. 6.1 models it (eqs. 5.28, "
+            f"5.34, rotor lag): right-most pole {lin:+.4f} 1/s.{extra}"
         ),
     )
 

@@ -61,3 +61,16 @@ def test_position_loop_polynomial_reduces_to_eq_5_38_structure_without_lag():
     # τ = 0, Kdx = 0: Iy s⁴ + kd s³ + kp s² + g d_l s + g kp Kpx (eq. 5.38 with Kpx' = kp Kpx)
     c = ss.position_loop_poly(2.0, 7.0, 5.0, 0.1, 0.0, 0.3, 9.81, 0.0)
     np.testing.assert_allclose(c[1:], 2.0 * ss.eq5_38_char_poly(2.0, 0.3, 7.0, 5.0, 0.7, 9.81))
+
+
+def test_position_loop_matrix_without_tilt_terms_is_the_polynomial():
+    args = (0.036, 7.0, 5.0, 0.01, 0.005, 0.2, 9.81, 0.1)
+    A = ss.position_loop_matrix(args[0], 0.5, *args[1:])
+    poly = ss.position_loop_poly(*args)
+    np.testing.assert_allclose(np.poly(np.linalg.eigvals(A)), poly / poly[0], rtol=1e-9, atol=1e-12)
+
+
+def test_position_loop_drag_term_damps_the_double_integrator():
+    # with no attitude coupling (kp = kd = 0, g = 0) the X block is s (s + c/m): a pole at −c/m
+    A = ss.position_loop_matrix(1.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, drag_N_s_m=0.2)
+    assert np.any(np.isclose(np.linalg.eigvals(A), -0.4))
