@@ -420,7 +420,36 @@ def scan_channels(path: str | os.PathLike[str]) -> tuple[LinearScan, list[Channe
                 acc.generic_count,
             )
         )
-    return scan, out
+    return scan, _merge_same_topic(out)
+
+
+def _merge_same_topic(chans: list[ChannelData]) -> list[ChannelData]:
+    """Channels that share topic and type (a recorder that re-registered its channel) become one."""
+    out: dict[tuple[str, str], ChannelData] = {}
+    for c in chans:
+        key = (c.topic, c.type_name)
+        if key not in out:
+            out[key] = c
+            continue
+        a = out[key]
+        strings = list(a.strings)
+        remap = []
+        for x in c.strings:
+            if x not in strings:
+                strings.append(x)
+            remap.append(strings.index(x))
+        out[key] = ChannelData(
+            a.topic,
+            a.type_name,
+            {**a.metadata, **c.metadata},
+            np.concatenate([a.stamp_ns, c.stamp_ns]),
+            np.concatenate([a.log_time_ns, c.log_time_ns]),
+            {k: _stack([a.fields[k], c.fields[k]]) for k in a.fields},
+            strings,
+            np.concatenate([a.string_id, np.asarray(remap, dtype=np.int64)[c.string_id]]),
+            a.generic + c.generic,
+        )
+    return list(out.values())
 
 
 def _new_acc(scan: LinearScan, cid: int) -> _Acc | None:

@@ -409,3 +409,27 @@ def test_big_endian_messages_go_to_the_generic_decoder(tmp_path: Path, rng: np.r
     np.testing.assert_array_equal(log.imu.t_ns, t)
     np.testing.assert_array_equal(log.imu.gyro_rad_s, g)
     np.testing.assert_array_equal(log.imu.accel_m_s2, -g)
+
+
+def test_channels_sharing_a_topic_are_merged(tmp_path: Path, rng: np.random.Generator) -> None:
+    """A recorder that registers /imu twice (e.g. after a driver restart) still gives one stream."""
+    from mcap.writer import Writer
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    encode = serialize_dynamic("sensor_msgs/msg/Imu", IMU)["sensor_msgs/msg/Imu"]
+    t = 1_000_000 * np.arange(20, dtype=np.int64)
+    g = rng.normal(size=(20, 3))
+    path = tmp_path / "restart.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2")
+        sid = w.register_schema("sensor_msgs/msg/Imu", "ros2msg", IMU.encode())
+        first, second = w.register_channel("/imu", "cdr", sid), w.register_channel("/imu", "cdr", sid)
+        for i in range(20):
+            cid = first if i < 12 else second
+            w.add_message(cid, int(t[i]), encode(_imu_msg(int(t[i]), "imu", g[i], g[i])), int(t[i]))
+        w.finish()
+    log = read_mcap(path)
+    assert log.warnings == ()
+    np.testing.assert_array_equal(log.imu.t_ns, t)
+    np.testing.assert_array_equal(log.imu.gyro_rad_s, g)
