@@ -52,7 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from qtrhlog.conventions import G_M_S2
 from qtrhlog.errors import UsageError
-from qtrhlog.estimate._rows import NJIT, finite3, mag_row, orthonormalise_rows
+from qtrhlog.estimate._rows import NJIT, finite3, mag_row
 
 
 @dataclass(frozen=True)
@@ -104,9 +104,11 @@ def cf_time_constant_s(alpha: ArrayLike, dt_s: float) -> NDArray[np.float64]:
 def thermopile_rows(thermopile_rad: NDArray[np.float64]) -> NDArray[np.float64]:
     """Third rows of ``R`` (eq. 2.8) from the thermopile's roll/pitch (n, 2); NaN rows stay NaN."""
     roll, pitch = thermopile_rad[:, 0], thermopile_rad[:, 1]
-    return np.ascontiguousarray(
+    rows = np.ascontiguousarray(
         np.stack([-np.sin(pitch), np.sin(roll) * np.cos(pitch), np.cos(roll) * np.cos(pitch)], axis=1)
     )
+    rows.flags.writeable = False  # like every kernel input (one compiled signature)
+    return rows
 
 
 @nb.njit(**NJIT)
@@ -177,15 +179,23 @@ def cf_kernel(
             rho2[1] = q1
             rho2[2] = q2
             # magnetometer's horizontal direction measured against the new gravity row
-            nr = math.sqrt(rho3[0] * rho3[0] + rho3[1] * rho3[1] + rho3[2] * rho3[2])
-            rho3[0] /= nr
-            rho3[1] /= nr
-            rho3[2] /= nr
+            # normalise the third row (ERRATA), then the heading row orthogonal to it
+            inv = 1.0 / math.sqrt(rho3[0] * rho3[0] + rho3[1] * rho3[1] + rho3[2] * rho3[2])
+            rho3[0] *= inv
+            rho3[1] *= inv
+            rho3[2] *= inv
             if mag_row(mag[k], rho3, m2):
                 rho2[0] = alpha_mag * q0 + bm * m2[0]
                 rho2[1] = alpha_mag * q1 + bm * m2[1]
                 rho2[2] = alpha_mag * q2 + bm * m2[2]
-            orthonormalise_rows(rho2, rho3)
+            d = rho2[0] * rho3[0] + rho2[1] * rho3[1] + rho2[2] * rho3[2]
+            h0 = rho2[0] - d * rho3[0]
+            h1 = rho2[1] - d * rho3[1]
+            h2 = rho2[2] - d * rho3[2]
+            inv = 1.0 / math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+            rho2[0] = h0 * inv
+            rho2[1] = h1 * inv
+            rho2[2] = h2 * inv
         for j in range(3):
             out_rows[k, j] = rho2[j]
             out_rows[k, 3 + j] = rho3[j]

@@ -23,6 +23,7 @@ same samples gives the heading row ``rho2`` when a magnetometer is present, else
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,12 +63,20 @@ class EstimatorInputs:
     def mag_or_nan(self) -> NDArray[np.float64]:
         """The magnetometer array, or an all-NaN one (the kernels' "no magnetometer")."""
         if self.mag_T is None:
-            return np.full((self.n, 3), np.nan)
+            return _ro(np.full((self.n, 3), np.nan))
         return self.mag_T
 
     def nominal_dt_s(self) -> float:
         """Median IMU sample interval [s]."""
         return float(np.median(np.diff(self.t_s)))
+
+
+def _ro(a: object, dtype: type = np.float64) -> NDArray[Any]:
+    """A read-only contiguous view (the caller's array is not touched). Every kernel input is
+    read-only, so numba compiles one signature per kernel whatever the caller passed."""
+    v = np.ascontiguousarray(a, dtype=dtype).view()
+    v.flags.writeable = False
+    return v
 
 
 def inputs_from_arrays(
@@ -78,16 +87,16 @@ def inputs_from_arrays(
     thermopile_rad: NDArray[np.float64] | None = None,
 ) -> EstimatorInputs:
     """Inputs from arrays already on one time base (used by tests and benchmarks)."""
-    t = np.ascontiguousarray(t_ns, dtype=np.int64)
-    t_s = (t - t[0]).astype(np.float64) / NS_PER_S
-    f = np.ascontiguousarray
+    t = _ro(t_ns, np.int64)
+    t_s = _ro((t - t[0]).astype(np.float64) / NS_PER_S)
+    f = _ro
     return EstimatorInputs(
         t_ns=t,
         t_s=t_s,
-        gyro_rad_s=f(gyro_rad_s, dtype=np.float64),
-        accel_m_s2=f(accel_m_s2, dtype=np.float64),
-        mag_T=None if mag_T is None else f(mag_T, dtype=np.float64),
-        thermopile_rad=None if thermopile_rad is None else f(thermopile_rad, dtype=np.float64),
+        gyro_rad_s=f(gyro_rad_s),
+        accel_m_s2=f(accel_m_s2),
+        mag_T=None if mag_T is None else f(mag_T),
+        thermopile_rad=None if thermopile_rad is None else f(thermopile_rad),
     )
 
 

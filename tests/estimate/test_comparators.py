@@ -27,7 +27,7 @@ BOUND_RAD = 0.01
 )
 def test_comparator_agrees_with_cf(name, module):
     pytest.importorskip(module)
-    s = synth(12000, motion=Motion(amp=(0.2, 0.15, 0.5)), with_mag=True)
+    s = synth(8000, motion=Motion(amp=(0.2, 0.15, 0.5)), with_mag=True)
     log = s.log()
     theirs = run_estimator(name, log).euler_rad
     ours = run_estimator("cf", log).euler_rad

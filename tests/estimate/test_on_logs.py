@@ -59,12 +59,13 @@ def test_every_estimator_runs_on_px4_logs(shared_data, fname):
     from qtrhlog.io import read_log
 
     log = read_log(shared_data / fname)
+    short = log.between(log.t_start_ns, log.t_start_ns + 15 * 10**9)  # the slow Python comparators
     for name in available_estimators():
         if name == "cf-thermopile":
             with pytest.raises(MissingStreamError):
                 run_estimator(name, log)
             continue
-        e = run_estimator(name, log)
+        e = run_estimator(name, log if name in OURS else short)
         assert e.diverged_at_s is None, name
         assert np.mean(np.isfinite(e.euler_rad[:, :2])) > 0.99, name
     # the corrected cf tracks the onboard estimate on the static-then-rotated sample log
