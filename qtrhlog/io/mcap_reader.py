@@ -35,6 +35,8 @@ Choosing streams in foreign bags (by message type, whatever the topic)
     and the option to choose another: reading on with a named choice serves ``qtrhlog info`` and
     one-off looks better than refusing, and the warning makes the choice visible. An option that
     names no matching channel is a :class:`~qtrhlog.errors.UsageError` listing the choices.
+    Channels that share topic and type (a recorder that registered its channel again) are one
+    stream.
 
     Limits: a foreign ``Imu`` message's frame cannot be checked: qtrhlog assumes REP-103 (body
     frame FLU, specific force, rad/s) and cannot detect an IMU published in FRD or with gravity
