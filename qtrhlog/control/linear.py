@@ -19,9 +19,12 @@ without Kdd (fig. 5.3's limit).
 Dominant pole: the pole with the largest real part; its real part ``σ_d(Kp, Kd)`` sets the settling
 time (figs. 5.4, 5.7). Its lowest value over all gains is reached when the three poles coincide:
 for a monic cubic with fixed ``s²`` coefficient ``c2 = a2/a3`` the roots sum to ``−c2``, so the largest
-real part is at least ``−c2/3``, with equality for the triple root ``(s + c2/3)³`` (``Kd = 3p² Ix τ/l``,
-``Kp = p³ Ix τ/l``, ``p = c2/3``). The optimiser (:func:`best_dominant_pole`) finds it numerically
-without being told; tests compare it to this closed form.
+real part is at least ``−c2/3``, with equality exactly when all three poles share the real part
+``−c2/3``: the triple root ``(s + c2/3)³`` (``Kd = 3p² Ix τ/l``, ``Kp = p³ Ix τ/l``, ``p = c2/3``) and,
+for every larger Kd, a real pole plus a complex pair with that real part -- the minimum of figs.
+5.4/5.7 is a curve, which is the Kp(Kd) curve of figs. 5.5/5.8 above the triple root. The optimiser
+(:func:`best_dominant_pole`) finds the bound numerically without being told; tests compare it to
+this closed form.
 
 Poles are computed with :func:`numpy.roots` of the characteristic polynomial; the transfer functions
 are :class:`scipy.signal.TransferFunction` objects for the step responses.
@@ -120,6 +123,8 @@ def stability_limit_kp(m: AxisModel, kd: float, kdd: float = 0.0, kp_max: float 
     """
     f = lambda kp: dominant_real(m, kp, kd, kdd)  # noqa: E731
     lo = 1e-9
+    if f(lo) >= 0.0:  # unstable for every Kp > 0 (e.g. Kd = 0: fig. 5.1)
+        return 0.0
     hi = 1.0
     while f(hi) < 0.0:
         hi *= 2.0

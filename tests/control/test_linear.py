@@ -126,3 +126,7 @@ def test_equal_real_curve_has_equal_real_parts_above_the_triple_root_kd():
 def test_settling_estimate():
     assert linear.settling_time_2pct(np.array([-2.0 + 1j, -2.0 - 1j])) == pytest.approx(2.0)
     assert math.isinf(linear.settling_time_2pct(np.array([0.1, -1.0])))
+
+
+def test_without_derivative_gain_no_kp_is_stable():
+    assert linear.stability_limit_kp(linear.AxisModel(), 0.0) == 0.0
