@@ -1,29 +1,30 @@
 """How qtrhlog's streams map onto ROS 2 topics and messages (DESIGN.md "Log format").
 
-=================== ====================================== ==========================================
-topic               type                                   content
-=================== ====================================== ==========================================
-``/imu``            ``sensor_msgs/msg/Imu``                gyro [rad/s], specific force [m/s^2], FLU;
-                                                           ``orientation`` all zero and
-                                                           ``orientation_covariance[0] = -1``
-                                                           (no orientation); other covariances zero
-                                                           (unknown)
-``/mag``            ``sensor_msgs/msg/MagneticField``      flux density [T], body frame
-``/reference/       ``qtrhlog_msgs/msg/EulerAttitude``     roll, pitch, yaw [rad], NaN = not
-attitude``                                                 measured; ``source``
-``/thermopile``     ``qtrhlog_msgs/msg/EulerAttitude``     the thermopile's direct roll/pitch
-``/motors``         ``sensor_msgs/msg/JointState``         ``name`` = rotor1..k, ``velocity`` = rotor
-                                                           speed [rad/s], ``effort`` = command (its
-                                                           unit in the channel metadata key
-                                                           ``effort_unit``), ``position`` empty
-``/truth/odometry`` ``nav_msgs/msg/Odometry``              pose in ``world`` (W, ENU); twist in
-                                                           ``base_link`` (B, FLU), per the message's
-                                                           definition: ``twist.linear`` =
-                                                           ``R_WB^T v_W``
-``/truth/gyro_bias`` ``geometry_msgs/msg/Vector3Stamped``  gyro bias [rad/s], body frame
-``/estimate/<name>`` ``qtrhlog_msgs/msg/EulerAttitude``    estimates written by ``analyse
-                                                           --write-estimates``
-=================== ====================================== ==========================================
+======================== ===================================== ====================================
+topic                    type                                  content
+======================== ===================================== ====================================
+``/imu``                 ``sensor_msgs/msg/Imu``               gyro [rad/s], specific force
+                                                               [m/s^2], FLU; ``orientation`` all
+                                                               zero, ``orientation_covariance[0]
+                                                               = -1`` (no orientation); other
+                                                               covariances zero (unknown)
+``/mag``                 ``sensor_msgs/msg/MagneticField``     flux density [T], body frame
+``/reference/attitude``  ``qtrhlog_msgs/msg/EulerAttitude``    roll, pitch, yaw [rad], NaN = not
+                                                               measured; ``source``
+``/thermopile``          ``qtrhlog_msgs/msg/EulerAttitude``    the thermopile's direct roll/pitch
+``/motors``              ``sensor_msgs/msg/JointState``        ``name`` = rotor1..k, ``velocity`` =
+                                                               rotor speed [rad/s], ``effort`` =
+                                                               command (unit in the channel
+                                                               metadata key ``effort_unit``),
+                                                               ``position`` empty
+``/truth/odometry``      ``nav_msgs/msg/Odometry``             pose in ``world`` (W, ENU); twist in
+                                                               ``base_link`` (B, FLU) as the
+                                                               message defines it:
+                                                               ``twist.linear = R_WB^T v_W``
+``/truth/gyro_bias``     ``geometry_msgs/msg/Vector3Stamped``  gyro bias [rad/s], body frame
+``/estimate/<name>``     ``qtrhlog_msgs/msg/EulerAttitude``    estimates written by ``analyse
+                                                               --write-estimates``
+======================== ===================================== ====================================
 
 Frame ids: ``base_link`` for body-frame data (IMU, magnetometer, motors, gyro bias), ``world`` for
 attitudes and odometry.
