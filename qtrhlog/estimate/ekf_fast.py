@@ -281,7 +281,7 @@ def ekf7_kernel(
         if k > k0 and finite3(w):
             dt = t_s[k] - t_last
             t_last = t_s[k]
-            have_mag = ekf7_r2_source(x, mag[k], r2, r2n)
+            have_mag = ekf7_r2_source(x, mag[k], w, dt, r2, r2n)
             r2[0] = r2n[0]
             r2[1] = r2n[1]
             r2[2] = r2n[2]

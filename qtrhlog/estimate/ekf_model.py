@@ -56,31 +56,44 @@ P_G, P_SIGW, P_SIGB, P_ACC, P_MAG, P_GATE, P_MAXTR = range(7)
 
 
 @nb.njit(**NJIT)
-def ekf7_r2_source(x: np.ndarray, mag: np.ndarray, r2_prev: np.ndarray, r2_out: np.ndarray) -> bool:
+def ekf7_r2_source(
+    x: np.ndarray, mag: np.ndarray, gyro: np.ndarray, dt: float, r2_prev: np.ndarray, r2_out: np.ndarray
+) -> bool:
     """``r2_out = [r21_meas, r22, r23]``; True when from the magnetometer (option 1).
 
     Otherwise (option 2) ``r2_out[0] = x1`` and ``(r22, r23)`` solve ``rho2 . rho3 = 0``,
-    ``|rho2| = 1`` with the root nearest ``r2_prev[1:]`` (continuity).
+    ``|rho2| = 1``. Two roots exist; the sign is carried by continuity: the previous second row is
+    propagated with the gyro (``q = rho2 + rho2 x w dt``, eq. 4.15) and the root nearest ``q`` is
+    taken. Where the roots merge (``cos(yaw) = 0``: ``r21`` at its extreme, the remaining
+    component ``s`` vanishes) the choice is ill-conditioned, and when rounding puts ``r21`` past
+    the constraint (no real root) ``q``'s own ``(r22, r23)`` are used; without that, ``r21`` would
+    stick at +-1 (measured: yaw swinging through +-90 deg went 2.2 rad wrong with "nearest to the
+    previous root").
     """
     rho3 = x[1:4]
     if mag_row(mag, rho3, r2_out):
         return True
+    wx = gyro[0] - x[4]
+    wy = gyro[1] - x[5]
+    wz = gyro[2] - x[6]
+    q1 = r2_prev[1] + (-r2_prev[0] * wz + r2_prev[2] * wx) * dt
+    q2 = r2_prev[2] + (r2_prev[0] * wy - r2_prev[1] * wx) * dt
     r21 = x[0]
     r31, r32, r33 = rho3[0], rho3[1], rho3[2]
     nn = r32 * r32 + r33 * r33  # = cos^2(pitch)
     r2_out[0] = r21
+    r2_out[1] = q1
+    r2_out[2] = q2
     if nn < 1e-12:
-        r2_out[1] = r2_prev[1]
-        r2_out[2] = r2_prev[2]
         return False
     c = -r21 * r31 / nn  # component along (r32, r33)
     rem = 1.0 - r21 * r21 - c * c * nn
-    s = math.sqrt(rem / nn) if rem > 0.0 else 0.0  # component along (-r33, r32)
+    if not rem > 0.0:
+        return False
+    s = math.sqrt(rem / nn)  # component along (-r33, r32)
     a1, a2 = c * r32 - s * r33, c * r33 + s * r32
     b1, b2 = c * r32 + s * r33, c * r33 - s * r32
-    da = (a1 - r2_prev[1]) ** 2 + (a2 - r2_prev[2]) ** 2
-    db = (b1 - r2_prev[1]) ** 2 + (b2 - r2_prev[2]) ** 2
-    if da <= db:
+    if (a1 - q1) ** 2 + (a2 - q2) ** 2 <= (b1 - q1) ** 2 + (b2 - q2) ** 2:
         r2_out[1] = a1
         r2_out[2] = a2
     else:

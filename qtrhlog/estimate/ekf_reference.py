@@ -138,7 +138,7 @@ def ekf7_reference(
             dt = t_s[k] - t_last
             t_last = t_s[k]
             x = np.ascontiguousarray(ekf.x[:, 0])
-            have_mag = ekf7_r2_source(x, np.ascontiguousarray(mag[k]), r2, r2n)
+            have_mag = ekf7_r2_source(x, np.ascontiguousarray(mag[k]), w, dt, r2, r2n)
             r2[:] = r2n
             ekf7_Q(x, r2[1], r2[2], dt, prm, Q, W)
             ekf.Q = Q.copy()

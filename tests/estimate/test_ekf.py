@@ -154,3 +154,18 @@ def test_divergence_is_reported_and_stops(engine):
     assert e.diverged_at_s == pytest.approx((s.t_ns[300] - s.t_ns[0]) / 1e9)
     assert np.all(np.isnan(e.euler_rad[300:])) and np.all(np.isfinite(e.euler_rad[:300]))
     assert any("diverged" in n for n in e.notes)
+
+
+@pytest.mark.parametrize("name", ["ekf7", "ekf9"])
+def test_gyro_only_yaw_through_plus_minus_90_deg(name):
+    """Without a magnetometer ekf7 gets r22, r23 from orthonormality (ERRATA option 2), whose two
+    roots merge at cos(yaw) = 0; the sign is carried by the gyro-propagated previous row. Yaw
+    swinging +-172 deg (noise-free) must follow the gyro: the reference is the truth's change since
+    the start. Bound 0.01 rad: the only error sources are discretisation (~1e-6) and the
+    ill-conditioned root choice in the few steps around each merge point (measured ~3e-3); the
+    failure this guards against (picking the wrong root) reflects yaw about 90 deg, error ~2 rad."""
+    s = synth(30000, motion=Motion(amp=(0.3, 0.2, 3.0), f_hz=(0.3, 0.2, 0.05)), with_mag=False)
+    e = run_estimator(name, s.log(), {"init_samples": 1})
+    assert any("gyro-only" in n for n in e.notes)
+    dy = wrap_angle_rad(e.euler_rad[:, 2] - s.euler_true[:, 2] - (e.euler_rad[0, 2] - s.euler_true[0, 2]))
+    assert np.max(np.abs(dy)) < 0.01
