@@ -1,14 +1,18 @@
-"""Recompute every numeric claim of the thesis with qtrhlog's own models and write a report.
+"""Recompute every numeric claim of the thesis and write a report.
 
-Chapter 5 control analysis (root locus, pole maps, dominant-pole surfaces and their optimum with and
-without acceleration feedback, eqs. 5.24 and 5.38 eigenvalues, the QTRH d_l range), the ZOH model of
-eq. 3.13 (corrected) against scipy and the continuous step, the chapter 6 simulations (figs. 6.1-6.9,
-both readings of the inner-loop gains), and the claims of chapters 2-4 (absorber, accelerometer in
-drag-free flight and in a coordinated turn, literal vs corrected complementary filter, EKF Jacobian).
-Each claim gets a verdict: holds, partly, or does not hold, with a note explaining the difference.
+Chapter 5 control analysis (root locus, pole maps, dominant-pole
+surfaces and their optimum with and without acceleration feedback,
+eqs. 5.24 and 5.38 eigenvalues, the QTRH d_l range), the ZOH model of
+eq. 3.13 (corrected) against scipy and the continuous step, the chapter
+6 simulations (figs. 6.1-6.9, both readings of the inner-loop gains)
+and the claims of chapters 2-4 (absorber, accelerometer in drag-free
+flight and in a coordinated turn, literal vs corrected complementary
+filter, EKF Jacobian). Each claim gets a verdict (holds, partly, does
+not hold) and a note explaining any difference.
 
-The report folder holds index.html (self-contained), one PNG per figure, claims.json, metrics.json
-and summary.md. --json prints {"claims": [...]} on stdout instead of the table.
+The report folder holds index.html (self-contained), one PNG per
+figure, claims.json, metrics.json and summary.md. --json prints
+{"claims": [...]} on stdout instead of the table.
 
 Example: qtrhlog reproduce -o reports/reproduce
 """
