@@ -3,10 +3,12 @@
 Per valid sample (gyro finite; ``dt`` from the last valid sample):
 
 1. predict: ``x = f(x, omega_g, dt)``, ``P = F P F^T + Q`` (section 2.3; models in :mod:`.ekf_model`);
-2. update with the rows measured this step (``H`` selects states, eq. 4.26 corrected):
-   ``S = H P H^T + R``, ``K = P H^T S^-1``, ``x += K (z - H x)``, Joseph form
-   ``P = (I - K H) P (I - K H)^T + K R K^T`` (keeps ``P`` symmetric positive definite in floating
-   point, unlike ``(I - K H) P``), exactly the algebra of filterpy's ``ExtendedKalmanFilter.update``;
+2. update with the rows measured this step (``H`` selects states, eq. 4.26 corrected; ``R``
+   diagonal), in the Joseph form ``P = (I - K H) P (I - K H)^T + K R K^T`` (keeps ``P`` symmetric
+   positive definite in floating point, unlike ``(I - K H) P``). filterpy's
+   ``ExtendedKalmanFilter.update`` does this as one batch with ``inv(S)``; here the rows are
+   processed sequentially (identical in exact arithmetic for diagonal ``R``; the engines agree to
+   1e-9, tested), which needs no inverse;
 3. renormalise the rows of ``R`` in the state (ERRATA).
 
 Divergence (documented policy: stop cleanly): when the state or ``P`` stops being finite or
@@ -39,41 +41,6 @@ from qtrhlog.estimate.ekf_model import (
     ekf9_Q,
     ekf9_renormalise,
 )
-
-
-@nb.njit(**NJIT)
-def _inv_spd(S: np.ndarray, m: int, Si: np.ndarray, L: np.ndarray, Li: np.ndarray) -> bool:
-    """Inverse of the leading m x m block of a symmetric positive-definite ``S`` (Cholesky).
-
-    ``L``, ``Li`` are scratch of at least m x m. False if ``S`` is not positive definite.
-    """
-    for j in range(m):
-        d = S[j, j]
-        for k in range(j):
-            d -= L[j, k] * L[j, k]
-        if not d > 0.0:
-            return False
-        L[j, j] = math.sqrt(d)
-        for i in range(j + 1, m):
-            s = S[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
-    # inverse of L (lower triangular), then Si = L^-T L^-1
-    for i in range(m):
-        Li[i, i] = 1.0 / L[i, i]
-        for j in range(i):
-            s = 0.0
-            for k in range(j, i):
-                s -= L[i, k] * Li[k, j]
-            Li[i, j] = s / L[i, i]
-    for i in range(m):
-        for j in range(m):
-            s = 0.0
-            for k in range(max(i, j), m):
-                s += Li[k, i] * Li[k, j]
-            Si[i, j] = s
-    return True
 
 
 def _make_predict(nx: int) -> Any:
@@ -120,12 +87,16 @@ def _make_predict(nx: int) -> Any:
     return predict_cov
 
 
-def _make_update(nx: int, m: int) -> Any:
-    """Kalman update specialised to ``nx`` states and ``m`` measured rows.
+def _make_update(nx: int) -> Any:
+    """Kalman update specialised to ``nx`` states (a compile-time constant inside the closure, so
+    every loop has a known trip count and is unrolled/vectorised: measured ~2.5x faster on a 7x7
+    product than loops over ``P.shape[0]``).
 
-    Both sizes are compile-time constants inside the closure, so every loop has a known trip count
-    and the compiler unrolls/vectorises it (measured ~2.5x faster on a 7x7 product than loops over
-    ``P.shape[0]``).
+    ``H`` selects states and ``R`` is diagonal, so the ``m`` rows are processed one at a time
+    (sequential processing: with uncorrelated measurement noise this equals the batch update in
+    exact arithmetic, and it needs no matrix inverse). Each scalar row ``j`` (state ``s``, noise
+    ``r``) is a Joseph-form update, ``k = P e_s / (P_ss + r)``,
+    ``P = (I - k e_s^T) P (I - k e_s^T)^T + r k k^T``, evaluated in that factored form.
     """
 
     @nb.njit(**NJIT)
@@ -133,56 +104,40 @@ def _make_update(nx: int, m: int) -> Any:
         x: np.ndarray,
         P: np.ndarray,
         sel: np.ndarray,
+        m: int,
         z: np.ndarray,
         rdiag: np.ndarray,
-        K: np.ndarray,
+        k: np.ndarray,
         T: np.ndarray,
-        work: np.ndarray,
     ) -> bool:
-        """Update with ``H`` = rows ``sel[:m]`` of the identity, diagonal ``R``, Joseph form
-        ``P = (I - K H) P (I - K H)^T + K R K^T``. ``K`` (nx, >=m), ``T`` (nx, nx), ``work``
-        (5, >=m, >=m) are scratch. False if ``S`` is not positive definite (divergence)."""
-        S = work[0]
-        Si = work[1]
-        L = work[2]
-        Li = work[3]
-        y = work[4, 0]
-        for i in range(m):
-            for j in range(m):
-                S[i, j] = P[sel[i], sel[j]]
-            S[i, i] += rdiag[i]
-        if not _inv_spd(S, m, Si, L, Li):
-            return False
-        for i in range(nx):  # K = P H^T S^-1
-            for j in range(m):
-                s = 0.0
-                for k in range(m):
-                    s += P[i, sel[k]] * Si[k, j]
-                K[i, j] = s
+        """Update ``x``, ``P`` in place with rows ``sel[:m]`` measured as ``z[:m]`` (variances
+        ``rdiag[:m]``). ``k`` (>=nx) and ``T`` (nx, nx) are scratch. False if an innovation
+        variance is not positive (the caller treats that as divergence)."""
         for j in range(m):
-            y[j] = z[j] - x[sel[j]]
+            st = sel[j]
+            r = rdiag[j]
+            S = P[st, st] + r
+            if not S > 0.0:
+                return False
+            y = z[j] - x[st]
+            for i in range(nx):
+                k[i] = P[i, st] / S
+            for i in range(nx):
+                x[i] += k[i] * y
+            for i in range(nx):  # T = (I - k e_s^T) P
+                ki = k[i]
+                for c in range(nx):
+                    T[i, c] = P[i, c] - ki * P[st, c]
+            for i in range(nx):  # P = T (I - k e_s^T)^T + r k k^T
+                a = T[i, st]
+                b = r * k[i]
+                for c in range(nx):
+                    P[i, c] = T[i, c] + (b - a) * k[c]
         for i in range(nx):
-            s = 0.0
-            for j in range(m):
-                s += K[i, j] * y[j]
-            x[i] += s
-        for i in range(nx):  # T = (I - K H) P = P - K P[sel, :]
-            for j in range(nx):
-                s = P[i, j]
-                for k in range(m):
-                    s -= K[i, k] * P[sel[k], j]
-                T[i, j] = s
-        for i in range(nx):  # P = T (I - K H)^T + K R K^T = T - T[:, sel] K^T + K R K^T
-            for j in range(nx):
-                s = T[i, j]
-                for k in range(m):
-                    s += (K[i, k] * rdiag[k] - T[i, sel[k]]) * K[j, k]
-                P[i, j] = s
-        for i in range(nx):
-            for j in range(i + 1, nx):
-                v = 0.5 * (P[i, j] + P[j, i])
-                P[i, j] = v
-                P[j, i] = v
+            for c in range(i + 1, nx):
+                v = 0.5 * (P[i, c] + P[c, i])
+                P[i, c] = v
+                P[c, i] = v
         return True
 
     return update_selected
@@ -205,25 +160,7 @@ def _make_healthy(nx: int) -> Any:
 
 _predict7, _predict9 = _make_predict(7), _make_predict(9)
 _healthy7, _healthy9 = _make_healthy(7), _make_healthy(9)
-# measured rows: ekf7 mag only (1), acc only (3), both (4); ekf9 mag or acc (3), both (6)
-_upd7_1, _upd7_3, _upd7_4 = _make_update(7, 1), _make_update(7, 3), _make_update(7, 4)
-_upd9_3, _upd9_6 = _make_update(9, 3), _make_update(9, 6)
-
-
-@nb.njit(**NJIT)
-def _update7(x, P, sel, m, z, rd, K, T, work):  # type: ignore[no-untyped-def]
-    if m == 4:
-        return _upd7_4(x, P, sel, z, rd, K, T, work)
-    if m == 3:
-        return _upd7_3(x, P, sel, z, rd, K, T, work)
-    return _upd7_1(x, P, sel, z, rd, K, T, work)
-
-
-@nb.njit(**NJIT)
-def _update9(x, P, sel, m, z, rd, K, T, work):  # type: ignore[no-untyped-def]
-    if m == 6:
-        return _upd9_6(x, P, sel, z, rd, K, T, work)
-    return _upd9_3(x, P, sel, z, rd, K, T, work)
+_update7, _update9 = _make_update(7), _make_update(9)
 
 
 @nb.njit(**NJIT)
@@ -262,9 +199,8 @@ def ekf7_kernel(
     Q = np.empty((nx, nx))
     T = np.empty((nx, nx))
     nz = np.empty((nx * nx, 2), dtype=np.int64)
-    K = np.empty((nx, 6))
+    kv = np.empty(nx)
     W = np.empty((6, 3))
-    work = np.empty((5, 6, 6))
     sel = np.empty(6, dtype=np.int64)
     z = np.empty(6)
     rd = np.empty(6)
@@ -294,7 +230,7 @@ def ekf7_kernel(
             m = ekf7_measurement(x, r2, have_mag, acc[k], use_acc, g, prm, sel, z, rd)
             ok = True
             if m > 0:
-                ok = _update7(x, P, sel, m, z, rd, K, T, work)
+                ok = _update7(x, P, sel, m, z, rd, kv, T)
             ekf7_renormalise(x)
             if not ok or not _healthy7(x, P, prm[P_MAXTR]):
                 diverged = k
@@ -335,9 +271,8 @@ def ekf9_kernel(
     Q = np.empty((nx, nx))
     T = np.empty((nx, nx))
     nz = np.empty((nx * nx, 2), dtype=np.int64)
-    K = np.empty((nx, 6))
+    kv = np.empty(nx)
     W = np.empty((6, 3))
-    work = np.empty((5, 6, 6))
     sel = np.empty(6, dtype=np.int64)
     z = np.empty(6)
     rd = np.empty(6)
@@ -362,7 +297,7 @@ def ekf9_kernel(
             m = ekf9_measurement(x, mag[k], acc[k], use_acc, g, prm, sel, z, rd, r2)
             ok = True
             if m > 0:
-                ok = _update9(x, P, sel, m, z, rd, K, T, work)
+                ok = _update9(x, P, sel, m, z, rd, kv, T)
             ekf9_renormalise(x)
             if not ok or not _healthy9(x, P, prm[P_MAXTR]):
                 diverged = k
