@@ -41,7 +41,7 @@ import zlib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from io import BytesIO
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 from mcap.data_stream import ReadDataStream, RecordBuilder
@@ -100,9 +100,14 @@ class LinearScan:
     After (and during) the iteration, :attr:`schemas`, :attr:`channels`, :attr:`metadata`,
     :attr:`header` hold what the file declared so far, :attr:`warnings` the damage found and
     :attr:`message_count` the number of messages handed out.
+
+    ``validate_crcs`` (default on) checks each chunk's CRC-32 of its uncompressed bytes and drops a
+    chunk that fails it, with a warning: a flipped byte inside zstd-compressed data can decompress
+    to wrong values without any other sign, and qtrhlog must not hand out silently wrong numbers.
+    It costs ~15-30 % of the read time of a large log (zlib.crc32 at ~1 GB/s).
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, validate_crcs: bool = False) -> None:
+    def __init__(self, path: str | os.PathLike[str], *, validate_crcs: bool = True) -> None:
         self.path = os.fspath(path)
         self.validate_crcs = validate_crcs
         self.schemas: dict[int, Schema] = {}
@@ -239,6 +244,15 @@ class LinearScan:
         if batch is None:
             w = self._walk(data, 0, len(data))
             if w.end != len(data):
+                if crc and zlib.crc32(data) != crc:
+                    # the bytes differ from what was written, and not only where the walk broke
+                    # (a flipped byte in a zstd literal decompresses to wrong values silently)
+                    self.warnings.append(
+                        f"chunk at byte {chunk_offset} is damaged (its CRC fails, its records break "
+                        f"after {w.end} of {len(data)} bytes); its {len(w.offsets)}+ messages "
+                        f"(log time {start_t / 1e9:.3f}-{end_t / 1e9:.3f} s) are dropped"
+                    )
+                    return None
                 self.warnings.append(
                     f"chunk at byte {chunk_offset} is damaged after {w.end} of {len(data)} bytes; "
                     f"kept its first {len(w.offsets)} messages"
@@ -335,16 +349,16 @@ class LinearScan:
                         yield self._loose_batch(loose)
                         loose = bytearray()
                 elif op == Opcode.SCHEMA:
-                    s = _parse(Schema, body)
-                    self.schemas[s.id] = s  # type: ignore[attr-defined]
+                    if (s := self._parse_or_warn(Schema, body, pos)) is not None:
+                        self.schemas[s.id] = s  # type: ignore[attr-defined]
                 elif op == Opcode.CHANNEL:
-                    c = _parse(Channel, body)
-                    self.channels[c.id] = c  # type: ignore[attr-defined]
+                    if (c := self._parse_or_warn(Channel, body, pos)) is not None:
+                        self.channels[c.id] = c  # type: ignore[attr-defined]
                 elif op == Opcode.METADATA:
-                    m = _parse(Metadata, body)
-                    self.metadata.append((m.name, dict(m.metadata)))  # type: ignore[attr-defined]
+                    if (m := self._parse_or_warn(Metadata, body, pos)) is not None:
+                        self.metadata.append((m.name, dict(m.metadata)))  # type: ignore[attr-defined]
                 elif op == Opcode.HEADER:
-                    self.header = _parse(Header, body)  # type: ignore[assignment]
+                    self.header = self._parse_or_warn(Header, body, pos)  # type: ignore[assignment]
                 elif op == Opcode.DATA_END:
                     data_end = True
                     pos += _RECORD_HEAD + length
@@ -362,6 +376,17 @@ class LinearScan:
                     yield b
             if loose:
                 yield self._loose_batch(loose)
+
+    def _parse_or_warn(self, record_cls: type, body: bytes, pos: int) -> Any:
+        """A Schema/Channel/Metadata/Header record, or None (with a warning) when its bytes are damaged."""
+        try:
+            return _parse(record_cls, body)
+        except Exception as exc:  # noqa: BLE001 - bad UTF-8, short fields, bad lengths: damage
+            self.warnings.append(
+                f"the {record_cls.__name__} record at byte {pos} is damaged ({type(exc).__name__}) and "
+                "was skipped"
+            )
+            return None
 
     def _loose_batch(self, loose: bytearray) -> MessageBatch:
         data = bytes(loose)
