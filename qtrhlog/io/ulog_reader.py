@@ -252,7 +252,9 @@ def read_ulog(path: str | os.PathLike[str]) -> FlightLog:
 
     p = Path(path)
     try:
-        ulog = ULog(str(p), list(TOPICS), disable_str_exceptions=True)
+        # our own handle: pyulog leaves the file it opened unclosed when parsing fails
+        with open(p, "rb") as f:
+            ulog = ULog(f, list(TOPICS), disable_str_exceptions=True)
     except (OSError, ValueError, IndexError, KeyError, TypeError) as exc:  # pyulog's parse failures
         raise CorruptLogError(f"cannot be parsed as ULog: {exc}", path=p) from exc
     topics: dict[str, list[Data]] = {}
