@@ -127,11 +127,9 @@ def calibrate(
             f"standard error {worst:.2g} rad/s from {gs.n} samples ({dur:.2f} s); about "
             f"{need:.0f} samples ({dur * need / gs.n:.1f} s) would be needed"
         )
-    ratio = (
-        float(np.nanmax(gs.stderr_batch / gs.stderr_white))
-        if np.any(np.isfinite(gs.stderr_batch))
-        else math.nan
-    )
+    with np.errstate(divide="ignore", invalid="ignore"):  # a noise-free (stuck) gyro has stderr 0
+        batch_ratio = gs.stderr_batch / gs.stderr_white
+    ratio = float(np.nanmax(batch_ratio)) if np.any(np.isfinite(batch_ratio)) else math.nan
     if math.isfinite(ratio) and ratio > 2.0:
         verdicts.append(
             f"gyro noise is correlated (batch-means stderr {ratio:.1f} x the white-noise figure): "
