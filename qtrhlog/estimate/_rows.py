@@ -30,32 +30,6 @@ def finite3(v: np.ndarray) -> bool:
 
 
 @nb.njit(**NJIT)
-def normalise3(v: np.ndarray) -> None:
-    """Scale ``v`` to unit length in place (left unchanged when its norm is zero)."""
-    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    if n > 0.0:
-        v[0] /= n
-        v[1] /= n
-        v[2] /= n
-
-
-@nb.njit(**NJIT)
-def orthonormalise_rows(rho2: np.ndarray, rho3: np.ndarray) -> None:
-    """Make ``rho3`` unit and ``rho2`` the unit vector orthogonal to it nearest ``rho2`` (in place).
-
-    Gravity's row is trusted first (it is the better-measured one); the heading row is projected
-    onto the plane orthogonal to it (Gram-Schmidt). This is how every filter here "normalises the
-    third row" (ERRATA, complementary filter and EKF) and keeps the second consistent with it.
-    """
-    normalise3(rho3)
-    d = rho2[0] * rho3[0] + rho2[1] * rho3[1] + rho2[2] * rho3[2]
-    rho2[0] -= d * rho3[0]
-    rho2[1] -= d * rho3[1]
-    rho2[2] -= d * rho3[2]
-    normalise3(rho2)
-
-
-@nb.njit(**NJIT)
 def mag_row(mag: np.ndarray, rho3: np.ndarray, out: np.ndarray) -> bool:
     """The measured second row of ``R``: the magnetometer's horizontal direction in the body frame.
 
@@ -97,14 +71,6 @@ def yaw_from_rows(r21: float, r22: float, r23: float, rho3: np.ndarray) -> float
     """``yaw = atan2(r21, r11)`` with ``r11 = r22 r33 - r23 r32`` (eq. 4.7 corrected per ERRATA)."""
     r11 = r22 * rho3[2] - r23 * rho3[1]
     return math.atan2(r21, r11)
-
-
-@nb.njit(**NJIT)
-def propagate_row(rho: np.ndarray, w: np.ndarray, dt: float, out: np.ndarray) -> None:
-    """``out = rho + (rho x w) dt`` (eqs. 4.15/4.17/4.24 per ERRATA). ``out`` may not alias ``rho``."""
-    out[0] = rho[0] + (rho[1] * w[2] - rho[2] * w[1]) * dt
-    out[1] = rho[1] + (-rho[0] * w[2] + rho[2] * w[0]) * dt
-    out[2] = rho[2] + (rho[0] * w[1] - rho[1] * w[0]) * dt
 
 
 @nb.njit(**NJIT)
