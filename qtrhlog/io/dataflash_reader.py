@@ -76,6 +76,8 @@ from qtrhlog.records import (
 )
 
 HEAD = b"\xa3\x95"
+#: Largest plausible TimeUS/TimeMS value: 2**53 µs is 285 years (and stays exact in int64 ns).
+MAX_TIME_TICKS = 2**53
 REFERENCE_MESSAGES = ("ATT", "AHR2")
 
 #: Unit strings (ArduPilot's UNIT table) -> factor to SI for the quantities qtrhlog reads.
@@ -230,6 +232,7 @@ class _Binary:
         self.reader, self.pymavlink_output = _open(p, text=False)
         _close(self.reader)  # the index and formats are built; the bytes are read once here
         self.data = np.frombuffer(p.read_bytes(), dtype=np.uint8)
+        self.damaged: dict[str, int] = {}
         self.fmtu = self._fmtu()
 
     def names(self) -> set[str]:
@@ -270,7 +273,7 @@ class _Binary:
         middle = size - covered - trailing
         if middle > 0:
             notes.append(f"{middle} corrupt or unframed bytes inside the log were skipped")
-        return notes
+        return notes + _damaged_notes(self.damaged)
 
     def raw(self, name: str) -> NDArray[Any] | None:
         """The structured array of every complete ``name`` message, or None when absent."""
@@ -291,7 +294,14 @@ class _Binary:
         if ofs.size == 0:
             return None
         idx = (ofs + 3)[:, None] + np.arange(dtype.itemsize)[None, :]
-        return np.ascontiguousarray(self.data[idx]).view(dtype).reshape(-1)
+        rec = np.ascontiguousarray(self.data[idx]).view(dtype).reshape(-1)
+        tcol = _time_col(list(dtype.names or ()))
+        if tcol is not None:  # DataFlash has no checksum: a time beyond ~285 years is a damaged record
+            t = rec[tcol].astype(np.float64)
+            ok = np.isfinite(t) & (t >= 0) & (t < _max_ticks(tcol))
+            self.damaged[name] = int(rec.size - np.count_nonzero(ok))
+            rec = rec[ok]
+        return rec if rec.size else None
 
     def _fmtu(self) -> dict[str, tuple[str, str]]:
         """Message name -> (UnitIds, MultIds) from the FMTU messages (empty for old logs)."""
@@ -341,6 +351,7 @@ class _Text:
         self.path = p
         self.reader, self.pymavlink_output = _open(p, text=True)
         self._cache: dict[str, list[Any]] = {}
+        self.damaged: dict[str, int] = {}
         self.fmtu: dict[str, tuple[str, str]] = {}
         self._lines = 0
         self._read_all()
@@ -378,25 +389,36 @@ class _Text:
         return set(self._cache)
 
     def damage(self) -> list[str]:
+        notes = _damaged_notes(self.damaged)
         if "stopped at a damaged line" in self.pymavlink_output:
-            return ["the text log has a damaged line; kept the messages before it"]
-        return []
+            notes.append("the text log has a damaged line; kept the messages before it")
+        return notes
 
     def message(self, name: str) -> _Message | None:
         msgs = self._cache.get(name)
         if not msgs:
             return None
         fmt = msgs[0].fmt
+        rows = []
+        for m in msgs:  # a damaged line can hold a field pymavlink cannot convert: skip that line
+            try:
+                row = [getattr(m, c) for c in fmt.columns]
+            except Exception:  # noqa: BLE001 - pymavlink's field access on a short/garbled line
+                continue
+            tcol = _time_col(fmt.columns)
+            t = row[fmt.columns.index(tcol)] if tcol else 0
+            if isinstance(t, int) and 0 <= t < _max_ticks(tcol):
+                rows.append(row)
+        self.damaged[name] = len(msgs) - len(rows)
+        if not rows:
+            return None
         unit_ids, mult_ids = self.fmtu.get(name, ("", ""))
         cols: dict[str, NDArray[Any]] = {}
         units: dict[str, str] = {}
         for i, col in enumerate(fmt.columns):
-            try:
-                values = [getattr(m, col) for m in msgs]
-            except AttributeError:
-                continue
-            if any(isinstance(v, str) for v in values):
-                cols[col] = np.array(values, dtype=object)
+            values = [r[i] for r in rows]
+            if not all(isinstance(v, int | float) for v in values):
+                cols[col] = np.array([str(v) for v in values], dtype=object)
                 continue
             unit, mult = _unit_and_mult(
                 col,
@@ -411,9 +433,29 @@ class _Text:
             if col in ("TimeUS", "TimeMS"):
                 cols[col] = np.array(values, dtype=np.int64)
             else:
-                cols[col] = np.asarray(values, dtype=np.float64) * mult
+                try:
+                    cols[col] = np.asarray(values, dtype=np.float64) * mult
+                except OverflowError:  # an integer beyond float64: a damaged line
+                    cols[col] = np.array([float("nan")] * len(values))
             units[col] = unit
         return _Message(name, cols, units)
+
+
+def _max_ticks(time_col: str | None) -> int:
+    """Largest plausible value of a time field (2**53 µs = 285 years; the same span in ms)."""
+    return MAX_TIME_TICKS // 1000 if time_col == "TimeMS" else MAX_TIME_TICKS
+
+
+def _time_col(columns: list[str]) -> str | None:
+    return "TimeUS" if "TimeUS" in columns else "TimeMS" if "TimeMS" in columns else None
+
+
+def _damaged_notes(damaged: Mapping[str, int]) -> list[str]:
+    bad = {k: v for k, v in sorted(damaged.items()) if v}
+    if not bad:
+        return []
+    listing = ", ".join(f"{v} {k}" for k, v in bad.items())
+    return [f"{listing} message(s) with a corrupt time or field were skipped"]
 
 
 def _cstr(b: bytes) -> str:

@@ -187,3 +187,16 @@ def test_real_truncated_arduplane_log(shared_data: Path) -> None:
     ref = _pymavlink_values(p, "IMU", ("GyrX", "AccZ"))
     np.testing.assert_array_equal(log.imu.gyro_rad_s[:, 0], ref[:, 0])
     np.testing.assert_array_equal(log.imu.accel_m_s2[:, 2], -ref[:, 1])
+
+
+def test_record_with_a_corrupt_time_is_skipped_and_counted(tmp_path: Path) -> None:
+    # DataFlash has no checksum; a TimeUS beyond 2**53 µs (285 years) can only be damage
+    w = static_scene(n=50)
+    data = bytearray(w.binary())
+    at = data.find(bytes([0xA3, 0x95, w.formats["IMU"].type_id]), len(data) // 2)
+    data[at + 3 + 7] = 0x7F  # most significant byte of the uint64 TimeUS
+    p = tmp_path / "t.bin"
+    p.write_bytes(bytes(data))
+    log = read_log(p)
+    assert len(log.imu) == 49
+    assert any("1 IMU message(s) with a corrupt time or field were skipped" in x for x in log.warnings)
