@@ -210,7 +210,8 @@ def _encoding(path: Path) -> str:
     try:
         head.decode("utf-8")
     except UnicodeDecodeError as exc:
-        if not (exc.start >= len(head) - 3 and exc.reason == "unexpected end of data"):
+        cut_window = len(head) == 1 << 16  # the window may cut one multi-byte character; a whole file may not
+        if not (cut_window and exc.start >= len(head) - 3 and exc.reason == "unexpected end of data"):
             return "latin-1"
     return "utf-8-sig"
 
@@ -335,6 +336,10 @@ def _exact_time_ns(path: Path, sep: str, skip: int, column: str, factor: float) 
         return np.array([int((Decimal(s.strip()) * scale).to_integral_value()) for s in txt], dtype=np.int64)
     except (InvalidOperation, AttributeError) as exc:
         raise InputError(f"column {column!r}: time is not a decimal number", path=path) from exc
+    except OverflowError as exc:
+        raise InputError(
+            f"column {column!r}: a time is beyond the int64 nanosecond range (about ±292 years)", path=path
+        ) from exc
 
 
 # --- building streams ---------------------------------------------------------------------------
