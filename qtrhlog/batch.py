@@ -1,8 +1,9 @@
 """``qtrhlog report``: analyse many logs through an executor, one report each, plus an index page.
 
 Inputs are files, folders (searched recursively for ``.mcap``, ``.ulg``, ``.csv``) and globs,
-expanded in sorted order. Each log gets a report folder named after its stem (the parent folder's
-name is prefixed when two stems collide). Work runs through an executor:
+expanded in sorted order. Each log gets a report folder named after its stem; when two stems
+collide both get their format appended (``tiny-static-csv``, ``tiny-static-mcap``), and the parent
+folder's name prefixed if that still collides. Work runs through an executor:
 
 * a local :class:`concurrent.futures.ProcessPoolExecutor` with ``workers`` processes (default;
   ``workers=1`` runs in-process, serially);
@@ -29,6 +30,9 @@ from qtrhlog.errors import LogNotFoundError, UsageError
 from qtrhlog.records import AnalysisConfig
 
 LOG_SUFFIXES = (".mcap", ".ulg", ".csv")
+
+#: Environment variables that cap library thread pools in the worker processes.
+THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
 @dataclass(frozen=True)
@@ -60,17 +64,24 @@ def expand_inputs(inputs: Sequence[str]) -> list[BatchItem]:
             paths += [Path(m).as_posix() for m in matches]
     seen: set[str] = set()
     unique = [p for p in paths if not (p in seen or seen.add(p))]
-    stems: dict[str, int] = {}
-    for p in unique:
-        stems[Path(p).stem] = stems.get(Path(p).stem, 0) + 1
-    items = []
-    for p in unique:
-        stem = Path(p).stem
-        name = stem if stems[stem] == 1 else f"{Path(p).parent.name}-{stem}"
-        items.append(BatchItem(path=p, name=name))
+    items = [BatchItem(path=p, name=name) for p, name in zip(unique, _report_names(unique), strict=True)]
     if len({i.name for i in items}) != len(items):
         raise UsageError("two inputs would get the same report name; rename one of them")
     return items
+
+
+def _report_names(paths: list[str]) -> list[str]:
+    """The file stem; on a collision the stem plus the format (``tiny-static-csv``), then the parent."""
+    names = [Path(p).stem for p in paths]
+    for attempt in (
+        lambda p: f"{Path(p).stem}-{Path(p).suffix.lstrip('.').lower()}",
+        lambda p: f"{Path(p).parent.name}-{Path(p).stem}-{Path(p).suffix.lstrip('.').lower()}",
+    ):
+        counts: dict[str, int] = {}
+        for n in names:
+            counts[n] = counts.get(n, 0) + 1
+        names = [attempt(p) if counts[n] > 1 else n for p, n in zip(paths, names, strict=True)]
+    return names
 
 
 def analyse_to_folder(
@@ -135,13 +146,24 @@ def _run_pool(workers: int, args: list[tuple[Any, ...]], items: list[BatchItem],
 
     # forkserver/spawn: no inherited locks or thread pools from the parent (numba, BLAS).
     ctx = multiprocessing.get_context("forkserver" if os.name == "posix" else "spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=ctx) as pool:
-        futures = [pool.submit(analyse_to_folder, *a) for a in args]
-        results = []
-        for item, f in zip(items, futures, strict=True):
-            results.append(f.result())
-            if on_done:
-                on_done(item)
+    # One thread per worker for BLAS/OpenMP/numba: N processes x M library threads would
+    # oversubscribe the cores. The forkserver inherits the environment when it starts.
+    saved = {k: os.environ.get(k) for k in THREAD_ENV}
+    os.environ.update(dict.fromkeys(THREAD_ENV, "1"))
+    try:
+        with ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=ctx) as pool:
+            futures = [pool.submit(analyse_to_folder, *a) for a in args]
+            results = []
+            for item, f in zip(items, futures, strict=True):
+                results.append(f.result())
+                if on_done:
+                    on_done(item)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     return results
 
 

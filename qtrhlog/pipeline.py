@@ -413,7 +413,10 @@ def _evaluate(
         ref = ev.reference_of(log, target)
         for name, e in estimates.items():
             try:
-                r = ev.evaluate(e, log, against=target, static_window=static_window)
+                # Per-phase errors against the reference only (against truth when it is the only
+                # target): the phase masks cost as much as the scoring and say nothing new twice.
+                phases = target == targets[0]
+                r = ev.evaluate(e, log, against=target, static_window=static_window, phases=phases)
             except QtrhlogError as exc:
                 warnings.append(f"evaluation of {name} against the {target} failed: {exc.one_line()}")
                 continue

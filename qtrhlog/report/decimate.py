@@ -12,8 +12,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-#: Points kept by default: 2 per bucket, ~3 buckets per pixel of a 1200 px figure.
-DEFAULT_MAX_POINTS = 4000
+#: Points kept by default: one bucket (its min and max) per pixel column of the report's ~800 px wide
+#: axes -- what the full series would paint; more only costs rasterisation time.
+DEFAULT_MAX_POINTS = 1600
 
 
 def minmax_envelope(

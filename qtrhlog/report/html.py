@@ -45,7 +45,10 @@ margin:18px 0;box-shadow:0 1px 2px rgba(20,30,50,.04)}
 .tile.na{background:var(--nabg)}
 .badge{display:inline-block;font-size:.72rem;font-weight:600;padding:1px 8px;border-radius:99px;
 vertical-align:middle;margin-left:6px}
-.badge.done{background:var(--goodbg);color:var(--good)}.badge.skipped{background:var(--nabg);color:var(--muted)}
+.badge.done,.badge.good{background:var(--goodbg);color:var(--good)}
+.badge.skipped,.badge.na{background:var(--nabg);color:var(--muted)}
+.badge.warn{background:var(--warnbg);color:var(--warn)}.badge.bad{background:var(--badbg);color:var(--bad)}
+td.log{white-space:nowrap}td.log a{color:var(--accent)}td.best{font-weight:700}
 .warnings{background:var(--warnbg);border-color:#f1d39a}
 .warnings li{margin:2px 0}
 nav ol{margin:0;padding-left:20px;columns:2 260px}

@@ -46,38 +46,54 @@ def render_index_html(metrics: Mapping[str, Mapping[str, Any]]) -> str:
     ests = _estimators(metrics)
     head = (
         "<tr><th>log</th><th>duration [s]</th><th>IMU rate [Hz]</th><th>vibration</th>"
-        "<th>vibration level [m/s²]</th><th>best estimator</th><th>its tilt RMS [°]</th>"
-        + "".join(f"<th>{_esc(e)} tilt RMS [°]</th>" for e in ests)
-        + "<th>skipped sections</th></tr>"
+        "<th>VIBE level [m/s²]</th><th>best estimator</th><th>its tilt RMS [°]</th><th>against</th>"
+        "<th>skipped sections</th></tr>"
     )
     rows = []
+    est_rows = []
     for name, m in metrics.items():
         verdict = _get(m, "vibration.vibe.verdict")
+        link = f'<td class="log"><a href="{_esc(name)}/index.html">{_esc(name)}</a></td>'
         cells = [
-            f'<td><a href="{_esc(name)}/index.html">{_esc(name)}</a></td>',
+            link,
             _cell(name, m, "log.duration_s"),
             _cell(name, m, "log.imu_rate_hz"),
             f'<td><span class="badge {verdict_class(verdict)}" '
             f'data-metric="{_esc(name)}/vibration.vibe.verdict">'
             f"{_esc(fmt(verdict))}</span></td>",
             _cell(name, m, "vibration.vibe.level_m_s2"),
-            _cell(name, m, "best_estimator.name", "k"),
+            _cell(name, m, "best_estimator.name", "t"),
             _cell(name, m, "best_estimator.tilt_rms_deg"),
+            _cell(name, m, "best_estimator.against", "t"),
         ]
-        for e in ests:
-            target = _get(m, "best_estimator.against") or "reference"
-            cells.append(_cell(name, m, f"estimators.{e}.score_vs_{target}.tilt_rms_deg"))
         n_skip = sum(1 for s in m.get("sections", []) if s["state"] == "skipped")
         cells.append(f'<td class="n">{n_skip}</td>')
         rows.append("<tr>" + "".join(cells) + "</tr>")
+        target = _get(m, "best_estimator.against") or "reference"
+        best = _get(m, "best_estimator.name")
+        ecells = []
+        for e in ests:
+            cell = _cell(name, m, f"estimators.{e}.score_vs_{target}.tilt_rms_deg")
+            ecells.append(cell.replace('<td class="n">', '<td class="n best">') if e == best else cell)
+        est_rows.append("<tr>" + link + f"<td class='t'>{_esc(target)}</td>" + "".join(ecells) + "</tr>")
+    est_table = (
+        '<section id="estimators"><h2>Tilt RMS error per estimator [°]</h2>'
+        "<p class='skip'>√(roll RMS² + pitch RMS²) against the reference, or simulation truth when the log "
+        "has no reference; the best per log in bold.</p>"
+        "<div class='scroll'><table><tr><th>log</th><th>against</th>"
+        + "".join(f"<th>{_esc(e)}</th>" for e in ests)
+        + "</tr>"
+        + "".join(est_rows)
+        + "</table></div></section>"
+    )
     pos_rows = []
     for name, m in metrics.items():
         if not m.get("position"):
             continue
         pos_rows.append(
             "<tr>"
-            + f'<td><a href="{_esc(name)}/index.html">{_esc(name)}</a></td>'
-            + _cell(name, m, "log.vehicle", "k")
+            + f'<td class="log"><a href="{_esc(name)}/index.html">{_esc(name)}</a></td>'
+            + _cell(name, m, "log.vehicle", "t")
             + "".join(
                 _cell(name, m, f"position.{k}")
                 for k in ("horizontal_rms_m", "horizontal_max_m", "steady_state_x_m", "steady_state_y_m")
@@ -90,10 +106,11 @@ def render_index_html(metrics: Mapping[str, Mapping[str, Any]]) -> str:
         f"<title>qtrhlog reports · {len(metrics)} logs</title><style>{CSS}</style></head><body><main>",
         f"<header><h1>Flight-log reports</h1><p>{len(metrics)} logs · tilt RMS = √(roll RMS² + pitch RMS²) "
         "against the reference (or simulation truth)</p></header>",
-        '<section id="comparison"><h2>Logs and estimators</h2><div class="scroll"><table>'
+        '<section id="comparison"><h2>Logs</h2><div class="scroll"><table>'
         + head
         + "".join(rows)
         + "</table></div></section>",
+        est_table,
     ]
     if pos_rows:
         parts.append(

@@ -96,3 +96,18 @@ def test_process_pool_gives_identical_metrics(batch):
         a["provenance"].pop("command_line")
         b["provenance"].pop("command_line")
         assert a == b
+
+
+def test_write_estimates_mcap(synth_csv, tmp_path):
+    from mcap.reader import make_reader
+
+    from qtrhlog.io import read_log
+
+    out = tmp_path / "est.mcap"
+    args = ["analyse", str(synth_csv / "bravo.csv"), "-o", str(tmp_path / "r"), "--estimators", "cf,gyro"]
+    assert main([*args, "--write-estimates", str(out), "--no-figures"]) == 0
+    with open(out, "rb") as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert {"/estimate/cf", "/estimate/gyro", "/imu"} <= topics
+    back = read_log(out)
+    assert len(back.imu) == len(read_log(synth_csv / "bravo.csv").imu)
