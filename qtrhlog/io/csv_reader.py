@@ -528,6 +528,10 @@ def read_csv(
         str(k): {str(a): str(b) for a, b in v.items()} for k, v in metadata.items() if isinstance(v, dict)
     }
     source = LogSource(path=str(path), format="csv", sha256=sha256_file(source_path))
+    if "imu" not in streams:  # e.g. a file cut inside its first row: columns named, no IMU values
+        raise MissingStreamError(
+            "no IMU samples (no row has gyro and accelerometer values)", path=path, stream="imu"
+        )
     try:
         return FlightLog(**streams, metadata=metadata, source=source, warnings=tuple(warnings))  # type: ignore[arg-type]
     except InvalidStreamError as exc:

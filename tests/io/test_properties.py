@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from qtrhlog.errors import QtrhlogError
+from qtrhlog.io import read_log
 from qtrhlog.records import AttitudeStream, FlightLog, ImuStream, MagStream, MotorStream
 
 CI = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -122,3 +123,12 @@ def test_csv_reader_on_random_cells(rows: list[list[str]]) -> None:
 def test_seeds_are_valid(suffix: str, tmp_path: Path) -> None:
     """The mutation seeds themselves read (so the mutation tests start from valid files)."""
     assert read_bytes(seeds()[suffix], suffix, tmp_path) is not None
+
+
+def test_csv_cut_inside_its_first_row_is_a_missing_imu(tmp_path: Path) -> None:
+    """Found by bench/fuzz.py (was TypeError: FlightLog() missing 'imu')."""
+    head = seeds()[".csv"].split(b"\n", 1)[0]
+    p = tmp_path / "cut.csv"
+    p.write_bytes(head + b"\n0")
+    with pytest.raises(QtrhlogError, match="no IMU samples"):
+        read_log(p)
