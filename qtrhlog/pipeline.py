@@ -641,6 +641,9 @@ def plan_sections(
         reasons["position"] = (
             "the log has no simulation truth (position regulator figures need truth position)"
         )
+    elif not metrics["position"]:
+        scenario = metrics["log"]["scenario"] or "not named in the metadata"
+        reasons["position"] = f"not a position-regulator simulation (scenario: {scenario})"
     out = []
     for key, title, figs in SECTIONS:
         reason = reasons.get(key, "")

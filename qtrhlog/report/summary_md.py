@@ -47,19 +47,18 @@ def render_summary_md(m: Mapping[str, Any]) -> str:
     table = []
     for name, e in est.items():
         for target in ("reference", "truth"):
-            ev = e.get(f"vs_{target}")
-            if not ev:
+            sc = e.get(f"score_vs_{target}")
+            if not sc:
                 continue
-            vals = {k.rsplit(".", 1)[-1]: v for k, v in flatten(ev)}
-            table.append(
-                f"| {name} | {target} | {fmt(vals.get('roll_rms_deg'))} | {fmt(vals.get('pitch_rms_deg'))} | "
-                f"{fmt(vals.get('yaw_rms_deg'))} |"
+            cells = " | ".join(
+                fmt(sc.get(k)) for k in ("tilt_rms_deg", "roll_rms_deg", "pitch_rms_deg", "yaw_rms_deg")
             )
+            table.append(f"| {name} | {target} | {cells} |")
     if table:
         lines += [
             "",
-            "| estimator | against | roll RMS [°] | pitch RMS [°] | yaw RMS [°] |",
-            "|---|---|---:|---:|---:|",
+            "| estimator | against | tilt RMS [°] | roll RMS [°] | pitch RMS [°] | yaw RMS [°] |",
+            "|---|---|---:|---:|---:|---:|",
         ]
         lines += table
     skipped = [s for s in m["sections"] if s["state"] == "skipped"]

@@ -76,3 +76,12 @@ def test_position_scenario_from_truth(rng):
     r = np.hypot(p[:, 0], p[:, 1])
     assert math.isclose(pos["horizontal_max_m"], float(r.max()), rel_tol=1e-8)
     assert {s.key: s.state for s in a.result.sections}["position"] == SectionState.DONE
+
+
+def test_position_section_only_for_position_scenarios(rng):
+    log = synthetic_log(rng, duration_s=12.0, with_truth=True)
+    hover = log.replace(metadata={"test.synthetic": {"scenario": "hover"}})
+    r = analyse_log(hover, config=None).result
+    pos = {s.key: s for s in r.sections}["position"]
+    assert pos.state == SectionState.SKIPPED and "scenario: hover" in pos.reason
+    assert r.to_dict()["position"] == {}
