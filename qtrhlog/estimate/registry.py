@@ -139,6 +139,22 @@ def _skip_note(inp: EstimatorInputs) -> list[str]:
     return [f"{bad} IMU sample(s) with non-finite gyro skipped (state held)"] if bad else []
 
 
+#: |pitch| from which ZYX roll and yaw are reported as the gimbal-lock region [rad] (85 deg).
+GIMBAL_LOCK_PITCH_RAD = float(np.radians(85.0))
+
+
+def _gimbal_note(inp: EstimatorInputs, euler: NDArray[np.float64]) -> list[str]:
+    """Near pitch = ±90 deg only roll ± yaw is defined (eq. 2.9); the angles stay finite, say so."""
+    near = np.abs(np.nan_to_num(euler[:, 1])) >= GIMBAL_LOCK_PITCH_RAD
+    if not near.any():
+        return []
+    first = float(inp.t_s[int(np.argmax(near))])
+    return [
+        f"gimbal-lock region: |pitch| >= 85 deg in {int(near.sum())} sample(s), first at t = {first:.3f} s; "
+        "roll and yaw are not separately defined there (only their sum or difference is)"
+    ]
+
+
 def _estimate(
     name: str, inp: EstimatorInputs, params: Any, euler: NDArray[np.float64], notes: list[str], **kw: Any
 ) -> AttitudeEstimate:
@@ -146,7 +162,7 @@ def _estimate(
         estimator=name,
         params=kw.pop("params_record", None) or _params_record(params),
         attitude=AttitudeStream(t_ns=inp.t_ns, euler_rad=euler, source=name),
-        notes=tuple(notes + _skip_note(inp)),
+        notes=tuple(notes + _skip_note(inp) + _gimbal_note(inp, euler)),
         **kw,
     )
 

@@ -123,6 +123,7 @@ def test_pitch_at_90_degrees_gives_no_nan(name: str, pitch_sign: float) -> None:
     assert np.all(np.isfinite(e[:, :2])), name
     # converged there (the comparators start level and take a few hundred samples to get there)
     assert np.max(np.abs(e[-500:, 1] - pitch_sign * np.pi / 2)) < 0.05, name
+    assert any(note.startswith("gimbal-lock region") for note in est.notes), name
 
 
 @pytest.mark.parametrize("name", ["gyro", "cf", "ekf7", "ekf9"])
