@@ -85,9 +85,14 @@ def run_atheris(target: str, runs: int) -> None:
     import atheris
 
     with atheris.instrument_imports(include=["qtrhlog"]):
-        from fuzz_targets import read_bytes, seeds
-
-        import qtrhlog.io  # noqa: F401
+        # the readers are imported lazily by read_log: import them here so they get instrumented
+        import qtrhlog.io.csv_reader
+        import qtrhlog.io.dataflash_reader
+        import qtrhlog.io.mcap_chunks
+        import qtrhlog.io.mcap_reader
+        import qtrhlog.io.plausibility
+        import qtrhlog.io.ulog_reader  # noqa: F401
+    from fuzz_targets import read_bytes, seeds
 
     suffix = SUFFIX[target]
     corpus = Path(tempfile.mkdtemp(prefix=f"qtrhlog-fuzz-{target}-"))
