@@ -54,13 +54,25 @@ def truth_bias_on(log: FlightLog, t_ns: NDArray[np.int64]) -> NDArray[np.float64
 
 
 def truth_R_on(truth: TruthStream, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
-    """Truth ``R_WB`` (n, 3, 3) at ``t_ns`` by SLERP; NaN outside the truth's span."""
+    """Truth ``R_WB`` (n, 3, 3) at ``t_ns`` by SLERP; NaN outside the truth's span.
+
+    Times that coincide with a truth sample (the simulator logs truth on the IMU clock, so every
+    estimate time does) take that sample's matrix directly: SLERP there returns the key rotation,
+    and skipping it saves building the interpolator (~1 s per 600 k samples).
+    """
     out = np.full((t_ns.size, 3, 3), np.nan)
     inside = (t_ns >= truth.t_ns[0]) & (t_ns <= truth.t_ns[-1])
-    if np.any(inside):
+    if not np.any(inside):
+        return out
+    idx = np.minimum(np.searchsorted(truth.t_ns, t_ns), len(truth.t_ns) - 1)
+    exact = inside & (truth.t_ns[idx] == t_ns)
+    if np.any(exact):
+        out[exact] = Rotation.from_quat(truth.quat_WB_xyzw[idx[exact]]).as_matrix()
+    rest = inside & ~exact
+    if np.any(rest):
         base = truth.t_ns[0]
         slerp = Slerp((truth.t_ns - base).astype(np.float64), Rotation.from_quat(truth.quat_WB_xyzw))
-        out[inside] = slerp((t_ns[inside] - base).astype(np.float64)).as_matrix()
+        out[rest] = slerp((t_ns[rest] - base).astype(np.float64)).as_matrix()
     return out
 
 
@@ -155,10 +167,8 @@ def _state_values(estimate: AttitudeEstimate, cols: list[int]) -> NDArray[np.flo
     st = estimate.extras.get("state") if estimate.extras else None
     if st is not None and np.asarray(st).shape == estimate.state_cov_diag.shape:  # type: ignore[union-attr]
         return np.asarray(st, dtype=np.float64)[:, cols]
-    from qtrhlog.conventions import R_WB_from_euler
-
     e = estimate.euler_rad
-    R = R_WB_from_euler(e[:, 0], e[:, 1], e[:, 2])
+    R = _R_WB_from_euler_closed_form(e)
     out = []
     for j in cols:
         key = estimate.state_names[j].lower()
@@ -171,3 +181,26 @@ def _state_values(estimate: AttitudeEstimate, cols: list[int]) -> NDArray[np.flo
                 return None
             out.append(estimate.gyro_bias_rad_s[:, "xyz".index(m.group(1))])
     return np.column_stack(out)
+
+
+def _R_WB_from_euler_closed_form(euler_rad: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``R_WB = Rz(yaw) Ry(pitch) Rx(roll)`` (eq. 2.8, corrected per ERRATA) for (n, 3) angles.
+
+    The same matrices as :func:`qtrhlog.conventions.R_WB_from_euler` (to rounding; a whole row is
+    NaN where any angle is, as there) written out element by element: scipy's ``from_euler`` costs
+    ~1 us per sample, this ~30 ns.
+    """
+    r, p, y = euler_rad[:, 0], euler_rad[:, 1], euler_rad[:, 2]
+    sr, cr, sp, cp, sy, cy = np.sin(r), np.cos(r), np.sin(p), np.cos(p), np.sin(y), np.cos(y)
+    R = np.empty((euler_rad.shape[0], 3, 3))
+    R[:, 0, 0] = cy * cp
+    R[:, 0, 1] = cy * sp * sr - sy * cr
+    R[:, 0, 2] = cy * sp * cr + sy * sr
+    R[:, 1, 0] = sy * cp
+    R[:, 1, 1] = sy * sp * sr + cy * cr
+    R[:, 1, 2] = sy * sp * cr - cy * sr
+    R[:, 2, 0] = -sp
+    R[:, 2, 1] = cp * sr
+    R[:, 2, 2] = cp * cr
+    R[~np.all(np.isfinite(euler_rad), axis=1)] = np.nan
+    return R
