@@ -45,6 +45,8 @@ times are so large that float64 would lose nanoseconds; the epoch is whatever th
 
 from __future__ import annotations
 
+import io
+
 import math
 import os
 import re
@@ -216,6 +218,19 @@ def _encoding(path: Path) -> str:
     return "utf-8-sig"
 
 
+def _after_lines(path: Path, skip: int, encoding: str) -> io.StringIO:
+    """The file's text after its first ``skip`` lines (comments, blanks).
+
+    pandas' ``skiprows`` counts *parsed* rows, so a quote character inside a ``#`` comment line
+    (e.g. a JSON provenance line whose source string contains a comma) would swallow the header;
+    skipping whole lines ourselves avoids that.
+    """
+    with open(path, encoding=encoding, newline="") as f:
+        for _ in range(skip):
+            f.readline()
+        return io.StringIO(f.read())
+
+
 def _read_table(path: Path) -> _Table:
     import pandas as pd
 
@@ -252,9 +267,8 @@ def _read_table(path: Path) -> _Table:
         raise InputError(f"has {what} in its header", path=path)
     try:
         df = pd.read_csv(
-            path,
+            _after_lines(path, skip, encoding),
             sep=sep,
-            skiprows=skip,
             engine="c",
             skipinitialspace=True,
             na_values=["", "nan", "NaN", "NAN"],
@@ -322,9 +336,8 @@ def _exact_time_ns(path: Path, sep: str, skip: int, column: str, factor: float) 
     import pandas as pd
 
     txt = pd.read_csv(
-        path,
+        _after_lines(path, skip, _encoding(path)),
         sep=sep,
-        skiprows=skip,
         usecols=[column],
         dtype=str,
         engine="c",
