@@ -1,0 +1,849 @@
+"""The benchmark suite: qtrhlog against the tools a user would pick instead, in one run (not a test).
+
+    python bench/run.py --quick      # 1-minute log only, 3 repeats          (about 2-3 minutes)
+    python bench/run.py              # 1-, 10- and 60-minute logs             (about 15-20 minutes)
+
+Writes ``bench/RESULTS.md`` and ``bench/results.json`` (``--out-md`` / ``--out-json`` to change;
+``--no-write`` to only print). See ``bench/README.md`` for what is measured and how.
+
+Logs. Synthetic hover flights from :func:`qtrhlog.sim.simulate` (1 kHz IMU, magnetometer,
+potentiometer reference, motors, thermopile, truth), written with qtrhlog's MCAP writer into
+``bench/_data/`` (git-ignored) by ``bench/analyse.py``'s ``simulate`` and reused on later runs
+(``--regenerate`` to rebuild). The CSV inputs are the same logs written by qtrhlog's CSV writer.
+
+Method. Every measured operation runs in a fresh worker process (``bench/run.py --worker ...``):
+set-up (imports, loading the input) is untimed; one warm-up call (on the 1-minute log, so numba's
+caches and FFT plans are loaded) is untimed; then ``repeats`` timed calls, of which the median wall
+and CPU time are reported. Peak memory is the worker's peak resident set size, ``VmHWM`` from
+``/proc/self/status``, reset through ``/proc/self/clear_refs`` just before each timed call, so it is
+the peak *during* the operation, including what the process already held (interpreter, libraries,
+the loaded input: shown as "base"). ``analyse`` is timed as the real command (``python -m qtrhlog
+analyse``, start-up included), one child process per run, with that child's own peak RSS and CPU
+time from ``os.wait4``.
+
+Slow peers (filterpy's EKF, ahrs's filters, imufusion's per-sample loop, mcap-ros2-support's
+decoder on the 60-minute log) are timed on the first samples/messages only and scaled linearly to
+the full log; the table says so. Ratios are peer time / qtrhlog time, both measured in this run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import importlib.util
+import json
+import os
+import platform
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+DATA = HERE / "_data"
+SHARED_PX4 = ROOT.parent / "shared" / "data" / "px4"  # ../shared/data from the repo root
+SEED = 1
+MCAP_OURS = "MCAP read (qtrhlog)"
+MCAP_PEER = "MCAP /imu decode (mcap-ros2-support)"
+LIBRARIES = (
+    "qtrhlog", "numpy", "scipy", "pandas", "numba", "matplotlib", "mcap", "mcap-ros2-support",
+    "pyulog", "filterpy", "AHRS", "imufusion",
+)  # fmt: skip
+
+# Peers timed on a prefix of the data: at most this many samples (messages), scaled to the full log.
+PEER_SAMPLES = {
+    "filterpy-ekf7": 5_000,
+    "filterpy-ekf9": 5_000,
+    "ahrs-ekf": 5_000,
+    "ahrs-complementary": 60_000,
+    "ahrs-madgwick": 10_000,
+    "ahrs-mahony": 10_000,
+    "imufusion": 60_000,
+    "mcap-ros2": 60_000,
+}
+
+
+def bench_module(name: str) -> Any:
+    """Import ``bench/<name>.py`` (not a package, and ``io`` would shadow the stdlib) by path."""
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", HERE / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+# -- memory and time -------------------------------------------------------------------------------
+
+
+def _status_mb(key: str) -> float:
+    with open("/proc/self/status") as f:
+        m = re.search(rf"^{key}:\s+(\d+) kB", f.read(), re.M)
+    return int(m.group(1)) / 1024 if m else float("nan")
+
+
+def reset_peak_rss() -> None:
+    """Reset this process's VmHWM to its current RSS (Linux: write 5 to /proc/self/clear_refs)."""
+    with open("/proc/self/clear_refs", "w") as f:
+        f.write("5")
+
+
+def measure(op: Callable[[], Any], repeats: int) -> dict[str, Any]:
+    """``repeats`` timed calls of ``op``: wall/CPU seconds each, peak and base RSS [MB]."""
+    walls, cpus, peaks, bases = [], [], [], []
+    for _ in range(repeats):
+        reset_peak_rss()
+        bases.append(_status_mb("VmRSS"))
+        w, c = time.perf_counter(), time.process_time()
+        op()
+        walls.append(time.perf_counter() - w)
+        cpus.append(time.process_time() - c)
+        peaks.append(_status_mb("VmHWM"))
+    return {"wall_s": walls, "cpu_s": cpus, "peak_rss_mb": max(peaks), "base_rss_mb": min(bases)}
+
+
+# -- inputs ------------------------------------------------------------------------------------------
+
+
+def log_path(minutes: float) -> Path:
+    return DATA / "suite" / f"hover-{minutes:g}min-1khz.mcap"
+
+
+def csv_path(minutes: float) -> Path:
+    return DATA / "suite" / f"hover-{minutes:g}min-1khz.csv"
+
+
+def ensure_logs(minutes: list[float], regenerate: bool, csv_minutes: list[float]) -> dict[str, Any]:
+    """Simulate (or reuse) the MCAP logs and write (or reuse) their CSV twins; return what was done."""
+    info: dict[str, Any] = {}
+    for m in minutes:
+        p = log_path(m)
+        if regenerate and p.exists():
+            p.unlink()
+        entry: dict[str, Any] = {"path": p.relative_to(ROOT).as_posix(), "reused": p.exists()}
+        if not p.exists():
+            print(f"simulating a {m:g}-minute hover log -> {p.relative_to(ROOT)} ...", flush=True)
+            t0 = time.perf_counter()
+            _run_child(["--make-log", str(m)])
+            entry["generate_s"] = time.perf_counter() - t0
+        c = csv_path(m)
+        if m in csv_minutes:
+            if regenerate and c.exists():
+                c.unlink()
+            if not c.exists() or c.stat().st_mtime < p.stat().st_mtime:
+                print(f"writing its CSV twin -> {c.relative_to(ROOT)} ...", flush=True)
+                t0 = time.perf_counter()
+                _run_child(["--make-csv", str(m)])
+                entry["csv_generate_s"] = time.perf_counter() - t0
+            entry["csv_mb"] = c.stat().st_size / 1e6
+        entry["mcap_mb"] = p.stat().st_size / 1e6
+        info[f"{m:g}"] = entry
+    return info
+
+
+def _make_log(minutes: float) -> None:
+    bench_module("analyse").simulate(log_path(minutes), minutes * 60.0, seed=SEED)
+
+
+def _make_csv(minutes: float) -> None:
+    from qtrhlog.io import read_log, write_log
+
+    write_log(read_log(log_path(minutes)), csv_path(minutes))
+
+
+def _run_child(args: list[str]) -> None:
+    subprocess.run([sys.executable, str(Path(__file__).resolve()), *args], check=True, cwd=ROOT)
+
+
+# -- cases ---------------------------------------------------------------------------------------------
+# A case's set-up returns (op, warm_op, info): ``op`` is timed on the target input, ``warm_op`` is
+# the untimed warm-up (the same work on the 1-minute input). ``info["scale"]`` multiplies the times
+# when the op covered only a prefix of the data.
+
+
+@functools.lru_cache(maxsize=2)
+def _load(path: Path) -> Any:
+    """The log at ``path``, read once per worker (the cases of one worker share it)."""
+    from qtrhlog.io import read_log
+
+    return read_log(path)
+
+
+def _prefix_log(log: Any, n: int) -> Any:
+    """The log's first ``n`` IMU samples (other streams cut to the same time span)."""
+    from qtrhlog.records import FlightLog
+
+    if n >= len(log.imu):
+        return log
+    t_end = int(log.imu.t_ns[n - 1])
+    kept = {}
+    for name, s in log.streams().items():
+        k = int((s.t_ns <= t_end).sum())
+        kept[name] = _slice_stream(s, k) if k >= 2 else None
+    return FlightLog(**kept, metadata=log.metadata, source=log.source)
+
+
+def _slice_stream(s: Any, k: int) -> Any:
+    import dataclasses
+
+    import numpy as np
+
+    vals = {}
+    for f in dataclasses.fields(s):
+        v = getattr(s, f.name)
+        vals[f.name] = v[:k] if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == len(s) else v
+    return type(s)(**vals)
+
+
+def _case_mcap_qtrhlog(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    from qtrhlog.io.mcap_reader import read_mcap
+
+    info = {"n": _imu_count(path), "unit": "IMU samples", "what": "every stream decoded into a FlightLog"}
+    return (lambda: read_mcap(path)), (lambda: read_mcap(warm)), info
+
+
+def _case_mcap_peer(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    import itertools
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    generic_imu = bench_module("io").generic_imu  # the whole file, /imu only, one message at a time
+    n_imu = _imu_count(path)
+    limit = PEER_SAMPLES["mcap-ros2"]
+    if n_imu <= limit:
+        return (lambda: generic_imu(path)), (lambda: generic_imu(warm)), {"n": n_imu, "unit": "IMU messages"}
+
+    def first_messages() -> int:  # the same loop as bench/io.py's generic_imu, stopped after ``limit``
+        with open(path, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            it = reader.iter_decoded_messages(topics=["/imu"], log_time_order=False)
+            k = 0
+            for _s, _c, _m, msg in itertools.islice(it, limit):
+                _ = msg.angular_velocity.x, msg.linear_acceleration.z
+                k += 1
+            return k
+
+    info = {"n": n_imu, "unit": "IMU messages", "timed_n": limit, "scale": n_imu / limit}
+    return first_messages, (lambda: generic_imu(warm)), info
+
+
+def _case_ulog_qtrhlog(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    from qtrhlog.io.ulog_reader import read_ulog
+
+    n = len(read_ulog(path).imu)
+    return (lambda: read_ulog(path)), (lambda: read_ulog(path)), {"n": n, "unit": "IMU samples"}
+
+
+def _case_ulog_pyulog(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    from pyulog import ULog
+
+    n = len(ULog(str(path), ["sensor_combined"]).data_list[0].data["timestamp"])
+    return (
+        (lambda: ULog(str(path))),
+        (lambda: ULog(str(path))),
+        {"n": n, "unit": "IMU samples", "what": "all topics"},
+    )
+
+
+def _case_ulog_pyulog_topics(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    from pyulog import ULog
+
+    from qtrhlog.io.ulog_reader import TOPICS
+
+    topics = list(TOPICS)
+    n = len(ULog(str(path), ["sensor_combined"]).data_list[0].data["timestamp"])
+    op = lambda: ULog(str(path), topics, disable_str_exceptions=True)  # noqa: E731
+    return op, op, {"n": n, "unit": "IMU samples", "what": "qtrhlog's topics only"}
+
+
+def _case_csv_qtrhlog(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    from qtrhlog.io.csv_reader import read_csv
+
+    n = len(read_csv(path).imu)
+    return (lambda: read_csv(path)), (lambda: read_csv(warm)), {"n": n, "unit": "rows"}
+
+
+def _case_csv_pandas(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    import warnings
+
+    import pandas as pd
+
+    def read(p: Path) -> Any:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # DtypeWarning on the text columns: pandas' default behaviour
+            return pd.read_csv(p)
+
+    n = len(read(path))
+    return (lambda: read(path)), (lambda: read(warm)), {"n": n, "unit": "rows", "what": "default options"}
+
+
+def _case_estimator(path: Path, warm: Path, name: str) -> tuple[Callable, Callable, dict]:
+    """``run_estimator(name, inputs)`` on the same prepared inputs the peers get (see ``inputs``)."""
+    from qtrhlog.estimate import inputs_from_log, run_estimator
+
+    inp, winp = inputs_from_log(_load(path)), inputs_from_log(_load(warm))
+    op = lambda: run_estimator(name, inp)  # noqa: E731
+    return op, (lambda: run_estimator(name, winp)), {"n": inp.n, "unit": "samples"}
+
+
+def _case_inputs(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    """``inputs_from_log``: the magnetometer and thermopile put on the IMU time base (every estimator)."""
+    from qtrhlog.estimate import inputs_from_log
+
+    log, wlog = _load(path), _load(warm)
+    return (
+        (lambda: inputs_from_log(log)),
+        (lambda: inputs_from_log(wlog)),
+        {"n": len(log.imu), "unit": "samples"},
+    )
+
+
+def _peer_inputs(path: Path, name: str) -> tuple[Any, Any, dict]:
+    """The estimator inputs of the log's first PEER_SAMPLES[name] samples, and the scale factor."""
+    from qtrhlog.estimate import inputs_from_log
+
+    log = _load(path)
+    n = len(log.imu)
+    k = min(n, PEER_SAMPLES[name])
+    sub = _prefix_log(log, k)
+    info = {"n": n, "unit": "samples", "timed_n": k, "scale": n / k}
+    return sub, inputs_from_log(sub), info
+
+
+def _case_filterpy(path: Path, warm: Path, name: str) -> tuple[Callable, Callable, dict]:
+    from qtrhlog.estimate import run_estimator
+
+    ekf = name.removeprefix("filterpy-")
+    sub, _, info = _peer_inputs(path, name)
+    warm_sub = _prefix_log(sub, 500)
+    op = lambda: run_estimator(ekf, sub, engine="reference")  # noqa: E731
+    return op, (lambda: run_estimator(ekf, warm_sub, engine="reference")), info
+
+
+def _case_comparator(path: Path, warm: Path, name: str) -> tuple[Callable, Callable, dict]:
+    """qtrhlog's comparator runners (thin unit conversion around the library's own loop)."""
+    from qtrhlog.estimate import comparator_params, comparators
+    from qtrhlog.estimate.inputs import inputs_from_arrays
+
+    _, inp, info = _peer_inputs(path, name)
+    key = name.removeprefix("ahrs-")
+    run = comparators.RUNNERS[key]
+    params = {
+        "imufusion": comparator_params.ImufusionParams,
+        "madgwick": comparator_params.MadgwickParams,
+        "mahony": comparator_params.MahonyParams,
+    }[key]()
+    k = min(inp.n, 500)
+    w_inp = inputs_from_arrays(
+        inp.t_ns[:k], inp.gyro_rad_s[:k], inp.accel_m_s2[:k], None if inp.mag_T is None else inp.mag_T[:k]
+    )
+    return (lambda: run(inp, params)), (lambda: run(w_inp, params)), info
+
+
+def _case_ahrs_direct(path: Path, warm: Path, name: str) -> tuple[Callable, Callable, dict]:
+    """ahrs's Complementary and EKF, called directly (qtrhlog has no runner for them): rad/s, m/s^2,
+    fixed rate = 1 / median dt, IMU mode (no magnetometer), ENU frame for the EKF (+g on z level)."""
+    from ahrs.filters import EKF, Complementary
+
+    from qtrhlog.estimate.cf import CfParams
+
+    _, inp, info = _peer_inputs(path, name)
+    fs = 1.0 / inp.nominal_dt_s()
+    g, a = inp.gyro_rad_s, inp.accel_m_s2
+    if name == "ahrs-ekf":
+        op = lambda: EKF(gyr=g, acc=a, frequency=fs, frame="ENU")  # noqa: E731
+        wop = lambda: EKF(gyr=g[:500], acc=a[:500], frequency=fs, frame="ENU")  # noqa: E731
+    else:
+        alpha = CfParams().alpha  # the same gyro weight as qtrhlog's cf
+        op = lambda: Complementary(gyr=g, acc=a, frequency=fs, gain=alpha)  # noqa: E731
+        wop = lambda: Complementary(gyr=g[:500], acc=a[:500], frequency=fs, gain=alpha)  # noqa: E731
+    info["what"] = "ahrs called directly, IMU mode"
+    return op, wop, info
+
+
+def _case_compare_alpha(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    """What ``qtrhlog compare-alpha --alphas 0.9:0.999:100`` computes (calibrated log in memory):
+    the 100-alpha sweep recorded on the reference times, phase masks and the scoring."""
+    import numpy as np
+
+    from qtrhlog.calibrate import apply_calibration, calibrate
+    from qtrhlog.estimate import run_cf_sweep
+    from qtrhlog.evaluate import evaluate_alpha_sweep, phase_masks
+
+    alphas = np.linspace(0.9, 0.999, 100)
+
+    def prepare(p: Path) -> tuple[Any, Any]:
+        log = _load(p)
+        cal = calibrate(log)
+        return apply_calibration(log, cal), cal
+
+    def sweep(log: Any, cal: Any) -> Any:
+        ref = log.reference
+        s = run_cf_sweep(log, alphas, t_out_ns=ref.t_ns)
+        ph = phase_masks(log, ref.t_ns, static_window=cal.static_window)
+        return evaluate_alpha_sweep(s.alphas, s.t_ns, s.roll_rad, s.pitch_rad, ref, phases=ph)
+
+    log, cal = prepare(path)
+    wlog, wcal = prepare(warm)
+    info = {
+        "n": len(log.imu),
+        "unit": "samples",
+        "what": f"100 alphas, {len(log.reference)} reference samples",
+    }
+    return (lambda: sweep(log, cal)), (lambda: sweep(wlog, wcal)), info
+
+
+def _case_simulate(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    from qtrhlog.sim import simulate
+
+    minutes = float(_arg)
+    op = lambda: simulate("hover", seed=SEED, duration_s=minutes * 60.0)  # noqa: E731
+    return (
+        op,
+        (lambda: simulate("hover", seed=SEED, duration_s=60.0)),
+        {"n": int(minutes * 60_000), "unit": "IMU samples"},
+    )
+
+
+def _case_spectra(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    spectra_only = bench_module("vibration").spectra_only  # PSD + spectrogram + rotor-indexed + bands
+    log, wlog = _load(path), _load(warm)
+    return (lambda: spectra_only(log)), (lambda: spectra_only(wlog)), {"n": len(log.imu), "unit": "samples"}
+
+
+def _case_vibration(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    from qtrhlog.vibration import analyse_vibration
+
+    log, wlog = _load(path), _load(warm)
+    return (
+        (lambda: analyse_vibration(log)),
+        (lambda: analyse_vibration(wlog)),
+        {"n": len(log.imu), "unit": "samples"},
+    )
+
+
+def _case_pipeline(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
+    """analyse_path in-process (no figures, no report folder), with the time and memory of every step:
+    wall and CPU seconds, the process's peak RSS during the step and its RSS at the step's end."""
+    from qtrhlog.pipeline import analyse_path
+
+    steps: dict[str, dict[str, list[float]]] = {}
+
+    def run(p: Path, record: bool) -> None:
+        marks: list[tuple[str, float, float, float, float]] = []
+
+        def progress(step: str, _done: int, _total: int) -> None:
+            marks.append(
+                (step, time.perf_counter(), time.process_time(), _status_mb("VmHWM"), _status_mb("VmRSS"))
+            )
+            reset_peak_rss()
+
+        analyse_path(p, progress=progress)
+        if record:
+            for (name, w0, c0, _, _), (_, w1, c1, hwm, rss) in zip(marks, marks[1:], strict=False):
+                d = steps.setdefault(name, {"wall_s": [], "cpu_s": [], "peak_rss_mb": [], "rss_after_mb": []})
+                for key, v in (
+                    ("wall_s", w1 - w0),
+                    ("cpu_s", c1 - c0),
+                    ("peak_rss_mb", hwm),
+                    ("rss_after_mb", rss),
+                ):
+                    d[key].append(v)
+
+    info: dict[str, Any] = {"n": _imu_count(path), "unit": "samples", "steps": steps}
+    info["what"] = "analyse_path, no report written; peak RSS includes the previous steps' products"
+    return (lambda: run(path, True)), (lambda: run(warm, False)), info
+
+
+def _imu_count(path: Path) -> int:
+    """IMU messages in an MCAP file, from its summary (without reading the data)."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None
+    ids = [c.id for c in summary.channels.values() if c.topic == "/imu"]
+    return sum(summary.statistics.channel_message_counts.get(i, 0) for i in ids)
+
+
+CASES: dict[str, Callable[[Path, Path, str], tuple[Callable, Callable, dict]]] = {
+    "mcap-qtrhlog": _case_mcap_qtrhlog,
+    "mcap-ros2": _case_mcap_peer,
+    "ulog-qtrhlog": _case_ulog_qtrhlog,
+    "ulog-pyulog": _case_ulog_pyulog,
+    "ulog-pyulog-topics": _case_ulog_pyulog_topics,
+    "csv-qtrhlog": _case_csv_qtrhlog,
+    "csv-pandas": _case_csv_pandas,
+    "estimator": _case_estimator,
+    "inputs": _case_inputs,
+    "filterpy": _case_filterpy,
+    "comparator": _case_comparator,
+    "ahrs-direct": _case_ahrs_direct,
+    "compare-alpha": _case_compare_alpha,
+    "simulate": _case_simulate,
+    "spectra": _case_spectra,
+    "vibration": _case_vibration,
+    "pipeline": _case_pipeline,
+}
+
+
+def worker(cases: list[tuple[str, str]], path: Path, warm: Path, repeats: int) -> None:
+    """Run cases one after the other in this (fresh) process; print one JSON line per case."""
+    for case, arg in cases:
+        op, warm_op, info = CASES[case](path, warm, arg)
+        warm_op()
+        res = measure(op, repeats)
+        del op, warm_op
+        scale = float(info.get("scale", 1.0))
+        res["wall_s"] = [t * scale for t in res["wall_s"]]
+        res["cpu_s"] = [t * scale for t in res["cpu_s"]]
+        steps = info.pop("steps", None)
+        if steps:
+            res["steps"] = {k: {q: statistics.median(v[q]) for q in v} for k, v in steps.items()}
+        res.update(info)
+        print("RESULT " + json.dumps(res), flush=True)
+
+
+# -- orchestration --------------------------------------------------------------------------------------
+
+
+class LoadSampler:
+    """Samples the 1-minute load average every few seconds while the suite runs."""
+
+    def __init__(self, every_s: float = 5.0) -> None:
+        self.samples: list[float] = []
+        self._stop = threading.Event()
+        self._every = every_s
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.samples.append(os.getloadavg()[0])
+            self._stop.wait(self._every)
+
+    def __enter__(self) -> LoadSampler:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def run_cases(
+    results: list[dict[str, Any]],
+    group: str,
+    path: Path,
+    minutes: float | None,
+    repeats: int,
+    items: list[tuple[str, str, str, str | None]],
+) -> None:
+    """Run ``items`` = (label, case, arg, peer_of) in one fresh worker on ``path``; append their rows.
+
+    The cases of one worker share the loaded input (read once); each has its own warm-up and its
+    own peak-RSS reset.
+    """
+    spec = json.dumps([[case, arg] for _, case, arg, _ in items])
+    cmd = [
+        sys.executable, str(Path(__file__).resolve()), "--worker", spec, "--path", str(path),
+        "--warm", str(WARM_PATHS.get(path, path)), "--repeats", str(repeats),
+    ]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
+    for k, (label, case, _arg, peer_of) in enumerate(items):
+        row: dict[str, Any] = {
+            "group": group,
+            "label": label,
+            "case": case,
+            "minutes": minutes,
+            "peer_of": peer_of,
+        }
+        if k >= len(lines):
+            err = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
+            print(f"  {label:<40s} {_m(minutes):>6s}  FAILED: {err}", flush=True)
+            row["error"] = err
+            results.append(row)
+            continue
+        row.update(json.loads(lines[k][len("RESULT ") :]))
+        _summarise(row)
+        results.append(row)
+        _print_row(row)
+
+
+def run_case(
+    results: list[dict[str, Any]],
+    group: str,
+    label: str,
+    case: str,
+    path: Path,
+    minutes: float | None,
+    repeats: int,
+    arg: str = "",
+    peer_of: str | None = None,
+) -> None:
+    """One case in its own fresh worker."""
+    run_cases(results, group, path, minutes, repeats, [(label, case, arg, peer_of)])
+
+
+def _summarise(row: dict[str, Any]) -> None:
+    row["median_wall_s"] = statistics.median(row["wall_s"])
+    row["median_cpu_s"] = statistics.median(row["cpu_s"])
+    row["repeats"] = len(row["wall_s"])
+
+
+def _m(minutes: float | None) -> str:
+    return "-" if minutes is None else f"{minutes:g} min"
+
+
+def _print_row(row: dict[str, Any]) -> None:
+    sc = f"  (timed on {row['timed_n']:,}, scaled x{row['scale']:.1f})" if row.get("scale", 1) != 1 else ""
+    print(
+        f"  {row['label']:<34s} {_m(row['minutes']):>6s}  wall {row['median_wall_s']:8.3f} s  "
+        f"cpu {row['median_cpu_s']:8.3f} s  peak RSS {row['peak_rss_mb']:7.0f} MB{sc}",
+        flush=True,
+    )
+
+
+def run_analyse_cli(
+    results: list[dict[str, Any]], path: Path, minutes: float, repeats: int, figures: bool, warm: bool
+) -> dict[str, Any]:
+    """``python -m qtrhlog analyse LOG -o TMP [--no-figures]`` as a child: wall, CPU, peak RSS per run."""
+    label = "analyse (figures)" if figures else "analyse (--no-figures)"
+    walls, cpus, peaks = [], [], []
+    with tempfile.TemporaryDirectory(prefix="qtrhlog-bench-") as d:
+        cmd = [sys.executable, "-m", "qtrhlog", "analyse", str(path), "-o", str(Path(d) / "report")]
+        if not figures:
+            cmd.append("--no-figures")
+        env = {**os.environ, "MPLBACKEND": "Agg"}
+        for i in range(repeats + (1 if warm else 0)):
+            t0 = time.perf_counter()
+            p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT, env=env)
+            _, status, ru = os.wait4(p.pid, 0)
+            wall = time.perf_counter() - t0
+            err = p.stderr.read().decode() if p.stderr else ""
+            p.returncode = os.waitstatus_to_exitcode(status)
+            if p.returncode != 0:
+                raise RuntimeError(f"analyse failed ({p.returncode}): {err.strip()[-500:]}")
+            if warm and i == 0:
+                continue
+            walls.append(wall)
+            cpus.append(ru.ru_utime + ru.ru_stime)
+            peaks.append(ru.ru_maxrss / 1024)
+    row = {
+        "group": "analyse", "label": label, "case": "analyse-cli", "minutes": minutes, "peer_of": None,
+        "wall_s": walls, "cpu_s": cpus, "peak_rss_mb": max(peaks), "n": int(minutes * 60_000),
+        "unit": "samples", "what": "whole command, start-up included",
+    }  # fmt: skip
+    _summarise(row)
+    results.append(row)
+    _print_row(row)
+    return row
+
+
+WARM_PATHS: dict[Path, Path] = {}
+
+
+def suite(args: argparse.Namespace) -> dict[str, Any]:
+    minutes = [1.0] if args.quick else [float(m) for m in args.minutes]
+    csv_minutes = [m for m in minutes if m <= args.csv_max_minutes]
+    t_start = time.perf_counter()
+    logs = ensure_logs(sorted(set([1.0, *minutes])), args.regenerate, sorted(set([1.0, *csv_minutes])))
+    t_inputs = time.perf_counter() - t_start
+    for m in minutes:
+        WARM_PATHS[log_path(m)] = log_path(1.0)
+        WARM_PATHS[csv_path(m)] = csv_path(1.0)
+
+    def reps(m: float) -> int:
+        return args.repeats if args.repeats else (3 if args.quick or m >= 60 else 5)
+
+    results: list[dict[str, Any]] = []
+    only = set(args.only) if args.only else None
+
+    def want(group: str) -> bool:
+        return only is None or group in only
+
+    with LoadSampler() as load:
+        if want("ingest"):
+            print("ingest", flush=True)
+            for m in minutes:
+                run_case(results, "ingest", MCAP_OURS, "mcap-qtrhlog", log_path(m), m, reps(m))
+                run_case(
+                    results, "ingest", MCAP_PEER, "mcap-ros2", log_path(m), m, reps(m), peer_of=MCAP_OURS
+                )
+            for m in csv_minutes:
+                run_case(results, "ingest", "CSV read (qtrhlog)", "csv-qtrhlog", csv_path(m), m, reps(m))
+                run_case(
+                    results, "ingest", "CSV read (pandas.read_csv)", "csv-pandas", csv_path(m), m, reps(m),
+                    peer_of="CSV read (qtrhlog)",
+                )  # fmt: skip
+            if SHARED_PX4.is_dir():
+                for ulg in sorted(SHARED_PX4.glob("*.ulg")):
+                    q = f"ULog read (qtrhlog) {ulg.name}"
+                    run_case(results, "ingest", q, "ulog-qtrhlog", ulg, None, reps(1.0))
+                    run_case(results, "ingest", f"ULog parse (pyulog, all topics) {ulg.name}", "ulog-pyulog",
+                             ulg, None, reps(1.0), peer_of=q)  # fmt: skip
+                    run_case(results, "ingest", f"ULog parse (pyulog, qtrhlog's topics) {ulg.name}",
+                             "ulog-pyulog-topics", ulg, None, reps(1.0), peer_of=q)  # fmt: skip
+            else:
+                print("  ULog: ../shared/data/px4 absent, skipped", flush=True)
+        if want("estimate"):
+            print("estimators", flush=True)
+            for m in minutes:
+                items = [("estimator inputs (inputs_from_log)", "inputs", "", None)]
+                items += [(name, "estimator", name, None) for name in ("cf", "kf1d", "ekf7", "ekf9")]
+                run_cases(results, "estimate", log_path(m), m, reps(m), items)
+            peers = [
+                ("filterpy ExtendedKalmanFilter (ekf7 model)", "filterpy", "filterpy-ekf7", "ekf7"),
+                ("filterpy ExtendedKalmanFilter (ekf9 model)", "filterpy", "filterpy-ekf9", "ekf9"),
+                ("ahrs EKF", "ahrs-direct", "ahrs-ekf", "ekf7"),
+                ("ahrs Complementary", "ahrs-direct", "ahrs-complementary", "cf"),
+                ("ahrs Madgwick", "comparator", "ahrs-madgwick", "cf"),
+                ("ahrs Mahony", "comparator", "ahrs-mahony", "cf"),
+                ("imufusion Ahrs (per-sample loop)", "comparator", "imufusion", "cf"),
+            ]
+            run_cases(results, "estimate", log_path(1.0), 1.0, reps(1.0), peers)
+            for m in minutes:
+                run_case(
+                    results, "estimate", "compare-alpha, 100 alphas", "compare-alpha", log_path(m), m, reps(m)
+                )
+        if want("simulate"):
+            print("simulate", flush=True)
+            for m in minutes:
+                run_case(
+                    results, "simulate", "simulate hover", "simulate", log_path(1.0), m, reps(m), arg=str(m)
+                )
+        if want("vibration"):
+            print("vibration", flush=True)
+            for m in minutes:
+                items = [
+                    ("spectra (PSD, spectrogram, rotor)", "spectra", "", None),
+                    ("analyse_vibration", "vibration", "", None),
+                ]
+                run_cases(results, "vibration", log_path(m), m, reps(m), items)
+        if want("analyse"):
+            print("analyse", flush=True)
+            for m in minutes:
+                if m <= args.pipeline_max_minutes:
+                    run_case(
+                        results, "analyse", "analyse pipeline in-process", "pipeline", log_path(m), m, reps(m)
+                    )
+            for i, m in enumerate(minutes):
+                for figures in (True, False):
+                    run_analyse_cli(results, log_path(m), m, reps(m), figures, warm=i == 0 and figures)
+    total = time.perf_counter() - t_start
+    return {
+        "mode": "quick" if args.quick else "full",
+        "command": "python bench/run.py" + (" --quick" if args.quick else ""),
+        "started_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(time.time() - total)),
+        "total_s": total,
+        "inputs_s": t_inputs,
+        "machine": machine(load.samples),
+        "versions": versions(),
+        "logs": logs,
+        "results": results,
+    }
+
+
+def machine(load_samples: list[float]) -> dict[str, Any]:
+    model = ""
+    try:
+        with open("/proc/cpuinfo") as f:
+            m = re.search(r"^model name\s*:\s*(.+)$", f.read(), re.M)
+            model = m.group(1).strip() if m else ""
+    except OSError:
+        pass
+    mem_gb = float("nan")
+    try:
+        with open("/proc/meminfo") as f:
+            mem_gb = int(re.search(r"MemTotal:\s+(\d+)", f.read()).group(1)) / 2**20  # type: ignore[union-attr]
+    except (OSError, AttributeError):
+        pass
+    return {
+        "cores": os.cpu_count(),
+        "cpu_model": model,
+        "memory_gb": round(mem_gb, 1),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "load_1min": {
+            "min": min(load_samples, default=float("nan")),
+            "median": statistics.median(load_samples) if load_samples else float("nan"),
+            "max": max(load_samples, default=float("nan")),
+            "samples": len(load_samples),
+        },
+    }
+
+
+def versions() -> dict[str, str | None]:
+    out: dict[str, str | None] = {}
+    for lib in LIBRARIES:
+        try:
+            out[lib] = version(lib)
+        except PackageNotFoundError:
+            out[lib] = None
+    try:
+        out["git_commit"] = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT, check=True
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        out["git_commit"] = None
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="1-minute log only, 3 repeats (CI-sized)")
+    ap.add_argument("--minutes", type=float, nargs="+", default=[1.0, 10.0, 60.0])
+    ap.add_argument(
+        "--repeats", type=int, default=0, help="timed runs per case (default 5; 3 at 60 min/quick)"
+    )
+    ap.add_argument("--only", nargs="+", choices=["ingest", "estimate", "simulate", "vibration", "analyse"])
+    ap.add_argument(
+        "--csv-max-minutes", type=float, default=10.0, help="CSV cases only up to this log length"
+    )
+    ap.add_argument("--pipeline-max-minutes", type=float, default=10.0,
+                    help="in-process pipeline step breakdown only up to this log length")  # fmt: skip
+    ap.add_argument("--regenerate", action="store_true", help="re-simulate the cached logs in bench/_data")
+    ap.add_argument("--out-md", type=Path, default=HERE / "RESULTS.md")
+    ap.add_argument("--out-json", type=Path, default=HERE / "results.json")
+    ap.add_argument(
+        "--no-write", action="store_true", help="print only; do not write RESULTS.md/results.json"
+    )
+    # internal
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--path", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--warm", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--make-log", type=float, help=argparse.SUPPRESS)
+    ap.add_argument("--make-csv", type=float, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.worker:
+        worker([(c, a) for c, a in json.loads(args.worker)], args.path, args.warm, args.repeats)
+        return
+    if args.make_log:
+        _make_log(args.make_log)
+        return
+    if args.make_csv:
+        _make_csv(args.make_csv)
+        return
+    doc = suite(args)
+    md = bench_module("results_md").render(doc)
+    print()
+    print(md)
+    if not args.no_write:
+        from qtrhlog.io.atomic import atomic_file
+
+        for target, text in ((args.out_json, json.dumps(doc, indent=1) + "\n"), (args.out_md, md)):
+            with atomic_file(target) as tmp:
+                tmp.write_text(text, encoding="utf-8")
+        print(f"wrote {args.out_md} and {args.out_json}")
+
+
+if __name__ == "__main__":
+    main()
