@@ -6,7 +6,7 @@ each axis is differentiated (``numpy.gradient``) into a rate and its mean remove
 than angles: a constant angle offset (a misaligned reference) and slow drift carry no timing
 information but dominate an angle correlation; differencing whitens the slow part and weights the
 manoeuvres that do carry timing. The cross-correlations of all axes that have a reference are summed
-(:func:`scipy.signal.correlate`, FFT), normalised by the signals' energies, and searched for the
+(by FFT, over the searched lags only), normalised by the signals' energies, and searched for the
 maximum within ``+-max_lag_s``; a parabola through the peak and its neighbours refines the lag
 below one grid step.
 
@@ -24,7 +24,7 @@ Not estimable (``latency_s = None``) when the reference barely moves (rate RMS b
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
+from scipy import fft as sp_fft
 
 from qtrhlog.conventions import EULER_NAMES, NS_PER_S
 from qtrhlog.records.evaluation import LatencyEstimate
@@ -55,7 +55,10 @@ def estimate_latency(
         return none(f"overlap {span_s:.3g} s is shorter than 4 x max lag ({4 * max_lag_s:g} s)")
     n = int(span_s / dt) + 1
     grid = np.arange(n, dtype=np.float64) * dt  # seconds from t0
-    max_k = int(round(max_lag_s / dt))
+    max_k = min(int(round(max_lag_s / dt)), n - 1)
+    # Only lags |k| <= max_k are searched: a circular correlation over nfft >= n + max_k zero-padded
+    # samples equals the linear one there, and the axes are summed before the one inverse FFT.
+    nfft = sp_fft.next_fast_len(n + max_k, real=True)
     total = None
     e_est = e_ref = 0.0
     axes: list[str] = []
@@ -74,7 +77,7 @@ def estimate_latency(
         r_est, r_ref = rates
         if np.sqrt(np.mean(r_ref * r_ref)) < min_rate_rms_rad_s:
             continue
-        c = signal.correlate(r_est, r_ref, mode="full", method="fft")
+        c = sp_fft.rfft(r_est, nfft) * np.conj(sp_fft.rfft(r_ref, nfft))
         total = c if total is None else total + c
         e_est += float(np.dot(r_est, r_est))
         e_ref += float(np.dot(r_ref, r_ref))
@@ -84,9 +87,9 @@ def estimate_latency(
             "the reference does not move enough to correlate (rate RMS below "
             f"{min_rate_rms_rad_s:g} rad/s on every axis)"
         )
-    lags = signal.correlation_lags(n, n, mode="full")
-    sel = np.abs(lags) <= max_k
-    c, lg = total[sel] / np.sqrt(e_est * e_ref), lags[sel]
+    circ = sp_fft.irfft(total, nfft)  # circ[k] = sum_j r_est[j] r_ref[j - k] (k mod nfft)
+    c = np.concatenate([circ[nfft - max_k :], circ[: max_k + 1]]) / np.sqrt(e_est * e_ref)
+    lg = np.arange(-max_k, max_k + 1)
     k = int(np.argmax(c))
     frac = 0.0
     if 0 < k < c.size - 1:
