@@ -333,9 +333,11 @@ def _load_calibration(path: str) -> Any:
         raise InputError(f"not a qtrhlog calibration file: {exc}", path=path) from exc
 
 
-#: Estimators run when ``--estimators`` is not given: the thesis's filters and the two one-sensor
-#: baselines (the comparators -- imufusion, ahrs -- are opt-in: slower, and not the thesis's).
-DEFAULT_ESTIMATORS = ("cf", "ekf7", "ekf9", "kf1d", "accel", "gyro")
+#: Estimators run when ``--estimators`` is not given: the thesis's filters and the gyro-only baseline
+#: (which wins in drag-free hover, where the accelerometer carries no tilt, eq. 4.28). Opt-in: the
+#: accelerometer-only ``accel`` (fig. 7.10 shows the filtered accelerometer's tilt anyway) and the
+#: comparators (imufusion, ahrs), which are slower and not the thesis's.
+DEFAULT_ESTIMATORS = ("cf", "ekf7", "ekf9", "kf1d", "gyro")
 
 
 def _estimator_names(log: FlightLog, config: AnalysisConfig, warnings: list[str]) -> list[str]:
@@ -409,14 +411,20 @@ def _evaluate(
     static_window = getattr(calibration, "static_window", None)
     evaluations: dict[str, Any] = {}
     series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    # The evaluate stage adds the truth-only statistics (gyro-bias error, NEES) to any evaluation of a
+    # log with truth; scored against both targets they would be computed twice (NEES is the costliest
+    # part), so the reference is scored on the log without its truth stream (a shallow replace, no
+    # array copies) and the truth evaluation carries bias error and NEES.
+    ref_log = log.replace(truth=None) if len(targets) == 2 else log
     for target in targets:
         ref = ev.reference_of(log, target)
         for name, e in estimates.items():
             try:
                 # Per-phase errors against the reference only (against truth when it is the only
                 # target): the phase masks cost as much as the scoring and say nothing new twice.
-                phases = target == targets[0]
-                r = ev.evaluate(e, log, against=target, static_window=static_window, phases=phases)
+                primary = target == targets[0]
+                on = ref_log if target == "reference" else log
+                r = ev.evaluate(e, on, against=target, static_window=static_window, phases=primary)
             except QtrhlogError as exc:
                 warnings.append(f"evaluation of {name} against the {target} failed: {exc.one_line()}")
                 continue
@@ -426,8 +434,9 @@ def _evaluate(
             evaluations[key] = r
             est_metrics[name][f"vs_{target}"] = record_scalars(r)
             est_metrics[name][f"score_vs_{target}"] = score_deg(r)
-            err = ev.angle_errors_rad(estimate_on_reference(e.attitude, ref), ref.euler_rad)
-            series[key] = (ref.t_ns, err)
+            if primary:  # the error figure is drawn against the primary target only
+                err = ev.angle_errors_rad(estimate_on_reference(e.attitude, ref), ref.euler_rad)
+                series[key] = (ref.t_ns, err)
     return evaluations, series, "" if evaluations else "every evaluation failed (see warnings)"
 
 
