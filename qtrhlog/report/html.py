@@ -75,7 +75,9 @@ padding:1px 4px;border-radius:4px;overflow-wrap:anywhere}
 footer{color:var(--muted);font-size:.8rem;text-align:center;margin-top:24px}
 @media (max-width:640px){main{padding:14px 10px 40px}section,.card{padding:14px 12px;border-radius:10px}
 header h1{font-size:1.25rem}.tiles{grid-template-columns:repeat(2,minmax(0,1fr));gap:8px}
-.tile .value{font-size:1.05rem}nav ol{columns:1}}
+.tile .value{font-size:1.05rem}nav ol{columns:1}
+td.k{width:46%;font-size:.72rem;overflow-wrap:break-word;word-break:break-all}
+td.n{white-space:normal;overflow-wrap:anywhere;font-size:.82rem}th,td{padding:4px 5px}}
 @media print{body{background:#fff}section,.card{box-shadow:none;break-inside:avoid}}
 """
 
