@@ -1,29 +1,30 @@
 """The benchmark suite: qtrhlog against the tools a user would pick instead, in one run (not a test).
 
-    python bench/run.py --quick      # 1-minute log only, 3 repeats          (about 2-3 minutes)
-    python bench/run.py              # 1-, 10- and 60-minute logs             (about 15-20 minutes)
+    python bench/run.py --quick      # 1-minute log only, 3 runs per case       (~3 min, 2 idle cores)
+    python bench/run.py --jobs 2     # 1-, 10- and 60-minute logs, 2 workers   (~20 min, 2 idle cores)
 
 Writes ``bench/RESULTS.md`` and ``bench/results.json`` (``--out-md`` / ``--out-json`` to change;
-``--no-write`` to only print). See ``bench/README.md`` for what is measured and how.
+``--no-write`` to only print; both are rewritten after every finished job, so an interrupted run
+can be rendered with ``--render-only``). ``bench/README.md`` says what is measured and how.
 
-Logs. Synthetic hover flights from :func:`qtrhlog.sim.simulate` (1 kHz IMU, magnetometer,
-potentiometer reference, motors, thermopile, truth), written with qtrhlog's MCAP writer into
-``bench/_data/`` (git-ignored) by ``bench/analyse.py``'s ``simulate`` and reused on later runs
-(``--regenerate`` to rebuild). The CSV inputs are the same logs written by qtrhlog's CSV writer.
+Logs. Hover flights from :func:`qtrhlog.sim.simulate` (1 kHz IMU, magnetometer, potentiometer
+reference, motors, thermopile, truth), written with qtrhlog's MCAP writer into ``bench/_data/suite/``
+(git-ignored) by ``bench/analyse.py``'s ``simulate`` and reused on later runs (``--regenerate`` to
+rebuild). The CSV inputs are the same logs written by qtrhlog's CSV writer.
 
-Method. Every measured operation runs in a fresh worker process (``bench/run.py --worker ...``):
-set-up (imports, loading the input) is untimed; one warm-up call (on the 1-minute log, so numba's
-caches and FFT plans are loaded) is untimed; then ``repeats`` timed calls, of which the median wall
-and CPU time are reported. Peak memory is the worker's peak resident set size, ``VmHWM`` from
-``/proc/self/status``, reset through ``/proc/self/clear_refs`` just before each timed call, so it is
-the peak *during* the operation, including what the process already held (interpreter, libraries,
-the loaded input: shown as "base"). ``analyse`` is timed as the real command (``python -m qtrhlog
-analyse``, start-up included), one child process per run, with that child's own peak RSS and CPU
-time from ``os.wait4``.
+Method. Every job runs in a fresh worker process (``bench/run.py --worker ...``; the cases of one job
+share the loaded input): set-up (imports, reading the input) is untimed; one warm-up call per case
+(on the 1-minute log: numba caches, FFT plans) is untimed; then ``repeats`` timed calls, of which the
+median wall and CPU time are reported. Peak memory is the worker's peak resident set size,
+``VmHWM`` from ``/proc/self/status``, reset through ``/proc/self/clear_refs`` just before each timed
+call: the peak *during* the call, including what the process already held (interpreter, libraries,
+the loaded input: "base"). ``analyse`` is timed as the real command (``python -m qtrhlog analyse``,
+start-up included), one child process per run, with that child's own peak RSS and CPU time from
+``os.wait4``. ``--jobs 2`` runs two jobs at a time with one library thread each (one core per job).
 
-Slow peers (filterpy's EKF, ahrs's filters, imufusion's per-sample loop, mcap-ros2-support's
-decoder on the 60-minute log) are timed on the first samples/messages only and scaled linearly to
-the full log; the table says so. Ratios are peer time / qtrhlog time, both measured in this run.
+Slow peers (filterpy's EKF, ahrs's filters, mcap-ros2-support's decoder on the longer logs) are
+timed on the first samples/messages only and scaled linearly to the full log; the tables say so.
+Ratios are peer time / qtrhlog time, both measured in the same run.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -133,6 +135,10 @@ def ensure_logs(minutes: list[float], regenerate: bool, csv_minutes: list[float]
             t0 = time.perf_counter()
             _run_child(["--make-log", str(m)])
             entry["generate_s"] = time.perf_counter() - t0
+            stamp = {"git_commit": versions()["git_commit"], "generated_utc": time.strftime("%Y-%m-%d %H:%M")}
+            p.with_suffix(".json").write_text(json.dumps(stamp), encoding="utf-8")
+        if p.with_suffix(".json").exists():
+            entry.update(json.loads(p.with_suffix(".json").read_text(encoding="utf-8")))
         c = csv_path(m)
         if m in csv_minutes:
             if regenerate and c.exists():
@@ -174,32 +180,6 @@ def _load(path: Path) -> Any:
     from qtrhlog.io import read_log
 
     return read_log(path)
-
-
-def _prefix_log(log: Any, n: int) -> Any:
-    """The log's first ``n`` IMU samples (other streams cut to the same time span)."""
-    from qtrhlog.records import FlightLog
-
-    if n >= len(log.imu):
-        return log
-    t_end = int(log.imu.t_ns[n - 1])
-    kept = {}
-    for name, s in log.streams().items():
-        k = int((s.t_ns <= t_end).sum())
-        kept[name] = _slice_stream(s, k) if k >= 2 else None
-    return FlightLog(**kept, metadata=log.metadata, source=log.source)
-
-
-def _slice_stream(s: Any, k: int) -> Any:
-    import dataclasses
-
-    import numpy as np
-
-    vals = {}
-    for f in dataclasses.fields(s):
-        v = getattr(s, f.name)
-        vals[f.name] = v[:k] if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == len(s) else v
-    return type(s)(**vals)
 
 
 def _case_mcap_qtrhlog(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
@@ -307,33 +287,31 @@ def _case_inputs(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable,
 
 
 def _peer_inputs(path: Path, name: str) -> tuple[Any, Any, dict]:
-    """The estimator inputs of the log's first PEER_SAMPLES[name] samples, and the scale factor."""
+    """The log's estimator inputs cut to the first PEER_SAMPLES[name] samples (bench/estimators.py's
+    ``_subset``), a 500-sample cut for the warm-up, and the scale factor to the full log."""
     from qtrhlog.estimate import inputs_from_log
 
-    log = _load(path)
-    n = len(log.imu)
-    k = min(n, PEER_SAMPLES[name])
-    sub = _prefix_log(log, k)
-    info = {"n": n, "unit": "samples", "timed_n": k, "scale": n / k}
-    return sub, inputs_from_log(sub), info
+    subset = bench_module("estimators")._subset
+    inp = inputs_from_log(_load(path))
+    k = min(inp.n, PEER_SAMPLES[name])
+    info = {"n": inp.n, "unit": "samples", "timed_n": k, "scale": inp.n / k}
+    return subset(inp, k), subset(inp, 500), info
 
 
 def _case_filterpy(path: Path, warm: Path, name: str) -> tuple[Callable, Callable, dict]:
     from qtrhlog.estimate import run_estimator
 
     ekf = name.removeprefix("filterpy-")
-    sub, _, info = _peer_inputs(path, name)
-    warm_sub = _prefix_log(sub, 500)
+    sub, w_sub, info = _peer_inputs(path, name)
     op = lambda: run_estimator(ekf, sub, engine="reference")  # noqa: E731
-    return op, (lambda: run_estimator(ekf, warm_sub, engine="reference")), info
+    return op, (lambda: run_estimator(ekf, w_sub, engine="reference")), info
 
 
 def _case_comparator(path: Path, warm: Path, name: str) -> tuple[Callable, Callable, dict]:
     """qtrhlog's comparator runners (thin unit conversion around the library's own loop)."""
     from qtrhlog.estimate import comparator_params, comparators
-    from qtrhlog.estimate.inputs import inputs_from_arrays
 
-    _, inp, info = _peer_inputs(path, name)
+    inp, w_inp, info = _peer_inputs(path, name)
     key = name.removeprefix("ahrs-")
     run = comparators.RUNNERS[key]
     params = {
@@ -341,32 +319,28 @@ def _case_comparator(path: Path, warm: Path, name: str) -> tuple[Callable, Calla
         "madgwick": comparator_params.MadgwickParams,
         "mahony": comparator_params.MahonyParams,
     }[key]()
-    k = min(inp.n, 500)
-    w_inp = inputs_from_arrays(
-        inp.t_ns[:k], inp.gyro_rad_s[:k], inp.accel_m_s2[:k], None if inp.mag_T is None else inp.mag_T[:k]
-    )
     return (lambda: run(inp, params)), (lambda: run(w_inp, params)), info
 
 
 def _case_ahrs_direct(path: Path, warm: Path, name: str) -> tuple[Callable, Callable, dict]:
     """ahrs's Complementary and EKF, called directly (qtrhlog has no runner for them): rad/s, m/s^2,
-    fixed rate = 1 / median dt, IMU mode (no magnetometer), ENU frame for the EKF (+g on z level)."""
+    fixed rate = 1 / median dt, IMU mode (no magnetometer), ENU frame for the EKF (+g on z level);
+    the calls of bench/estimators.py."""
     from ahrs.filters import EKF, Complementary
 
     from qtrhlog.estimate.cf import CfParams
 
-    _, inp, info = _peer_inputs(path, name)
+    inp, w_inp, info = _peer_inputs(path, name)
     fs = 1.0 / inp.nominal_dt_s()
-    g, a = inp.gyro_rad_s, inp.accel_m_s2
-    if name == "ahrs-ekf":
-        op = lambda: EKF(gyr=g, acc=a, frequency=fs, frame="ENU")  # noqa: E731
-        wop = lambda: EKF(gyr=g[:500], acc=a[:500], frequency=fs, frame="ENU")  # noqa: E731
-    else:
-        alpha = CfParams().alpha  # the same gyro weight as qtrhlog's cf
-        op = lambda: Complementary(gyr=g, acc=a, frequency=fs, gain=alpha)  # noqa: E731
-        wop = lambda: Complementary(gyr=g[:500], acc=a[:500], frequency=fs, gain=alpha)  # noqa: E731
+    alpha = CfParams().alpha  # the same gyro weight as qtrhlog's cf
+
+    def run(d: Any) -> Any:
+        if name == "ahrs-ekf":
+            return EKF(gyr=d.gyro_rad_s, acc=d.accel_m_s2, frequency=fs, frame="ENU")
+        return Complementary(gyr=d.gyro_rad_s, acc=d.accel_m_s2, frequency=fs, gain=alpha)
+
     info["what"] = "ahrs called directly, IMU mode"
-    return op, wop, info
+    return (lambda: run(inp)), (lambda: run(w_inp)), info
 
 
 def _case_compare_alpha(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
@@ -539,14 +513,13 @@ class LoadSampler:
 
 
 def run_cases(
-    results: list[dict[str, Any]],
     group: str,
     path: Path,
     minutes: float | None,
     repeats: int,
     items: list[tuple[str, str, str, str | None]],
-) -> None:
-    """Run ``items`` = (label, case, arg, peer_of) in one fresh worker on ``path``; append their rows.
+) -> list[dict[str, Any]]:
+    """Run ``items`` = (label, case, arg, peer_of) in one fresh worker on ``path``; return their rows.
 
     The cases of one worker share the loaded input (read once); each has its own warm-up and its
     own peak-RSS reset.
@@ -556,8 +529,9 @@ def run_cases(
         sys.executable, str(Path(__file__).resolve()), "--worker", spec, "--path", str(path),
         "--warm", str(WARM_PATHS.get(path, path)), "--repeats", str(repeats),
     ]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=CHILD_ENV)
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
+    results: list[dict[str, Any]] = []
     for k, (label, case, _arg, peer_of) in enumerate(items):
         row: dict[str, Any] = {
             "group": group,
@@ -576,10 +550,10 @@ def run_cases(
         _summarise(row)
         results.append(row)
         _print_row(row)
+    return results
 
 
 def run_case(
-    results: list[dict[str, Any]],
     group: str,
     label: str,
     case: str,
@@ -588,9 +562,9 @@ def run_case(
     repeats: int,
     arg: str = "",
     peer_of: str | None = None,
-) -> None:
+) -> list[dict[str, Any]]:
     """One case in its own fresh worker."""
-    run_cases(results, group, path, minutes, repeats, [(label, case, arg, peer_of)])
+    return run_cases(group, path, minutes, repeats, [(label, case, arg, peer_of)])
 
 
 def _summarise(row: dict[str, Any]) -> None:
@@ -613,8 +587,8 @@ def _print_row(row: dict[str, Any]) -> None:
 
 
 def run_analyse_cli(
-    results: list[dict[str, Any]], path: Path, minutes: float, repeats: int, figures: bool, warm: bool
-) -> dict[str, Any]:
+    path: Path, minutes: float, repeats: int, figures: bool, warm_up_only: bool = False
+) -> list[dict[str, Any]]:
     """``python -m qtrhlog analyse LOG -o TMP [--no-figures]`` as a child: wall, CPU, peak RSS per run."""
     label = "analyse (figures)" if figures else "analyse (--no-figures)"
     walls, cpus, peaks = [], [], []
@@ -622,8 +596,8 @@ def run_analyse_cli(
         cmd = [sys.executable, "-m", "qtrhlog", "analyse", str(path), "-o", str(Path(d) / "report")]
         if not figures:
             cmd.append("--no-figures")
-        env = {**os.environ, "MPLBACKEND": "Agg"}
-        for i in range(repeats + (1 if warm else 0)):
+        env = {**CHILD_ENV, "MPLBACKEND": "Agg"}
+        for _ in range(repeats):
             t0 = time.perf_counter()
             p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT, env=env)
             _, status, ru = os.wait4(p.pid, 0)
@@ -632,8 +606,8 @@ def run_analyse_cli(
             p.returncode = os.waitstatus_to_exitcode(status)
             if p.returncode != 0:
                 raise RuntimeError(f"analyse failed ({p.returncode}): {err.strip()[-500:]}")
-            if warm and i == 0:
-                continue
+            if warm_up_only:
+                return []
             walls.append(wall)
             cpus.append(ru.ru_utime + ru.ru_stime)
             peaks.append(ru.ru_maxrss / 1024)
@@ -643,15 +617,18 @@ def run_analyse_cli(
         "unit": "samples", "what": "whole command, start-up included",
     }  # fmt: skip
     _summarise(row)
-    results.append(row)
     _print_row(row)
-    return row
+    return [row]
 
 
 WARM_PATHS: dict[Path, Path] = {}
+CHILD_ENV: dict[str, str] = dict(os.environ)
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
-def suite(args: argparse.Namespace) -> dict[str, Any]:
+def suite(
+    args: argparse.Namespace, partial_out: Callable[[dict[str, Any]], None] | None = None
+) -> dict[str, Any]:
     minutes = [1.0] if args.quick else [float(m) for m in args.minutes]
     csv_minutes = [m for m in minutes if m <= args.csv_max_minutes]
     t_start = time.perf_counter()
@@ -662,94 +639,128 @@ def suite(args: argparse.Namespace) -> dict[str, Any]:
         WARM_PATHS[csv_path(m)] = csv_path(1.0)
 
     def reps(m: float) -> int:
-        return args.repeats if args.repeats else (3 if args.quick or m >= 60 else 5)
+        return args.repeats if args.repeats else (5 if m <= 1 and not args.quick else 3)
 
     results: list[dict[str, Any]] = []
     only = set(args.only) if args.only else None
+    if args.jobs > 1:  # one core per worker: no library thread pools competing for the other core
+        CHILD_ENV.update({v: "1" for v in THREAD_VARS})
+
+    def doc(
+        rows: list[dict[str, Any]], load_samples: list[float], started: str, partial: bool
+    ) -> dict[str, Any]:
+        return {
+            "mode": "quick" if args.quick else "full",
+            "partial": partial,
+            "command": "python bench/run.py"
+            + (" --quick" if args.quick else "")
+            + (f" --jobs {args.jobs}" if args.jobs > 1 else ""),
+            "jobs": args.jobs,
+            "started_utc": started,
+            "total_s": time.perf_counter() - t_start,
+            "inputs_s": t_inputs,
+            "machine": machine(load_samples),
+            "versions": versions(),
+            "logs": logs,
+            "results": rows,
+        }
 
     def want(group: str) -> bool:
         return only is None or group in only
 
-    with LoadSampler() as load:
-        if want("ingest"):
-            print("ingest", flush=True)
-            for m in minutes:
-                run_case(results, "ingest", MCAP_OURS, "mcap-qtrhlog", log_path(m), m, reps(m))
-                run_case(
-                    results, "ingest", MCAP_PEER, "mcap-ros2", log_path(m), m, reps(m), peer_of=MCAP_OURS
-                )
-            for m in csv_minutes:
-                run_case(results, "ingest", "CSV read (qtrhlog)", "csv-qtrhlog", csv_path(m), m, reps(m))
-                run_case(
-                    results, "ingest", "CSV read (pandas.read_csv)", "csv-pandas", csv_path(m), m, reps(m),
-                    peer_of="CSV read (qtrhlog)",
-                )  # fmt: skip
-            if SHARED_PX4.is_dir():
-                for ulg in sorted(SHARED_PX4.glob("*.ulg")):
-                    q = f"ULog read (qtrhlog) {ulg.name}"
-                    run_case(results, "ingest", q, "ulog-qtrhlog", ulg, None, reps(1.0))
-                    run_case(results, "ingest", f"ULog parse (pyulog, all topics) {ulg.name}", "ulog-pyulog",
-                             ulg, None, reps(1.0), peer_of=q)  # fmt: skip
-                    run_case(results, "ingest", f"ULog parse (pyulog, qtrhlog's topics) {ulg.name}",
-                             "ulog-pyulog-topics", ulg, None, reps(1.0), peer_of=q)  # fmt: skip
-            else:
-                print("  ULog: ../shared/data/px4 absent, skipped", flush=True)
-        if want("estimate"):
-            print("estimators", flush=True)
-            for m in minutes:
-                items = [("estimator inputs (inputs_from_log)", "inputs", "", None)]
-                items += [(name, "estimator", name, None) for name in ("cf", "kf1d", "ekf7", "ekf9")]
-                run_cases(results, "estimate", log_path(m), m, reps(m), items)
-            peers = [
-                ("filterpy ExtendedKalmanFilter (ekf7 model)", "filterpy", "filterpy-ekf7", "ekf7"),
-                ("filterpy ExtendedKalmanFilter (ekf9 model)", "filterpy", "filterpy-ekf9", "ekf9"),
-                ("ahrs EKF", "ahrs-direct", "ahrs-ekf", "ekf7"),
-                ("ahrs Complementary", "ahrs-direct", "ahrs-complementary", "cf"),
-                ("ahrs Madgwick", "comparator", "ahrs-madgwick", "cf"),
-                ("ahrs Mahony", "comparator", "ahrs-mahony", "cf"),
-                ("imufusion Ahrs (per-sample loop)", "comparator", "imufusion", "cf"),
+    jobs: list[Callable[[], list[dict[str, Any]]]] = []
+    cost: list[float] = []  # rough seconds, to start the longest jobs first when several run at a time
+
+    def job(fn: Callable[..., list[dict[str, Any]]], *a: Any, **kw: Any) -> None:
+        jobs.append(functools.partial(fn, *a, **kw))
+        mins = next((x for x in a if isinstance(x, float)), 1.0) or 1.0
+        per_min = 15.0 if fn is run_analyse_cli or "pipeline" in a else 1.0
+        cost.append(per_min * mins + (30.0 if fn is run_cases and "estimate" in a and mins == 1.0 else 0.0))
+
+    if want("ingest"):
+        for m in minutes:
+            job(run_case, "ingest", MCAP_OURS, "mcap-qtrhlog", log_path(m), m, reps(m))
+            job(run_case, "ingest", MCAP_PEER, "mcap-ros2", log_path(m), m, reps(m), peer_of=MCAP_OURS)
+        for m in csv_minutes:
+            job(run_case, "ingest", "CSV read (qtrhlog)", "csv-qtrhlog", csv_path(m), m, reps(m))
+            job(
+                run_case, "ingest", "CSV read (pandas.read_csv)", "csv-pandas", csv_path(m), m, reps(m),
+                peer_of="CSV read (qtrhlog)",
+            )  # fmt: skip
+        if SHARED_PX4.is_dir():
+            for ulg in sorted(SHARED_PX4.glob("*.ulg")):
+                q = f"ULog read (qtrhlog) {ulg.name}"
+                job(run_case, "ingest", q, "ulog-qtrhlog", ulg, None, reps(1.0))
+                job(run_case, "ingest", f"ULog parse (pyulog, all topics) {ulg.name}", "ulog-pyulog",
+                         ulg, None, reps(1.0), peer_of=q)  # fmt: skip
+                job(run_case, "ingest", f"ULog parse (pyulog, qtrhlog's topics) {ulg.name}",
+                         "ulog-pyulog-topics", ulg, None, reps(1.0), peer_of=q)  # fmt: skip
+        else:
+            print("ULog: ../shared/data/px4 absent, skipped", flush=True)
+    if want("estimate"):
+        for m in minutes:
+            items = [("estimator inputs (inputs_from_log)", "inputs", "", None)]
+            items += [(name, "estimator", name, None) for name in ("cf", "kf1d", "ekf7", "ekf9")]
+            job(run_cases, "estimate", log_path(m), m, reps(m), items)
+        peers = [
+            ("filterpy ExtendedKalmanFilter (ekf7 model)", "filterpy", "filterpy-ekf7", "ekf7"),
+            ("filterpy ExtendedKalmanFilter (ekf9 model)", "filterpy", "filterpy-ekf9", "ekf9"),
+            ("ahrs EKF", "ahrs-direct", "ahrs-ekf", "ekf7"),
+            ("ahrs Complementary", "ahrs-direct", "ahrs-complementary", "cf"),
+            ("ahrs Madgwick", "comparator", "ahrs-madgwick", "cf"),
+            ("ahrs Mahony", "comparator", "ahrs-mahony", "cf"),
+            ("imufusion Ahrs (per-sample loop)", "comparator", "imufusion", "cf"),
+        ]
+        job(run_cases, "estimate", log_path(1.0), 1.0, reps(1.0), peers)
+        for m in minutes:
+            job(
+                run_case,
+                "estimate",
+                "compare-alpha, 100 alphas",
+                "compare-alpha",
+                log_path(m),
+                m,
+                reps(m),
+            )
+    if want("simulate"):
+        for m in minutes:
+            job(run_case, "simulate", "simulate hover", "simulate", log_path(1.0), m, reps(m), arg=str(m))
+    if want("vibration"):
+        for m in minutes:
+            items = [
+                ("spectra (PSD, spectrogram, rotor)", "spectra", "", None),
+                ("analyse_vibration", "vibration", "", None),
             ]
-            run_cases(results, "estimate", log_path(1.0), 1.0, reps(1.0), peers)
-            for m in minutes:
-                run_case(
-                    results, "estimate", "compare-alpha, 100 alphas", "compare-alpha", log_path(m), m, reps(m)
+            job(run_cases, "vibration", log_path(m), m, reps(m), items)
+    if want("analyse"):
+        for m in minutes:
+            if m <= args.pipeline_max_minutes:
+                job(
+                    run_case,
+                    "analyse",
+                    "analyse pipeline in-process",
+                    "pipeline",
+                    log_path(m),
+                    m,
+                    reps(m),
                 )
-        if want("simulate"):
-            print("simulate", flush=True)
-            for m in minutes:
-                run_case(
-                    results, "simulate", "simulate hover", "simulate", log_path(1.0), m, reps(m), arg=str(m)
-                )
-        if want("vibration"):
-            print("vibration", flush=True)
-            for m in minutes:
-                items = [
-                    ("spectra (PSD, spectrogram, rotor)", "spectra", "", None),
-                    ("analyse_vibration", "vibration", "", None),
-                ]
-                run_cases(results, "vibration", log_path(m), m, reps(m), items)
-        if want("analyse"):
-            print("analyse", flush=True)
-            for m in minutes:
-                if m <= args.pipeline_max_minutes:
-                    run_case(
-                        results, "analyse", "analyse pipeline in-process", "pipeline", log_path(m), m, reps(m)
-                    )
-            for i, m in enumerate(minutes):
-                for figures in (True, False):
-                    run_analyse_cli(results, log_path(m), m, reps(m), figures, warm=i == 0 and figures)
-    total = time.perf_counter() - t_start
-    return {
-        "mode": "quick" if args.quick else "full",
-        "command": "python bench/run.py" + (" --quick" if args.quick else ""),
-        "started_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(time.time() - total)),
-        "total_s": total,
-        "inputs_s": t_inputs,
-        "machine": machine(load.samples),
-        "versions": versions(),
-        "logs": logs,
-        "results": results,
-    }
+        for m in minutes:
+            for figures in (True, False):
+                job(run_analyse_cli, log_path(m), m, reps(m), figures)
+    done: dict[int, list[dict[str, Any]]] = {}
+    started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    print(f"{len(jobs)} jobs, {args.jobs} at a time", flush=True)
+    with LoadSampler() as load, ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        if want("analyse"):  # untimed: fills the page and numba caches the timed analyse runs share
+            run_analyse_cli(log_path(1.0), 1.0, 1, True, warm_up_only=True)
+        order = sorted(range(len(jobs)), key=lambda k: -cost[k]) if args.jobs > 1 else range(len(jobs))
+        futures = {pool.submit(jobs[k]): k for k in order}
+        for fut in as_completed(futures):
+            done[futures[fut]] = fut.result()
+            results = [r for k in sorted(done) for r in done[k]]
+            if partial_out is not None:  # keep what is measured so far (an interrupted run can be rendered)
+                partial_out(doc(results, load.samples, started, partial=True))
+    return doc(results, load.samples, started, partial=False)
 
 
 def machine(load_samples: list[float]) -> dict[str, Any]:
@@ -816,6 +827,9 @@ def main() -> None:
     ap.add_argument(
         "--no-write", action="store_true", help="print only; do not write RESULTS.md/results.json"
     )
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="cases run at a time (2 on 2 idle cores: one single-threaded worker per core)")  # noqa: E501  # fmt: skip
+    ap.add_argument("--render-only", action="store_true", help="re-render RESULTS.md from --out-json")
     # internal
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--path", type=Path, help=argparse.SUPPRESS)
@@ -832,16 +846,27 @@ def main() -> None:
     if args.make_csv:
         _make_csv(args.make_csv)
         return
-    doc = suite(args)
-    md = bench_module("results_md").render(doc)
-    print()
-    print(md)
-    if not args.no_write:
-        from qtrhlog.io.atomic import atomic_file
+    if args.render_only:
+        write_outputs(json.loads(args.out_json.read_text(encoding="utf-8")), args, echo=True)
+        return
+    partial = None if args.no_write else (lambda d: write_outputs(d, args, echo=False))
+    write_outputs(suite(args, partial), args, echo=True)
 
-        for target, text in ((args.out_json, json.dumps(doc, indent=1) + "\n"), (args.out_md, md)):
-            with atomic_file(target) as tmp:
-                tmp.write_text(text, encoding="utf-8")
+
+def write_outputs(doc: dict[str, Any], args: argparse.Namespace, echo: bool) -> None:
+    """Render RESULTS.md from the results document and write both (atomically), unless --no-write."""
+    md = bench_module("results_md").render(doc)
+    if echo:
+        print()
+        print(md)
+    if args.no_write:
+        return
+    from qtrhlog.io.atomic import atomic_file
+
+    for target, text in ((args.out_json, json.dumps(doc, indent=1) + "\n"), (args.out_md, md)):
+        with atomic_file(target) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+    if echo:
         print(f"wrote {args.out_md} and {args.out_json}")
 
 
