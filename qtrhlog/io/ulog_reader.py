@@ -249,13 +249,14 @@ def flightlog_from_topics(
 def read_ulog(path: str | os.PathLike[str]) -> FlightLog:
     """Read a PX4 ULog file; see the module docstring for topics, frames and time."""
     from pyulog import ULog
+    from pyulog.exceptions import ULogException
 
     p = Path(path)
     try:
         # our own handle: pyulog leaves the file it opened unclosed when parsing fails
         with open(p, "rb") as f:
             ulog = ULog(f, list(TOPICS), disable_str_exceptions=True)
-    except (OSError, ValueError, IndexError, KeyError, TypeError) as exc:  # pyulog's parse failures
+    except (ULogException, OSError, ValueError, IndexError, KeyError, TypeError) as exc:  # parse failures
         raise CorruptLogError(f"cannot be parsed as ULog: {exc}", path=p) from exc
     topics: dict[str, list[Data]] = {}
     for d in sorted(ulog.data_list, key=lambda d: d.multi_id):
