@@ -102,7 +102,9 @@ def run_atheris(target: str, runs: int) -> None:
     def one(data: bytes) -> None:
         read_bytes(data, suffix, work)
 
-    atheris.Setup([sys.argv[0], f"-runs={runs}", "-max_len=200000", str(corpus)], one)
+    artifacts = f"-artifact_prefix={work}/"  # crash inputs go to the temp folder, not the cwd
+    print(f"atheris corpus {corpus}, crash artifacts in {work}", flush=True)
+    atheris.Setup([sys.argv[0], f"-runs={runs}", "-max_len=200000", artifacts, str(corpus)], one)
     atheris.Fuzz()  # libFuzzer prints "Done N runs in S second(s)" and exits
 
 

@@ -283,7 +283,8 @@ class _Binary:
         fmt = self.reader.formats[t]
         try:
             dtype = _numpy_dtype(fmt)
-        except KeyError:
+        except (KeyError, ValueError, TypeError):  # a damaged FMT: unknown type, repeated column name
+            self.damaged[f"{name} (unusable format definition)"] = int(len(self.reader.offsets[t]))
             return None
         if dtype.itemsize + 3 != fmt.len:
             raise CorruptLogError(

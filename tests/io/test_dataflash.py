@@ -200,3 +200,13 @@ def test_record_with_a_corrupt_time_is_skipped_and_counted(tmp_path: Path) -> No
     log = read_log(p)
     assert len(log.imu) == 49
     assert any("1 IMU message(s) with a corrupt time or field were skipped" in x for x in log.warnings)
+
+
+def test_format_with_a_repeated_column_is_skipped_not_a_crash(tmp_path: Path) -> None:
+    """Found by bench/fuzz.py --engine atheris (was ValueError from numpy: field 'C1' occurs twice)."""
+    w = static_scene(n=20)
+    w.define("RCO2", "QHH", "TimeUS,C1,C1")
+    w.write("RCO2", 1_000_000, 1500, 1500)
+    log = read_log(write_bin(tmp_path / "dup.bin", w))
+    assert len(log.imu) == 20
+    assert any("RCO2 (unusable format definition)" in x for x in log.warnings)
