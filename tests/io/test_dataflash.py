@@ -205,8 +205,10 @@ def test_record_with_a_corrupt_time_is_skipped_and_counted(tmp_path: Path) -> No
 def test_format_with_a_repeated_column_is_skipped_not_a_crash(tmp_path: Path) -> None:
     """Found by bench/fuzz.py --engine atheris (was ValueError from numpy: field 'C1' occurs twice)."""
     w = static_scene(n=20)
-    w.define("RCO2", "QHH", "TimeUS,C1,C1")
-    w.write("RCO2", 1_000_000, 1500, 1500)
+    w.records = [r for r in w.records if r[0] != "RCOU" and not (r[0] == "FMT" and r[1][2] == "RCOU")]
+    del w.formats["RCOU"]
+    w.define("RCOU", "QHH", "TimeUS,C1,C1", type_id=200)
+    w.write("RCOU", 1_000_000, 1500, 1500)
     log = read_log(write_bin(tmp_path / "dup.bin", w))
-    assert len(log.imu) == 20
-    assert any("RCO2 (unusable format definition)" in x for x in log.warnings)
+    assert len(log.imu) == 20 and log.motors is None
+    assert any("1 RCOU (unusable format definition) message(s)" in x for x in log.warnings)
