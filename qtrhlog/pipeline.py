@@ -219,17 +219,9 @@ def _n_steps(config: AnalysisConfig) -> int:
     return 1 + 1 + 1 + n_est + 5 + 1
 
 
-def _stage(module: str, *attrs: str) -> Any | None:
-    """Import a stage module; None when this build lacks it or any of ``attrs`` (its section is skipped)."""
-    try:
-        mod = importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name and (exc.name == module or module.startswith(exc.name + ".")):
-            return None
-        raise
-    if all(hasattr(mod, a) for a in attrs):
-        return mod
-    return None
+def _stage(module: str) -> Any:
+    """Import a stage module lazily (so ``qtrhlog --help`` and light commands stay fast)."""
+    return importlib.import_module(module)
 
 
 def log_metrics(log: FlightLog) -> dict[str, Any]:
@@ -276,17 +268,25 @@ def _calibrate(
 ) -> tuple[Any, FlightLog, dict[str, Any], str]:
     if config.calibration == CalibrationMode.NONE:
         return None, log, {"applied": False}, "calibration disabled (--calibration none)"
-    cal = _stage("qtrhlog.calibrate", "calibrate", "apply_calibration")
-    if cal is None:
-        return None, log, {"applied": False}, "the calibrate stage is not available in this build"
+    cal = _stage("qtrhlog.calibrate")
     try:
         if config.calibration == CalibrationMode.FILE:
             if not config.calibration_file:
                 raise UsageError("--calibration FILE needs a file")
             calibration = _load_calibration(config.calibration_file)
         else:
-            calibration = cal.calibrate(log, _calibration_params(cal, log))
-        calibrated = cal.apply_calibration(log, calibration)
+            calibration = cal.calibrate(log)
+        # Same policy as `qtrhlog estimate --calibration auto`: the level-at-rest assumption, and an
+        # implausibly large tilt at rest (the vehicle did not stand level, e.g. PX4's sample.ulg at
+        # 6.6 deg nose-up) keeps the accelerometer as logged and applies only the gyro bias. The
+        # reference attitude is never used here: it is what the estimates are scored against.
+        accel = config.calibration == CalibrationMode.FILE or calibration.misalignment_plausible
+        calibrated = cal.apply_calibration(log, calibration, accel=accel)
+        if not accel:
+            warnings.append(
+                "calibration: the accelerometer tilt at rest is too large for a mounting misalignment "
+                "(the vehicle probably did not stand level); applied the gyro bias only"
+            )
     except QtrhlogError as exc:
         if isinstance(exc, UsageError):
             raise
@@ -299,24 +299,9 @@ def _calibrate(
         "gyro_bias_deg_s": [math.degrees(b) for b in calibration.gyro_bias_rad_s],
     }
     m["applied"] = True
+    m["accel_applied"] = accel
     m["source"] = "file" if config.calibration == CalibrationMode.FILE else "estimated from the log"
     return calibration, calibrated, m, ""
-
-
-def _calibration_params(cal: Any, log: FlightLog) -> Any:
-    """Level tilt reference, or the log's reference attitude when it has one.
-
-    The static window's mean specific force is compared with the direction gravity should have. A
-    vehicle resting on uneven ground (PX4's sample.ulg sits 6.6 deg nose-up) is not level: taking
-    "level" would call its real tilt a misalignment and rotate every estimate off by it. When the
-    log has a reference attitude (potentiometers, motion capture, the onboard estimate), its roll
-    and pitch during the window say how the vehicle stood, and only the difference is misalignment.
-    """
-    from qtrhlog.calibrate import CalibrationParams, TiltReference
-
-    if log.reference is not None and np.any(np.isfinite(log.reference.euler_rad[:, :2])):
-        return CalibrationParams(tilt_reference=TiltReference.REFERENCE)
-    return CalibrationParams()
 
 
 def _load_calibration(path: str) -> Any:
@@ -341,11 +326,7 @@ DEFAULT_ESTIMATORS = ("cf", "ekf7", "ekf9", "kf1d", "gyro")
 
 
 def _estimator_names(log: FlightLog, config: AnalysisConfig, warnings: list[str]) -> list[str]:
-    est = _stage("qtrhlog.estimate", "available_estimators", "run_estimator")
-    if est is None:
-        if config.estimators:
-            warnings.append("the estimate stage is not available in this build: no estimators ran")
-        return []
+    est = _stage("qtrhlog.estimate")
     available = list(est.available_estimators())
     if not config.estimators:
         names = [n for n in DEFAULT_ESTIMATORS if n in available]
@@ -403,9 +384,7 @@ def _evaluate(
         return {}, {}, "the log has neither a reference attitude nor simulation truth"
     if not estimates:
         return {}, {}, "no estimator produced an estimate"
-    ev = _stage("qtrhlog.evaluate", "evaluate", "reference_of", "angle_errors_rad")
-    if ev is None:
-        return {}, {}, "the evaluate stage is not available in this build"
+    ev = _stage("qtrhlog.evaluate")
     from qtrhlog.evaluate.associate import estimate_on_reference
 
     static_window = getattr(calibration, "static_window", None)
@@ -473,9 +452,7 @@ def best_estimator(est_metrics: Mapping[str, Any]) -> dict[str, Any]:
 
 def _vibration(log: FlightLog, warnings: list[str]) -> tuple[Any, dict[str, Any], str]:
     """Spectra and levels of the IMU as logged (before calibration: what the sensor felt)."""
-    vib = _stage("qtrhlog.vibration", "analyse_vibration")
-    if vib is None:
-        return None, {}, "the vibration stage is not available in this build"
+    vib = _stage("qtrhlog.vibration")
     try:
         v = vib.analyse_vibration(log)
     except QtrhlogError as exc:
@@ -488,9 +465,7 @@ def _absorber(vibration: Any, warnings: list[str]) -> tuple[Any, dict[str, Any],
     """The three-axis absorber mount tuned on the log's dominant vibration (section 4.5)."""
     if vibration is None:
         return None, {}, "no vibration analysis to tune an absorber on"
-    vib = _stage("qtrhlog.vibration", "design_absorber")
-    if vib is None:
-        return None, {}, "the absorber design is not available in this build"
+    vib = _stage("qtrhlog.vibration")
     try:
         a = vib.design_absorber(vibration)
     except QtrhlogError as exc:
@@ -508,10 +483,8 @@ def _alpha_sweep(log: FlightLog, calibration: Any, warnings: list[str]) -> tuple
     """
     if log.reference is None:
         return None, {}, "the log has no reference attitude (potentiometer) to sweep alpha against"
-    est = _stage("qtrhlog.estimate", "alpha_sweep")
-    ev = _stage("qtrhlog.evaluate", "evaluate_alpha_sweep", "phase_masks")
-    if est is None or ev is None:
-        return None, {}, "the complementary-filter alpha sweep is not available in this build"
+    est = _stage("qtrhlog.estimate")
+    ev = _stage("qtrhlog.evaluate")
     ref = log.reference
     try:
         sweep = est.alpha_sweep(log)
