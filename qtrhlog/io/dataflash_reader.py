@@ -143,10 +143,17 @@ class _Message:
 
 
 def _numpy_dtype(fmt: Any) -> np.dtype:
-    """The numpy record dtype of a pymavlink ``DFFormat`` (its ``msg_struct`` without ``<``)."""
-    fields = []
-    for name, char in zip(fmt.columns, re.findall(r"\d*[a-zA-Z]", fmt.msg_struct[1:]), strict=False):
-        fields.append((name, f"S{char[:-1]}" if char.endswith("s") else _STRUCT_TO_NUMPY[char]))
+    """The numpy record dtype of a pymavlink ``DFFormat`` (its ``msg_struct`` without ``<``).
+
+    Raises ValueError for a definition that cannot be one (column and field counts differ, an
+    empty or repeated column name: a damaged FMT record) and KeyError for an unknown type."""
+    chars = re.findall(r"\d*[a-zA-Z]", fmt.msg_struct[1:])
+    if len(chars) != len(fmt.columns) or not all(fmt.columns):
+        raise ValueError(f"{len(fmt.columns)} columns for {len(chars)} fields")
+    fields = [
+        (name, f"S{char[:-1]}" if char.endswith("s") else _STRUCT_TO_NUMPY[char])
+        for name, char in zip(fmt.columns, chars, strict=True)
+    ]
     return np.dtype(fields)
 
 
@@ -518,7 +525,15 @@ def _instance(src: _Binary | _Text, base: str, instance: int) -> tuple[_Message 
     present = [k for k in range(9) if (base if k == 0 else f"{base}{k + 1}") in names]
     if instance not in present:
         return None, present
-    return (msg if instance == 0 else src.message(f"{base}{instance + 1}")), present
+    name = base if instance == 0 else f"{base}{instance + 1}"
+    chosen = msg if instance == 0 else src.message(name)
+    if chosen is None:  # declared and present, but nothing decodes
+        raise CorruptLogError(
+            f"the {name} messages cannot be decoded (damaged format definition or records)",
+            path=src.path,
+            stream=base.lower(),
+        )
+    return chosen, present
 
 
 def _repaired(t: NDArray[np.int64], stream: str, warnings: list[str]) -> NDArray[np.intp]:
@@ -626,7 +641,11 @@ def _build(
     imu = ImuStream(t[i], vec_flu_from_frd(gyro), vec_flu_from_frd(accel))
 
     mag = None
-    mag_msg, _ = _instance(src, "MAG", 0)
+    try:
+        mag_msg, _ = _instance(src, "MAG", 0)
+    except CorruptLogError as exc:  # a broken magnetometer does not cost the IMU
+        warnings.append(f"mag: {exc.problem}; no magnetometer stream")
+        mag_msg = None
     if mag_msg is not None:
         t = _time_ns(mag_msg, "mag", p)
         i = _repaired(t, "mag", warnings)

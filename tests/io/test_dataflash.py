@@ -212,3 +212,16 @@ def test_format_with_a_repeated_column_is_skipped_not_a_crash(tmp_path: Path) ->
     log = read_log(write_bin(tmp_path / "dup.bin", w))
     assert len(log.imu) == 20 and log.motors is None
     assert any("1 RCOU (unusable format definition) message(s)" in x for x in log.warnings)
+
+
+def test_format_with_fewer_columns_than_fields_is_skipped_not_a_crash(tmp_path: Path) -> None:
+    """Found by atheris (was ValueError: no field of name '')."""
+    w = static_scene(n=20)
+    w.records = [r for r in w.records if r[0] != "RCOU" and not (r[0] == "FMT" and r[1][2] == "RCOU")]
+    del w.formats["RCOU"]
+    w.define("RCOU", "QHH", "TimeUS,C1", type_id=200)
+    w.formats["RCOU"].columns.append("")  # the writer packs three fields; the FMT names two
+    w.write("RCOU", 1_000_000, 1500, 1500)
+    log = read_log(write_bin(tmp_path / "short.bin", w))
+    assert len(log.imu) == 20 and log.motors is None
+    assert any("RCOU (unusable format definition)" in x for x in log.warnings)
