@@ -157,6 +157,50 @@ def _numpy_dtype(fmt: Any) -> np.dtype:
     return np.dtype(fields)
 
 
+#: FMT record layout: header (3), Type (B), Length (B), Name (4s), Format (16s), Columns (64s).
+FMT_LEN = 89
+_STRUCT_SIZES = {
+    "b": 1,
+    "B": 1,
+    "h": 2,
+    "H": 2,
+    "i": 4,
+    "I": 4,
+    "q": 8,
+    "Q": 8,
+    "f": 4,
+    "d": 8,
+    "g": 2,
+    "n": 4,
+    "N": 16,
+    "Z": 64,
+    "a": 64,
+    "c": 2,
+    "C": 2,
+    "e": 4,
+    "E": 4,
+    "L": 4,
+    "M": 1,
+}
+
+
+def _impossible_fmt_records(data: NDArray[np.uint8]) -> NDArray[np.int64]:
+    """Offsets of FMT records whose declared length cannot be right (below the 3-byte header,
+    FMT redefined with another length, or not 3 + the size of its own format string)."""
+    n = data.size - FMT_LEN + 1
+    if n <= 0:
+        return np.zeros(0, dtype=np.int64)
+    at = np.flatnonzero((data[:n] == HEAD[0]) & (data[1 : n + 1] == HEAD[1]) & (data[2 : n + 2] == 0x80))
+    bad = []
+    for o in at.tolist():
+        typ, length = int(data[o + 3]), int(data[o + 4])
+        fmt = bytes(data[o + 9 : o + 25]).split(b"\x00", 1)[0].decode("latin-1")
+        size = sum(_STRUCT_SIZES.get(c, -10_000) for c in fmt)
+        if length < 3 or (typ == 0x80 and length != FMT_LEN) or (size >= 0 and length != 3 + size):
+            bad.append(o)
+    return np.asarray(bad, dtype=np.int64)
+
+
 def _pymavlink() -> Any:
     try:
         from pymavlink import DFReader
@@ -236,10 +280,27 @@ class _Binary:
 
     def __init__(self, p: Path) -> None:
         self.path = p
-        self.reader, self.pymavlink_output = _open(p, text=False)
-        _close(self.reader)  # the index and formats are built; the bytes are read once here
-        self.data = np.frombuffer(p.read_bytes(), dtype=np.uint8)
+        raw = p.read_bytes()
+        self.data = np.frombuffer(raw, dtype=np.uint8)
         self.damaged: dict[str, int] = {}
+        bad = _impossible_fmt_records(self.data)
+        if bad.size:
+            # pymavlink advances by a FMT's declared length: a length below 3 sends it backwards
+            # forever. It parses a copy in which those records are unframed (the input is untouched).
+            import tempfile
+
+            fixed = bytearray(raw)
+            for o in bad.tolist():
+                fixed[o] = 0
+            with tempfile.TemporaryDirectory(prefix="qtrhlog-dataflash-") as d:
+                copy = Path(d) / p.name
+                copy.write_bytes(bytes(fixed))
+                self.reader, self.pymavlink_output = _open(copy, text=False)
+                _close(self.reader)
+            self.damaged["FMT (impossible length)"] = int(bad.size)
+        else:
+            self.reader, self.pymavlink_output = _open(p, text=False)
+            _close(self.reader)  # the index and formats are built; the bytes are read once here
         self.fmtu = self._fmtu()
 
     def names(self) -> set[str]:

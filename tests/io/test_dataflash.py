@@ -225,3 +225,22 @@ def test_format_with_fewer_columns_than_fields_is_skipped_not_a_crash(tmp_path: 
     log = read_log(write_bin(tmp_path / "short.bin", w))
     assert len(log.imu) == 20 and log.motors is None
     assert any("RCOU (unusable format definition)" in x for x in log.warnings)
+
+
+def test_fmt_with_an_impossible_length_does_not_hang(tmp_path: Path) -> None:
+    """Found by atheris: pymavlink advances by a FMT's declared length, and a length below 3 moved it
+    backwards forever. Such records are unframed in a private copy; the input is untouched."""
+    w = static_scene(n=20)
+    w.define("XKF1", "Qf", "TimeUS,A")
+    for i in range(5):
+        w.write("XKF1", 1_000_000 + i, 1.0)
+    data = bytearray(w.binary())
+    fmt_at = data.find(b"XKF1") - 5  # the FMT record of XKF1: header (3), Type, Length, Name
+    assert data[fmt_at : fmt_at + 3] == b"\xa3\x95\x80"
+    data[fmt_at + 4] = 0  # Length 0
+    p = tmp_path / "len0.bin"
+    p.write_bytes(bytes(data))
+    before = sha256_file(p)
+    log = read_log(p)
+    assert len(log.imu) == 20 and sha256_file(p) == before
+    assert any("1 FMT (impossible length) message(s)" in x for x in log.warnings)
