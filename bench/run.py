@@ -22,8 +22,9 @@ the loaded input: "base"). ``analyse`` is timed as the real command (``python -m
 start-up included), one child process per run, with that child's own peak RSS and CPU time from
 ``os.wait4``. ``--jobs 2`` runs two jobs at a time with one library thread each (one core per job).
 
-Slow peers (filterpy's EKF, ahrs's filters, mcap-ros2-support's decoder on the longer logs) are
-timed on the first samples/messages only and scaled linearly to the full log; the tables say so.
+Slow peers are timed on less data and scaled linearly: filterpy's and ahrs's filters on the first
+samples of the 1-minute log, mcap-ros2-support on the 60-minute log from its full decode of the
+10-minute file (by the IMU message ratio); the tables say so.
 Ratios are peer time / qtrhlog time, both measured in the same run.
 """
 
@@ -69,7 +70,6 @@ PEER_SAMPLES = {
     "ahrs-madgwick": 10_000,
     "ahrs-mahony": 10_000,
     "imufusion": 60_000,
-    "mcap-ros2": 60_000,
 }
 
 
@@ -190,29 +190,35 @@ def _case_mcap_qtrhlog(path: Path, warm: Path, _arg: str) -> tuple[Callable, Cal
 
 
 def _case_mcap_peer(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
-    import itertools
+    """mcap-ros2-support decoding the whole file's ``/imu``, one message at a time (bench/io.py's
+    ``generic_imu``). Not on a prefix: before the first message the python mcap reader parses every
+    chunk's message index (16 s for the 10-minute file), so a prefix would not scale."""
+    generic_imu = bench_module("io").generic_imu
+    info = {"n": _imu_count(path), "unit": "IMU messages"}
+    return (lambda: generic_imu(path)), (lambda: generic_imu(warm)), info
 
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
 
-    generic_imu = bench_module("io").generic_imu  # the whole file, /imu only, one message at a time
-    n_imu = _imu_count(path)
-    limit = PEER_SAMPLES["mcap-ros2"]
-    if n_imu <= limit:
-        return (lambda: generic_imu(path)), (lambda: generic_imu(warm)), {"n": n_imu, "unit": "IMU messages"}
-
-    def first_messages() -> int:  # the same loop as bench/io.py's generic_imu, stopped after ``limit``
-        with open(path, "rb") as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            it = reader.iter_decoded_messages(topics=["/imu"], log_time_order=False)
-            k = 0
-            for _s, _c, _m, msg in itertools.islice(it, limit):
-                _ = msg.angular_velocity.x, msg.linear_acceleration.z
-                k += 1
-            return k
-
-    info = {"n": n_imu, "unit": "IMU messages", "timed_n": limit, "scale": n_imu / limit}
-    return first_messages, (lambda: generic_imu(warm)), info
+def scaled_peer_rows(results: list[dict[str, Any]], minutes: list[float]) -> list[dict[str, Any]]:
+    """The mcap-ros2-support row of the 60-minute log, from the 10-minute log's full decode scaled by
+    the ratio of IMU messages (a whole-file decode of the 1.2 GB file costs minutes per run)."""
+    out = []
+    base = next(
+        (r for r in results if r["case"] == "mcap-ros2" and r["minutes"] == 10.0 and "error" not in r), None
+    )
+    for m in minutes:
+        if m <= 10.0 or base is None:
+            continue
+        n = _imu_count(log_path(m))
+        k = n / base["n"]
+        row = {**base, "minutes": m, "n": n, "scale": k, "timed_n": base["n"], "unit": "IMU messages"}
+        row["wall_s"] = [t * k for t in base["wall_s"]]
+        row["cpu_s"] = [t * k for t in base["cpu_s"]]
+        row["what"] = (
+            "the 10-minute file's full decode, scaled by the IMU message ratio; peak RSS is the 10-minute one"
+        )
+        _summarise(row)
+        out.append(row)
+    return out
 
 
 def _case_ulog_qtrhlog(path: Path, warm: Path, _arg: str) -> tuple[Callable, Callable, dict]:
@@ -760,6 +766,7 @@ def suite(
             results = [r for k in sorted(done) for r in done[k]]
             if partial_out is not None:  # keep what is measured so far (an interrupted run can be rendered)
                 partial_out(doc(results, load.samples, started, partial=True))
+    results += scaled_peer_rows(results, minutes)
     return doc(results, load.samples, started, partial=False)
 
 
