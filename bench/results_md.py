@@ -42,6 +42,10 @@ def _f(x: float | None, nd: int = 3) -> str:
     return f"{x:.{nd}f}"
 
 
+def _pct(x: float) -> str:
+    return "-" if not math.isfinite(x) else f"{x:.0%}"
+
+
 def _mins(m: float | None) -> str:
     return "-" if m is None else f"{m:g} min"
 
@@ -116,7 +120,7 @@ def render(doc: dict[str, Any]) -> str:
         s = _linearity(doc, label)
         if s is None:
             continue
-        ok = abs(s["per_min_ratio"] - 1.0) <= LINEAR_TOLERANCE
+        ok = abs(s["per_min_ratio_cpu"] - 1.0) <= LINEAR_TOLERANCE  # judged on CPU time (steadier)
         if not ok and "analyse linear" not in missed:
             missed.append("analyse linear")
         w(
@@ -192,7 +196,8 @@ def render(doc: dict[str, Any]) -> str:
         "Per operation: time per log minute at each length; the ratio of the per-minute time at the "
         "longest log to that at the shortest (1.00 = exactly proportional; the issue's criterion is within "
         "20 %); the least-squares fit t = a + b*minutes (a: fixed cost, b: marginal cost per minute) with its "  # noqa: E501
-        "largest relative residual; and the peak RSS, with its fitted growth per minute.\n"
+        "largest relative residual (wall time); and the peak RSS, with its fitted growth per minute. "
+        "The verdict is judged on CPU time, which a shared machine disturbs less than wall time.\n"
     )
     w(
         "| operation | wall per minute [s] (1 / 10 / 60 min) | per-minute ratio (wall / CPU) | fit a [s] | fit b [s/min] | max fit residual | peak RSS [MB] (1 / 10 / 60) | RSS growth [MB/min] | verdict |"  # noqa: E501
@@ -206,7 +211,7 @@ def render(doc: dict[str, Any]) -> str:
         s = _linearity(doc, label)
         if s is None:
             continue
-        ratio = s["per_min_ratio"]
+        ratio = s["per_min_ratio_cpu"]  # CPU time: steadier than wall time on a shared machine
         if abs(ratio - 1.0) <= LINEAR_TOLERANCE:
             verdict = "linear (within 20 %)"
         elif s["max_resid"] <= 0.10 and ratio < 1.0:
@@ -216,8 +221,8 @@ def render(doc: dict[str, Any]) -> str:
         else:
             verdict = "sub-linear"
         w(
-            f"| {label} | {' / '.join(_f(x) for x in s['per_min'])} | {ratio:.2f} / {s['per_min_ratio_cpu']:.2f} | "  # noqa: E501
-            f"{_f(s['a'])} | {_f(s['b'])} | {s['max_resid']:.0%} | {' / '.join(f'{x:.0f}' for x in s['rss'])} | "  # noqa: E501
+            f"| {label} | {' / '.join(_f(x) for x in s['per_min'])} | {s['per_min_ratio']:.2f} / {ratio:.2f} | "  # noqa: E501
+            f"{_f(s['a'])} | {_f(s['b'])} | {_pct(s['max_resid'])} | {' / '.join(f'{x:.0f}' for x in s['rss'])} | "  # noqa: E501
             f"{_f(s['rss_b'], 1)} | {verdict} |"
         )
     w("")

@@ -523,14 +523,15 @@ def run_cases(
     path: Path,
     minutes: float | None,
     repeats: int,
-    items: list[tuple[str, str, str, str | None]],
+    items: list[tuple[str, ...] | tuple[str, str, str, str | None] | tuple[str, str, str, str | None, str]],
 ) -> list[dict[str, Any]]:
-    """Run ``items`` = (label, case, arg, peer_of) in one fresh worker on ``path``; return their rows.
+    """Run ``items`` = (label, case, arg, peer_of[, group]) in one fresh worker on ``path``; return
+    their rows (``group`` overrides the job's group for that row).
 
     The cases of one worker share the loaded input (read once); each has its own warm-up and its
     own peak-RSS reset.
     """
-    spec = json.dumps([[case, arg] for _, case, arg, _ in items])
+    spec = json.dumps([[it[1], it[2]] for it in items])
     cmd = [
         sys.executable, str(Path(__file__).resolve()), "--worker", spec, "--path", str(path),
         "--warm", str(WARM_PATHS.get(path, path)), "--repeats", str(repeats),
@@ -538,9 +539,11 @@ def run_cases(
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=CHILD_ENV)
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
     results: list[dict[str, Any]] = []
-    for k, (label, case, _arg, peer_of) in enumerate(items):
+    for k, it in enumerate(items):
+        label, case, peer_of = it[0], it[1], it[3]
+        row_group = it[4] if len(it) > 4 else group
         row: dict[str, Any] = {
-            "group": group,
+            "group": row_group,
             "label": label,
             "case": case,
             "minutes": minutes,
@@ -645,7 +648,7 @@ def suite(
         WARM_PATHS[csv_path(m)] = csv_path(1.0)
 
     def reps(m: float) -> int:
-        return args.repeats if args.repeats else (5 if m <= 1 and not args.quick else 3)
+        return args.repeats if args.repeats else 3
 
     results: list[dict[str, Any]] = []
     only = set(args.only) if args.only else None
@@ -681,7 +684,9 @@ def suite(
         jobs.append(functools.partial(fn, *a, **kw))
         mins = next((x for x in a if isinstance(x, float)), 1.0) or 1.0
         per_min = 15.0 if fn is run_analyse_cli or "pipeline" in a else 1.0
-        cost.append(per_min * mins + (30.0 if fn is run_cases and "estimate" in a and mins == 1.0 else 0.0))
+        cost.append(
+            per_min * mins * (2.0 if fn is run_cases else 1.0) + (30.0 if "filterpy" in str(a) else 0.0)
+        )
 
     if want("ingest"):
         for m in minutes:
@@ -703,11 +708,20 @@ def suite(
                          "ulog-pyulog-topics", ulg, None, reps(1.0), peer_of=q)  # fmt: skip
         else:
             print("ULog: ../shared/data/px4 absent, skipped", flush=True)
-    if want("estimate"):
-        for m in minutes:
-            items = [("estimator inputs (inputs_from_log)", "inputs", "", None)]
-            items += [(name, "estimator", name, None) for name in ("cf", "kf1d", "ekf7", "ekf9")]
+    for m in minutes:  # one worker per log length: the log is read once for all these cases
+        items: list[Any] = []
+        if want("estimate"):
+            items += [("estimator inputs (inputs_from_log)", "inputs", "", None, "estimate")]
+            items += [(name, "estimator", name, None, "estimate") for name in ("cf", "kf1d", "ekf7", "ekf9")]
+            items += [("compare-alpha, 100 alphas", "compare-alpha", "", None, "estimate")]
+        if want("vibration"):
+            items += [
+                ("spectra (PSD, spectrogram, rotor)", "spectra", "", None, "vibration"),
+                ("analyse_vibration", "vibration", "", None, "vibration"),
+            ]
+        if items:
             job(run_cases, "estimate", log_path(m), m, reps(m), items)
+    if want("estimate"):
         peers = [
             ("filterpy ExtendedKalmanFilter (ekf7 model)", "filterpy", "filterpy-ekf7", "ekf7"),
             ("filterpy ExtendedKalmanFilter (ekf9 model)", "filterpy", "filterpy-ekf9", "ekf9"),
@@ -718,26 +732,9 @@ def suite(
             ("imufusion Ahrs (per-sample loop)", "comparator", "imufusion", "cf"),
         ]
         job(run_cases, "estimate", log_path(1.0), 1.0, reps(1.0), peers)
-        for m in minutes:
-            job(
-                run_case,
-                "estimate",
-                "compare-alpha, 100 alphas",
-                "compare-alpha",
-                log_path(m),
-                m,
-                reps(m),
-            )
     if want("simulate"):
         for m in minutes:
             job(run_case, "simulate", "simulate hover", "simulate", log_path(1.0), m, reps(m), arg=str(m))
-    if want("vibration"):
-        for m in minutes:
-            items = [
-                ("spectra (PSD, spectrogram, rotor)", "spectra", "", None),
-                ("analyse_vibration", "vibration", "", None),
-            ]
-            job(run_cases, "vibration", log_path(m), m, reps(m), items)
     if want("analyse"):
         for m in minutes:
             if m <= args.pipeline_max_minutes:
