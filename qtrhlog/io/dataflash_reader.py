@@ -576,8 +576,10 @@ def _instance(src: _Binary | _Text, base: str, instance: int) -> tuple[_Message 
     """Instance ``instance`` of ``base`` (IMU, MAG): the ``I`` column (new logs) or IMU2/IMU3 (old)."""
     msg = src.message(base)
     if msg is not None and "I" in msg.columns:
-        inst = np.asarray(msg.columns["I"]).astype(np.int64)
-        present = sorted({int(i) for i in np.unique(inst)})
+        raw_i = np.asarray(msg.columns["I"], dtype=np.float64)
+        ok = np.isfinite(raw_i) & (np.abs(raw_i) < 2**31)  # a corrupt instance field matches none
+        inst = np.where(ok, raw_i, -1.0).astype(np.int64)
+        present = sorted({int(i) for i in np.unique(inst) if i >= 0})
         if instance not in present:
             return None, present
         keep = inst == instance
@@ -622,7 +624,8 @@ def _motors(
     for k, _ in chans:
         for key in (f"SERVO{k}_FUNCTION", f"RC{k}_FUNCTION"):
             if key in params:
-                functions[k] = int(float(params[key]))
+                value = float(params[key])
+                functions[k] = int(value) if math.isfinite(value) else -1  # a corrupt PARM value
                 break
     if functions:
         chosen = [
@@ -724,6 +727,7 @@ def _build(
         t = _time_ns(ref_msg, "reference", p)
         i = _repaired(t, "reference", warnings)
         rpy = _si(ref_msg, ("Roll", "Pitch", "Yaw"), "reference", p)[i]
+        rpy[~np.isfinite(rpy)] = np.nan  # a corrupt float: not measured (and no inf in the wrap)
         reference = AttitudeStream(
             t[i], euler_from_ned_frd_euler(rpy[:, 0], rpy[:, 1], rpy[:, 2]), source=f"ardupilot {wanted}"
         )
