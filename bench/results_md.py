@@ -89,10 +89,16 @@ def render(doc: dict[str, Any]) -> str:
     w("## Machine\n")
     ld = m["load_1min"]
     w(f"- {m['cores']} cores, {m['cpu_model'] or 'unknown CPU'}, {m['memory_gb']} GB RAM; {m['platform']}")
+    busy = ld["median"] > (m["cores"] or 1) * (1.0 if doc.get("jobs", 1) == 1 else 1.25)
+    note = (
+        "the cores were shared with other work (load above the core count): wall times exceed CPU times "
+        "and the CPU-time ratios are the steadier comparison"
+        if busy
+        else "no other work to speak of on the machine"
+    )
     w(
         f"- 1-minute load average during the run: min {ld['min']:.2f}, median {ld['median']:.2f}, "
-        f"max {ld['max']:.2f} ({ld['samples']} samples). Above {m['cores']} the cores were shared with other "
-        "work: wall times then exceed CPU times, and the CPU-time ratios are the steadier comparison."
+        f"max {ld['max']:.2f} ({ld['samples']} samples): {note}."
     )
     w(f"- Python {m['python']}; " + ", ".join(f"{k} {v}" for k, v in doc["versions"].items() if v) + "\n")
 
