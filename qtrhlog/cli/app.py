@@ -88,22 +88,29 @@ _register()
 
 
 def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:
-    """(Exit, Abort, ClickException) classes of click and of the click copy typer >= 0.2x vendors.
+    """(Exit, Abort, usage-error) classes of the click copy typer >= 0.2x vendors, and of click.
 
     typer raises its own copies (``typer._click.exceptions``, ``typer.Exit``), which are not
-    subclasses of click's, so the boundary catches both.
+    subclasses of click's; typer no longer depends on click, so click's classes are added only
+    when click happens to be installed (an older typer, or another package, brings it).
     """
-    import click
-
-    exits: list[type[BaseException]] = [click.exceptions.Exit, typer.Exit]
-    aborts: list[type[BaseException]] = [click.exceptions.Abort, typer.Abort]
-    usage: list[type[BaseException]] = [click.ClickException]
+    exits: list[type[BaseException]] = [typer.Exit]
+    aborts: list[type[BaseException]] = [typer.Abort]
+    usage: list[type[BaseException]] = []
     try:
         from typer._click import exceptions as vendored  # private, present in typer >= 0.20
     except ImportError:
         pass
     else:
         usage.append(vendored.ClickException)
+    try:
+        import click
+    except ImportError:
+        pass
+    else:
+        exits.append(click.exceptions.Exit)
+        aborts.append(click.exceptions.Abort)
+        usage.append(click.ClickException)
     return tuple(exits), tuple(aborts), tuple(usage)
 
 
