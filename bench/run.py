@@ -354,21 +354,20 @@ def _case_compare_alpha(path: Path, warm: Path, _arg: str) -> tuple[Callable, Ca
     the 100-alpha sweep recorded on the reference times, phase masks and the scoring."""
     import numpy as np
 
-    from qtrhlog.calibrate import apply_calibration, calibrate
+    from qtrhlog.cli.common import resolve_calibration
     from qtrhlog.estimate import run_cf_sweep
     from qtrhlog.evaluate import evaluate_alpha_sweep, phase_masks
 
     alphas = np.linspace(0.9, 0.999, 100)
 
     def prepare(p: Path) -> tuple[Any, Any]:
-        log = _load(p)
-        cal = calibrate(log)
-        return apply_calibration(log, cal), cal
+        calibrated, cal, _ = resolve_calibration(_load(p), "auto")  # as the command: uncalibrated if no rest
+        return calibrated, cal
 
     def sweep(log: Any, cal: Any) -> Any:
         ref = log.reference
         s = run_cf_sweep(log, alphas, t_out_ns=ref.t_ns)
-        ph = phase_masks(log, ref.t_ns, static_window=cal.static_window)
+        ph = phase_masks(log, ref.t_ns, static_window=None if cal is None else cal.static_window)
         return evaluate_alpha_sweep(s.alphas, s.t_ns, s.roll_rad, s.pitch_rad, ref, phases=ph)
 
     log, cal = prepare(path)
@@ -478,9 +477,13 @@ CASES: dict[str, Callable[[Path, Path, str], tuple[Callable, Callable, dict]]] =
 def worker(cases: list[tuple[str, str]], path: Path, warm: Path, repeats: int) -> None:
     """Run cases one after the other in this (fresh) process; print one JSON line per case."""
     for case, arg in cases:
-        op, warm_op, info = CASES[case](path, warm, arg)
-        warm_op()
-        res = measure(op, repeats)
+        try:
+            op, warm_op, info = CASES[case](path, warm, arg)
+            warm_op()
+            res = measure(op, repeats)
+        except Exception as exc:  # noqa: BLE001 - report it in the table, go on with the next case
+            print("RESULT " + json.dumps({"error": f"{type(exc).__name__}: {exc}"[:300]}), flush=True)
+            continue
         del op, warm_op
         scale = float(info.get("scale", 1.0))
         res["wall_s"] = [t * scale for t in res["wall_s"]]
@@ -556,6 +559,10 @@ def run_cases(
             results.append(row)
             continue
         row.update(json.loads(lines[k][len("RESULT ") :]))
+        if "error" in row:
+            print(f"  {label:<40s} {_m(minutes):>6s}  FAILED: {row['error']}", flush=True)
+            results.append(row)
+            continue
         _summarise(row)
         results.append(row)
         _print_row(row)
