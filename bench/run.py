@@ -37,6 +37,7 @@ import json
 import os
 import platform
 import re
+import shlex
 import statistics
 import subprocess
 import sys
@@ -668,9 +669,7 @@ def suite(
         return {
             "mode": "quick" if args.quick else "full",
             "partial": partial,
-            "command": "python bench/run.py"
-            + (" --quick" if args.quick else "")
-            + (f" --jobs {args.jobs}" if args.jobs > 1 else ""),
+            "command": shlex.join(["python", "bench/run.py", *sys.argv[1:]]),
             "jobs": args.jobs,
             "started_utc": started,
             "total_s": time.perf_counter() - t_start,
@@ -740,7 +739,7 @@ def suite(
         ]
         job(run_cases, "estimate", log_path(1.0), 1.0, reps(1.0), peers)
     if want("simulate"):
-        for m in minutes:
+        for m in (m for m in minutes if m <= args.simulate_max_minutes):
             job(run_case, "simulate", "simulate hover", "simulate", log_path(1.0), m, reps(m), arg=str(m))
     if want("analyse"):
         for m in minutes:
@@ -832,6 +831,8 @@ def main() -> None:
     )
     ap.add_argument("--pipeline-max-minutes", type=float, default=10.0,
                     help="in-process pipeline step breakdown only up to this log length")  # fmt: skip
+    ap.add_argument("--simulate-max-minutes", type=float, default=60.0,
+                    help="simulate cases only up to this log length")  # fmt: skip
     ap.add_argument("--regenerate", action="store_true", help="re-simulate the cached logs in bench/_data")
     ap.add_argument("--out-md", type=Path, default=HERE / "RESULTS.md")
     ap.add_argument("--out-json", type=Path, default=HERE / "results.json")
