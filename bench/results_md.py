@@ -26,8 +26,9 @@ WHY = {
     ),
     "analyse linear": (
         "the 1-minute run is dominated by fixed costs (interpreter and library start-up, figure "
-        "rendering on decimated series); the affine fit t = a + b*minutes separates them: its residuals "
-        "show whether the marginal cost is linear."
+        "rendering on decimated series, about 6 s); the per-minute ratio between the two longer logs "
+        "(the information row) and the affine fit t = a + b*minutes in the growth table show the marginal "
+        "cost."
     ),
 }
 
@@ -129,6 +130,13 @@ def render(doc: dict[str, Any]) -> str:
         ok = abs(s["per_min_ratio_cpu"] - 1.0) <= LINEAR_TOLERANCE  # judged on CPU time (steadier)
         if not ok and "analyse linear" not in missed:
             missed.append("analyse linear")
+        if len(s["per_min"]) > 2:  # the marginal cost: per-minute time at the longest / the middle log
+            pm, pc = s["per_min"], s["per_min_cpu"]
+            w(
+                f"| {label}: time per minute at {s['m1']:g} min / at {s['mids'][-2]:g} min (information) | "
+                f"{s['mids'][-2]:g}->{s['m1']:g} min | - | - | {pm[-1] / pm[-2]:.2f} | {pc[-1] / pc[-2]:.2f} | "  # noqa: E501
+                "- | - |"
+            )
         w(
             f"| {label}: time per minute at {s['m1']:g} min / at {s['m0']:g} min | {s['m0']:g}->{s['m1']:g} min | "  # noqa: E501
             f"{_f(s['t0'])} | {_f(s['t1'])} | {s['per_min_ratio']:.2f} | {s['per_min_ratio_cpu']:.2f} | "
@@ -292,6 +300,7 @@ def _linearity(doc: dict[str, Any], label: str) -> dict[str, Any] | None:
     return {
         "m0": mins[0], "m1": mins[-1], "t0": t[0], "t1": t[-1],
         "per_min": per_min.tolist(), "per_min_ratio": float(per_min[-1] / per_min[0]),
+        "per_min_cpu": (c / mins).tolist(), "mids": mins.tolist(),
         "per_min_ratio_cpu": float((c[-1] / mins[-1]) / (c[0] / mins[0])),
         "a": float(a), "b": float(b), "max_resid": float(resid.max()) if len(rows) > 2 else float("nan"),
         "rss": rss.tolist(), "rss_b": float(rss_b),
