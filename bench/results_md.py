@@ -25,10 +25,9 @@ WHY = {
         "step, and its runner converts rows to angles and counts invalid samples (see README)."
     ),
     "analyse linear": (
-        "the 1-minute run is dominated by fixed costs (interpreter and library start-up, figure "
-        "rendering on decimated series, about 6 s); the per-minute ratio between the two longer logs "
-        "(the information row) and the affine fit t = a + b*minutes in the growth table show the marginal "
-        "cost."
+        "the marginal cost per log minute (slope) between the two longer logs departs from the slope "
+        "between the two shorter ones by more than 20 %: time grows faster than linearly (memory "
+        "pressure, super-linear steps); the growth table has the per-step split."
     ),
 }
 
@@ -127,20 +126,26 @@ def render(doc: dict[str, Any]) -> str:
         s = _linearity(doc, label)
         if s is None:
             continue
-        ok = abs(s["per_min_ratio_cpu"] - 1.0) <= LINEAR_TOLERANCE  # judged on CPU time (steadier)
+        # Information: proportionality (per-minute time, longest / shortest log). A fixed cost (start-up,
+        # figures) makes this < 1 for a linear t = a + b*minutes, so it is not the criterion.
+        w(
+            f"| {label}: time per minute at {s['m1']:g} min / at {s['m0']:g} min (information) | "
+            f"{s['m0']:g}->{s['m1']:g} min | {_f(s['t0'])} | {_f(s['t1'])} | {s['per_min_ratio']:.2f} | "
+            f"{s['per_min_ratio_cpu']:.2f} | - | - |"
+        )
+        if s["slope_ratio_cpu"] is None:
+            continue
+        # The criterion: linear growth = a constant marginal cost per minute. The slope between the two
+        # longer logs over the slope between the two shorter ones, within 20 %, judged on CPU time.
+        ok = abs(s["slope_ratio_cpu"] - 1.0) <= LINEAR_TOLERANCE
         if not ok and "analyse linear" not in missed:
             missed.append("analyse linear")
-        if len(s["per_min"]) > 2:  # the marginal cost: per-minute time at the longest / the middle log
-            pm, pc = s["per_min"], s["per_min_cpu"]
-            w(
-                f"| {label}: time per minute at {s['m1']:g} min / at {s['mids'][-2]:g} min (information) | "
-                f"{s['mids'][-2]:g}->{s['m1']:g} min | - | - | {pm[-1] / pm[-2]:.2f} | {pc[-1] / pc[-2]:.2f} | "  # noqa: E501
-                "- | - |"
-            )
+        m = s["mids"]
         w(
-            f"| {label}: time per minute at {s['m1']:g} min / at {s['m0']:g} min | {s['m0']:g}->{s['m1']:g} min | "  # noqa: E501
-            f"{_f(s['t0'])} | {_f(s['t1'])} | {s['per_min_ratio']:.2f} | {s['per_min_ratio_cpu']:.2f} | "
-            f"1 +- {LINEAR_TOLERANCE:.0%} | {'yes' if ok else 'no'} |"
+            f"| {label}: marginal time per minute, {m[-2]:g}->{m[-1]:g} min / {m[0]:g}->{m[-2]:g} min | "
+            f"{m[0]:g}->{m[-1]:g} min | {_f(s['slopes'][0])} s/min | {_f(s['slopes'][-1])} s/min | "
+            f"{s['slope_ratio']:.2f} | {s['slope_ratio_cpu']:.2f} | 1 +- {LINEAR_TOLERANCE:.0%} | "
+            f"{'yes' if ok else 'no'} |"
         )
     a60 = [r for r in _ok_rows(doc) if r["label"].startswith("analyse (") and r["minutes"] == 60]
     for r in a60:
@@ -207,16 +212,18 @@ def render(doc: dict[str, Any]) -> str:
 
     w("## Growth from 1 to 60 minutes\n")
     w(
-        "Per operation: time per log minute at each length; the ratio of the per-minute time at the "
-        "longest log to that at the shortest (1.00 = exactly proportional; the issue's criterion is within "
-        "20 %); the least-squares fit t = a + b*minutes (a: fixed cost, b: marginal cost per minute) with its "  # noqa: E501
-        "largest relative residual (wall time); and the peak RSS, with its fitted growth per minute. "
-        "The verdict is judged on CPU time, which a shared machine disturbs less than wall time.\n"
+        "Per operation: time per log minute at each length (proportionality: a fixed cost such as start-up "
+        "makes the short log's per-minute time larger); the marginal cost per minute between consecutive "
+        "lengths and the ratio of the last to the first (1.00 = time grows exactly linearly, t = a + "
+        "b*minutes; the issue's criterion is within 20 %); the least-squares fit t = a + b*minutes (a: "
+        "fixed cost, b: marginal cost per minute) with its largest relative residual (wall time); and the "
+        "peak RSS, with its fitted growth per minute. The verdict is judged on CPU time, which a shared "
+        "machine disturbs less than wall time; with two lengths only it falls back to proportionality.\n"
     )
     w(
-        "| operation | wall per minute [s] (1 / 10 / 60 min) | per-minute ratio (wall / CPU) | fit a [s] | fit b [s/min] | max fit residual | peak RSS [MB] (1 / 10 / 60) | RSS growth [MB/min] | verdict |"  # noqa: E501
+        "| operation | wall per minute [s] (1 / 10 / 60 min) | per-minute ratio (wall / CPU) | marginal [s/min] (CPU) | marginal ratio (wall / CPU) | fit a [s] | fit b [s/min] | max fit residual | peak RSS [MB] (1 / 10 / 60) | RSS growth [MB/min] | verdict |"  # noqa: E501
     )
-    w("|---|---|---|---:|---:|---:|---|---:|---|")
+    w("|---|---|---|---|---|---:|---:|---:|---|---:|---|")
     labels = []
     for r in _ok_rows(doc):
         if r["minutes"] is not None and r["label"] not in labels:
@@ -225,19 +232,13 @@ def render(doc: dict[str, Any]) -> str:
         s = _linearity(doc, label)
         if s is None:
             continue
-        ratio = s["per_min_ratio_cpu"]  # CPU time: steadier than wall time on a shared machine
-        if abs(ratio - 1.0) <= LINEAR_TOLERANCE:
-            verdict = "linear (within 20 %)"
-        elif s["max_resid"] <= 0.10 and ratio < 1.0:
-            verdict = "affine: linear + fixed cost"
-        elif ratio > 1.0 + LINEAR_TOLERANCE:
-            verdict = "super-linear"
-        else:
-            verdict = "sub-linear"
         w(
-            f"| {label} | {' / '.join(_f(x) for x in s['per_min'])} | {s['per_min_ratio']:.2f} / {ratio:.2f} | "  # noqa: E501
-            f"{_f(s['a'])} | {_f(s['b'])} | {_pct(s['max_resid'])} | {' / '.join(f'{x:.0f}' for x in s['rss'])} | "  # noqa: E501
-            f"{_f(s['rss_b'], 1)} | {verdict} |"
+            f"| {label} | {' / '.join(_f(x) for x in s['per_min'])} | "
+            f"{s['per_min_ratio']:.2f} / {s['per_min_ratio_cpu']:.2f} | "
+            f"{' / '.join(_f(x) for x in s['slopes_cpu'])} | "
+            + (f"{s['slope_ratio']:.2f} / {s['slope_ratio_cpu']:.2f}" if s["slope_ratio"] is not None else "-")
+            + f" | {_f(s['a'])} | {_f(s['b'])} | {_pct(s['max_resid'])} | "
+            f"{' / '.join(f'{x:.0f}' for x in s['rss'])} | {_f(s['rss_b'], 1)} | {_verdict(s)} |"
         )
     w("")
 
@@ -283,6 +284,19 @@ def render(doc: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
+def _verdict(s: dict[str, Any]) -> str:
+    """Linear when the marginal cost per minute is constant within 20 % (CPU time); else its direction."""
+    ratio = s["slope_ratio_cpu"]
+    if ratio is None:  # two lengths: proportionality is all there is
+        ratio = s["per_min_ratio_cpu"]
+        if abs(ratio - 1.0) <= LINEAR_TOLERANCE:
+            return "proportional (within 20 %)"
+        return "fixed cost dominates" if ratio < 1.0 else "super-linear"
+    if abs(ratio - 1.0) <= LINEAR_TOLERANCE:
+        return "linear (within 20 %)"
+    return "super-linear" if ratio > 1.0 else "sub-linear"
+
+
 def _linearity(doc: dict[str, Any], label: str) -> dict[str, Any] | None:
     rows = sorted(
         (r for r in _ok_rows(doc) if r["label"] == label and r["minutes"]), key=lambda r: r["minutes"]
@@ -297,7 +311,13 @@ def _linearity(doc: dict[str, Any], label: str) -> dict[str, Any] | None:
     b, a = np.polyfit(mins, t, 1)
     resid = np.abs(a + b * mins - t) / t
     rss_b, _ = np.polyfit(mins, rss, 1)
+    # marginal cost per minute between consecutive lengths (wall and CPU); None with two lengths only
+    slopes, slopes_cpu = np.diff(t) / np.diff(mins), np.diff(c) / np.diff(mins)
+    three = len(rows) > 2
     return {
+        "slopes": slopes.tolist(), "slopes_cpu": slopes_cpu.tolist(),
+        "slope_ratio": float(slopes[-1] / slopes[0]) if three else None,
+        "slope_ratio_cpu": float(slopes_cpu[-1] / slopes_cpu[0]) if three else None,
         "m0": mins[0], "m1": mins[-1], "t0": t[0], "t1": t[-1],
         "per_min": per_min.tolist(), "per_min_ratio": float(per_min[-1] / per_min[0]),
         "per_min_cpu": (c / mins).tolist(), "mids": mins.tolist(),
