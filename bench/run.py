@@ -862,7 +862,12 @@ def main() -> None:
         write_outputs(json.loads(args.out_json.read_text(encoding="utf-8")), args, echo=True)
         return
     partial = None if args.no_write else (lambda d: write_outputs(d, args, echo=False))
-    write_outputs(suite(args, partial), args, echo=True)
+    doc = suite(args, partial)
+    write_outputs(doc, args, echo=True)
+    failed = [f"{r['label']} ({r['minutes']} min)" for r in doc["results"] if "error" in r]
+    if failed:  # the results are written with the failures in their rows; the exit status says so too
+        print(f"bench: {len(failed)} case(s) failed: " + "; ".join(failed), file=sys.stderr)
+        sys.exit(1)
 
 
 def write_outputs(doc: dict[str, Any], args: argparse.Namespace, echo: bool) -> None:
