@@ -266,32 +266,22 @@ def _metadata_value(log: FlightLog, *keys: str) -> str:
 def _calibrate(
     log: FlightLog, config: AnalysisConfig, warnings: list[str]
 ) -> tuple[Any, FlightLog, dict[str, Any], str]:
-    if config.calibration == CalibrationMode.NONE:
-        return None, log, {"applied": False}, "calibration disabled (--calibration none)"
-    cal = _stage("qtrhlog.calibrate")
+    # The one --calibration policy (qtrhlog.calibrate.resolve_calibration), as in `qtrhlog estimate`.
+    if config.calibration == CalibrationMode.FILE and not config.calibration_file:
+        raise UsageError("--calibration FILE needs a file")
+    spec = config.calibration_file if config.calibration == CalibrationMode.FILE else str(config.calibration)
     try:
-        if config.calibration == CalibrationMode.FILE:
-            if not config.calibration_file:
-                raise UsageError("--calibration FILE needs a file")
-            calibration = _load_calibration(config.calibration_file)
-        else:
-            calibration = cal.calibrate(log)
-        # Same policy as `qtrhlog estimate --calibration auto`: the level-at-rest assumption, and an
-        # implausibly large tilt at rest (the vehicle did not stand level, e.g. PX4's sample.ulg at
-        # 6.6 deg nose-up) keeps the accelerometer as logged and applies only the gyro bias. The
-        # reference attitude is never used here: it is what the estimates are scored against.
-        accel = config.calibration == CalibrationMode.FILE or calibration.misalignment_plausible
-        calibrated = cal.apply_calibration(log, calibration, accel=accel)
-        if not accel:
-            warnings.append(
-                "calibration: the accelerometer tilt at rest is too large for a mounting misalignment "
-                "(the vehicle probably did not stand level); applied the gyro bias only"
-            )
+        r = _stage("qtrhlog.calibrate").resolve_calibration(log, spec)
     except QtrhlogError as exc:
         if isinstance(exc, UsageError):
             raise
         warnings.append(f"calibration skipped: {exc.one_line()}")
         return None, log, {"applied": False}, f"calibration failed: {exc.problem}"
+    warnings.extend(r.notes)
+    calibration = r.calibration
+    if calibration is None:
+        reason = r.note if r.error is None else f"calibration failed: {r.error.problem}"
+        return None, r.log, {"applied": False}, reason
     m = record_scalars(calibration)
     m["summary"] = {
         "misalignment_roll_deg": math.degrees(calibration.misalignment_roll_rad),
@@ -299,23 +289,9 @@ def _calibrate(
         "gyro_bias_deg_s": [math.degrees(b) for b in calibration.gyro_bias_rad_s],
     }
     m["applied"] = True
-    m["accel_applied"] = accel
-    m["source"] = "file" if config.calibration == CalibrationMode.FILE else "estimated from the log"
-    return calibration, calibrated, m, ""
-
-
-def _load_calibration(path: str) -> Any:
-    from qtrhlog.errors import InputError
-    from qtrhlog.records.calibration import Calibration
-
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"cannot read the calibration file: {exc.strerror}", path=path) from exc
-    try:
-        return Calibration.from_json(text)
-    except (ValueError, KeyError, TypeError) as exc:
-        raise InputError(f"not a qtrhlog calibration file: {exc}", path=path) from exc
+    m["accel_applied"] = r.accel_applied
+    m["source"] = "file" if r.mode == "file" else "estimated from the log"
+    return calibration, r.log, m, ""
 
 
 #: Estimators run when ``--estimators`` is not given: the thesis's filters and the gyro-only baseline

@@ -5,6 +5,7 @@ Imports only :mod:`qtrhlog.records`, :mod:`qtrhlog.conventions` and :mod:`qtrhlo
 
 from qtrhlog.calibrate.calibrate import CalibrationParams, apply_calibration, calibrate
 from qtrhlog.calibrate.misalignment import TiltReference
+from qtrhlog.calibrate.policy import ResolvedCalibration, load_calibration, resolve_calibration
 from qtrhlog.calibrate.static_window import (
     NoStaticWindowError,
     StaticDetection,
@@ -15,10 +16,13 @@ from qtrhlog.calibrate.static_window import (
 __all__ = [
     "CalibrationParams",
     "NoStaticWindowError",
+    "ResolvedCalibration",
     "StaticDetection",
     "StaticWindowParams",
     "TiltReference",
     "apply_calibration",
     "calibrate",
     "detect_static_window",
+    "load_calibration",
+    "resolve_calibration",
 ]

@@ -126,84 +126,30 @@ CalibrationOpt = Annotated[
 def resolve_calibration(log: Any, spec: str) -> tuple[Any, Any, dict[str, Any]]:
     """Apply ``--calibration`` to ``log``: returns (log to estimate on, Calibration or None, summary).
 
-    ``auto`` runs :func:`qtrhlog.calibrate.calibrate` on the log (level-at-rest assumption) and, when
-    no static window is found, says so on stderr and returns the log uncalibrated; when the tilt at
-    rest is implausibly large for a mounting misalignment (``Calibration.misalignment_plausible``)
-    it applies only the gyro bias and says so. ``none`` returns the log unchanged; anything else is
-    a calibration JSON path (missing file: exit 3), applied whole. The summary is the
+    The policy is :func:`qtrhlog.calibrate.resolve_calibration` (auto / none / FILE, never twice);
+    its notes go to stderr. A missing calibration file exits 3. The summary is the
     ``calibration`` object of the commands' ``--json`` output: ``mode``, ``applied``,
     ``accel_applied``, ``file``, ``static_window_s``, ``gyro_bias_rad_s``,
-    ``misalignment_roll_rad``, ``misalignment_pitch_rad``,
-    ``verdicts``, ``note``.
+    ``misalignment_roll_rad``, ``misalignment_pitch_rad``, ``verdicts``, ``note``.
     """
-    import math
+    from qtrhlog.calibrate import resolve_calibration as resolve
 
-    from qtrhlog.calibrate import NoStaticWindowError, apply_calibration, calibrate
-    from qtrhlog.errors import InputError, LogNotFoundError
-    from qtrhlog.records.calibration import Calibration
-
+    r = resolve(log, spec)
+    for note in r.notes:
+        typer.echo(f"qtrhlog: note: {note}", err=True)
+    calib = r.calibration
+    w = None if calib is None else calib.static_window
     summary: dict[str, Any] = {
-        "mode": spec if spec in ("auto", "none") else "file",
-        "applied": False,
-        "file": None,
-        "static_window_s": None,
-        "gyro_bias_rad_s": None,
-        "misalignment_roll_rad": None,
-        "misalignment_pitch_rad": None,
-        "verdicts": [],
-        "note": "",
+        "mode": r.mode,
+        "applied": r.applied,
+        "file": r.file if r.applied else None,
+        "static_window_s": None if w is None else [w.t_start_s, w.t_end_s],
+        "gyro_bias_rad_s": None if calib is None else list(calib.gyro_bias_rad_s),
+        "misalignment_roll_rad": None if calib is None else calib.misalignment_roll_rad,
+        "misalignment_pitch_rad": None if calib is None else calib.misalignment_pitch_rad,
+        "verdicts": [] if calib is None else list(calib.verdicts),
+        "note": r.note,
     }
-    if spec == "none":
-        summary["note"] = "calibration disabled (--calibration none)"
-        return log, None, summary
-    from qtrhlog.records.calibration import CALIBRATION_METADATA_KEY
-
-    if CALIBRATION_METADATA_KEY in log.metadata:
-        msg = "the log is already calibrated (metadata record qtrhlog.calibration); not applied again"
-        typer.echo(f"qtrhlog: note: {msg}", err=True)
-        summary["note"] = msg
-        return log, None, summary
-    if spec == "auto":
-        try:
-            calib = calibrate(log)
-        except NoStaticWindowError as exc:
-            msg = f"no static window for calibration ({exc.problem}); continuing uncalibrated"
-            typer.echo(f"qtrhlog: note: {msg}", err=True)
-            summary["note"] = msg
-            return log, None, summary
-    else:
-        path = Path(spec)
-        if not path.is_file():
-            raise LogNotFoundError("calibration file not found", path=path)
-        try:
-            calib = Calibration.from_json(path.read_text(encoding="utf-8"))
-        except InputError as exc:
-            raise InputError(exc.problem, path=path) from exc
-        summary["file"] = str(path)
-    accel = True
-    if spec == "auto" and not calib.misalignment_plausible:
-        accel = False
-        msg = (
-            f"accelerometer tilt at rest ({math.degrees(calib.misalignment_roll_rad):+.1f} deg roll, "
-            f"{math.degrees(calib.misalignment_pitch_rad):+.1f} deg pitch) is too large for a mounting "
-            "misalignment; the vehicle probably did not stand level: applying the gyro bias only "
-            "(write a calibration with `qtrhlog calibrate -o` to apply it anyway)"
-        )
-        typer.echo(f"qtrhlog: note: {msg}", err=True)
-    out = apply_calibration(log, calib, accel=accel)
-    w = calib.static_window
-    summary.update(
-        applied=True,
-        static_window_s=None if w is None else [w.t_start_s, w.t_end_s],
-        gyro_bias_rad_s=list(calib.gyro_bias_rad_s),
-        misalignment_roll_rad=calib.misalignment_roll_rad,
-        misalignment_pitch_rad=calib.misalignment_pitch_rad,
-        verdicts=list(calib.verdicts),
-        note=(
-            "accelerometer misalignment (eq. 7.1) and gyro bias applied"
-            if accel
-            else "gyro bias applied; accelerometer misalignment not applied (implausibly large tilt at rest)"
-        ),
-        accel_applied=accel,
-    )
-    return out, calib, summary
+    if r.applied:
+        summary["accel_applied"] = r.accel_applied
+    return r.log, calib, summary
