@@ -10,6 +10,10 @@ Welch PSD (:func:`welch_psd`, computed in float32): Hann window, segments of
 1 kHz, resolution ~1 Hz), 50 % overlap, each segment's mean removed (``detrend="constant"``, which
 also removes gravity).
 
+Single precision is safe only while no intermediate overflows: :func:`single_precision_input`
+checks the bound (below) and rejects non-finite or absurdly large samples with a clear
+:class:`~qtrhlog.errors.InvalidStreamError` instead of returning ``inf`` densities.
+
 Spectrogram (:func:`spectrogram`): the same estimator per frame, segments of
 :attr:`SpectrumConfig.spec_segment_s` (default 0.25 s: 256 samples at 1 kHz, ~4 Hz resolution),
 50 % overlap, over the whole log.
@@ -40,7 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
-from qtrhlog.errors import UsageError
+from qtrhlog.errors import InvalidStreamError, UsageError
 from qtrhlog.records.vibration import DominantFrequency, Psd, RotorIndexed, Spectrogram
 
 
@@ -77,6 +81,43 @@ def segment_length(fs_hz: float, segment_s: float, n: int) -> int:
     return min(nper, n)
 
 
+#: Headroom kept below float32's largest value (3.4e38) by :func:`single_precision_input` [-]
+FLOAT32_HEADROOM = 1e-2
+
+
+def single_precision_input(
+    accel: NDArray[np.float64], gyro: NDArray[np.float64], nperseg: int
+) -> NDArray[np.float32]:
+    """The ``(6, n)`` float32 array the spectra are computed from, or an error when it would overflow.
+
+    Bound. A Hann-windowed segment of ``nperseg`` samples after mean removal has ``|FFT| <=
+    nperseg * 2 max|x|``, so ``|FFT|^2 <= (2 nperseg max|x|)^2`` before the density scale is applied,
+    and Welch's average sums at most ``2 n / nperseg`` segments (50 % overlap or less). When
+    ``4 max|x|^2 nperseg^2 * 2 n / nperseg`` exceeds ``FLOAT32_HEADROOM`` x float32's maximum the
+    samples are rejected (for a 60-minute 1 kHz log that is above ~1e13 m/s^2 or rad/s: no sensor
+    reads that; wrong units or corrupt data). Non-finite samples are rejected too
+    (:func:`qtrhlog.vibration.analyse_vibration` drops them before it gets here).
+    """
+    x = np.concatenate([accel.T, gyro.T], axis=0)
+    finite = np.isfinite(x)
+    if not np.all(finite):
+        raise InvalidStreamError(
+            f"spectra need finite samples; {int(x.size - np.count_nonzero(finite))} value(s) are NaN or "
+            "infinite",
+            stream="imu",
+        )
+    n = x.shape[1]
+    limit = float(np.sqrt(FLOAT32_HEADROOM * np.finfo(np.float32).max / (8.0 * nperseg * max(n, 1))))
+    peak = float(np.max(np.abs(x))) if x.size else 0.0
+    if peak > limit:
+        raise InvalidStreamError(
+            f"IMU samples up to {peak:.3g} in magnitude are too large for a power spectrum of this log "
+            f"(limit {limit:.3g} m/s^2 or rad/s): wrong units or corrupt data",
+            stream="imu",
+        )
+    return x.astype(np.float32)
+
+
 def welch_psd(
     accel: NDArray[np.float64], gyro: NDArray[np.float64], fs_hz: float, cfg: SpectrumConfig
 ) -> Psd:
@@ -88,7 +129,7 @@ def welch_psd(
     """
     nper = segment_length(fs_hz, cfg.psd_segment_s, accel.shape[0])
     nover = int(nper * cfg.overlap)
-    x = np.concatenate([accel.T, gyro.T], axis=0).astype(np.float32)  # (6, n)
+    x = single_precision_input(accel, gyro, nper)  # (6, n)
     f, p = signal.welch(
         x,
         fs=fs_hz,
@@ -128,7 +169,7 @@ def spectrogram(
         mode="psd",
         axis=-1,
     )
-    x = np.concatenate([accel.T, gyro.T], axis=0).astype(np.float32)  # (6, n): one FFT pass
+    x = single_precision_input(accel, gyro, nper)  # (6, n): one FFT pass
     f, t, sxx = signal.spectrogram(x, **kw)  # (6, n_f, n_t)
     sxx = np.transpose(sxx, (2, 1, 0))  # (n_t, n_f, 6)
     return Spectrogram(

@@ -139,3 +139,41 @@ def test_report_json_is_strict_with_nan_rotor_speeds(rng, synthetic_log):
     doc = json.loads(json.dumps(rep.to_dict(arrays=True), allow_nan=False))
     assert doc["arrays"]["psd_accel"][0][0] is None
     assert doc["harmonic_rms_m_s2"] is None and doc["rotor_indexed"]["index_kind"] == "effort"
+
+
+def test_scaled_input_scales_the_psd_exactly_in_single_precision():
+    """PSD is quadratic: x * 1e6 gives 1e12 x the density (power-of-ten scaling moves only the
+    float32 rounding, ~1e-7 relative; 1e-5 asserted)."""
+    rng = np.random.default_rng(11)
+    x = rng.normal(0, 1.0, (4096, 3))
+    a = spectra.welch_psd(x, x, 1000.0, SpectrumConfig())
+    b = spectra.welch_psd(1e6 * x, 1e6 * x, 1000.0, SpectrumConfig())
+    np.testing.assert_allclose(b.accel, 1e12 * a.accel, rtol=1e-5)
+    assert np.all(np.isfinite(b.accel))
+
+
+@pytest.mark.parametrize("big", [1e20, 3.5e38, 1e300])
+def test_samples_too_large_for_a_spectrum_are_rejected_not_inf(big):
+    """Above the bound of single_precision_input the float32 FFT would return inf (|FFT|^2 of 1e20
+    x 1024 samples is 1e46 > 3.4e38; 3.5e38 overflows the cast itself): a clear error instead."""
+    x = np.random.default_rng(1).normal(0, 1.0, (4096, 3))
+    x[100, 1] = big
+    from qtrhlog.errors import InvalidStreamError
+
+    with pytest.raises(InvalidStreamError, match="too large"):
+        spectra.welch_psd(x, x, 1000.0, SpectrumConfig())
+    with pytest.raises(InvalidStreamError, match="too large"):
+        spectra.spectrogram(x, x, 1000.0, SpectrumConfig())
+    t_ns = (np.arange(x.shape[0]) * 1_000_000).astype(np.int64)
+    log = FlightLog(imu=ImuStream(t_ns=t_ns, gyro_rad_s=x, accel_m_s2=x))
+    with pytest.raises(InvalidStreamError, match="too large"):
+        analyse_vibration(log)
+
+
+def test_non_finite_samples_are_rejected_by_the_spectra():
+    x = np.zeros((256, 3))
+    x[5, 0] = np.inf
+    from qtrhlog.errors import InvalidStreamError
+
+    with pytest.raises(InvalidStreamError, match="NaN or infinite"):
+        spectra.welch_psd(x, x, 1000.0, SpectrumConfig())
