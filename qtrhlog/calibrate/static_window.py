@@ -5,8 +5,14 @@ Test, per IMU sample ``i`` (a centred sliding window of ``window_s`` seconds, ``
 1. *Quiet sensors.* The window's gyro spread ``s_g(i) = sqrt(sum_axes var(gyro))`` and accelerometer
    spread ``s_a(i)`` (same, on specific force) are below ``k_static`` times their *noise floor*.
    The noise floor is the ``floor_quantile`` quantile (default 1 %) of the windowed spread over the
-   whole log -- the quietest windows the sensor produced -- but never below ``min_gyro_floor_rad_s``
-   / ``min_accel_floor_m_s2`` (quantised sensors can produce windows of zero spread). For white
+   quietest span of ``floor_span_s`` seconds (default 60 s) of the log -- the quietest windows the
+   sensor produced -- but never below ``min_gyro_floor_rad_s`` / ``min_accel_floor_m_s2``
+   (quantised sensors can produce windows of zero spread). Spans overlap by half and the lowest
+   span quantile is taken, so the floor does not depend on the log's length: a quantile over the
+   whole log describes rest only while rest is more than ``floor_quantile`` of the log (a 25 s
+   rest before a 60-minute hover is 0.7 %, and the 1 % quantile is then a flight window), whereas
+   any rest of more than ``floor_quantile * floor_span_s`` (0.6 s) fills the low tail of the span
+   around it. Logs up to ``floor_span_s`` long are one span (the whole-log quantile). For white
    noise the sample spread of ``w`` samples scatters by about ``1/sqrt(2w)`` relative (7 % at
    w = 100), so at rest every window lies well inside ``k_static = 3`` floors, while motion adds
    variance far above that. The floor is relative to the log itself: a log with no rest at all
@@ -57,6 +63,7 @@ class StaticWindowParams:
     motion_min_s: float = 0.25  #: motion lasting this long (beyond the window) is "significant" [s]
     k_static: float = 3.0  #: static when the windowed spread is below k_static x noise floor [-]
     floor_quantile: float = 0.01  #: quantile of windowed spread taken as the noise floor [-]
+    floor_span_s: float = 60.0  #: the floor is the quantile over the quietest span this long [s]
     min_gyro_floor_rad_s: float = 1e-4  #: lower bound on the gyro floor (quantisation) [rad/s]
     min_accel_floor_m_s2: float = 1e-3  #: lower bound on the accel floor (quantisation) [m/s^2]
     max_gyro_floor_rad_s: float = 0.05  #: a quietest window noisier than this is not rest [rad/s]
@@ -72,6 +79,8 @@ class StaticWindowParams:
     def __post_init__(self) -> None:
         if self.window_s <= 0 or self.min_duration_s <= 0 or self.k_static <= 1:
             raise UsageError("window_s and min_duration_s must be > 0 and k_static > 1")
+        if not (0 < self.floor_quantile < 1 and self.floor_span_s >= self.window_s):
+            raise UsageError("floor_quantile must be in (0, 1) and floor_span_s >= window_s")
 
 
 @dataclass(frozen=True)
@@ -89,26 +98,90 @@ def _rolling_mean(x: NDArray[np.float64], w: int) -> NDArray[np.float64]:
     """Centred rolling mean over ``w`` samples, O(n) by cumulative sums.
 
     Near the ends the window is shifted to fit inside the signal, so every mean has ``w`` samples.
+    (Contiguous slices of the cumulative sum, no gather: the same numbers as indexing ``c[start]``.)
     """
     n = x.shape[0]
     w = min(w, n)
-    c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
-    start = np.clip(np.arange(n) - w // 2, 0, n - w)
-    return (c[start + w] - c[start]) / w
+    c = np.empty((n + 1,) + x.shape[1:])
+    c[0] = 0.0
+    np.cumsum(x, axis=0, out=c[1:])
+    inner = c[w:] - c[: n + 1 - w]  # sums of the windows starting at 0 .. n - w
+    inner /= w
+    h = w // 2  # the window of sample i starts at clip(i - h, 0, n - w)
+    out = np.empty_like(x, dtype=np.float64)
+    out[:h] = inner[0]
+    out[h : h + n - w + 1] = inner
+    out[h + n - w + 1 :] = inner[-1]
+    return out
+
+
+def _pad_centred(inner: NDArray[np.float64], n: int, w: int) -> NDArray[np.float64]:
+    """Spread the ``n - w + 1`` window values (window ``[j, j + w)``) onto the ``n`` samples whose
+    centred window, shifted inside the signal at the ends, starts at ``clip(i - w // 2, 0, n - w)``."""
+    h = w // 2
+    out = np.empty(inner.shape[:-1] + (n,))
+    out[..., :h] = inner[..., :1]
+    out[..., h : h + n - w + 1] = inner
+    out[..., h + n - w + 1 :] = inner[..., -1:]
+    return out
 
 
 def windowed_spread(x: NDArray[np.float64], w: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Centred windowed ``sqrt(sum_axes var)`` and mean vector of an (n, 3) signal over ``w`` samples.
 
     The signal is centred on its median first so that the ``E[x^2] - E[x]^2`` form keeps its
-    precision (specific force ~ 9.8 m/s^2 against noise ~ 0.01 m/s^2).
+    precision (specific force ~ 9.8 m/s^2 against noise ~ 0.01 m/s^2). The window sums of ``x`` and
+    ``x^2`` come from cumulative sums along contiguous per-axis rows (the same numbers as
+    :func:`_rolling_mean`, a few times faster than striding over (n, 3)); the spread is computed
+    once per window position and then spread onto the samples.
     """
-    c = np.median(x[:: max(1, x.shape[0] // 20000)], axis=0)  # a subsample's median is centre enough
-    x0 = x - c
-    m = _rolling_mean(x0, w)
-    m2 = _rolling_mean(x0 * x0, w)
-    var = np.clip(m2 - m * m, 0.0, None).sum(axis=1)
-    return np.sqrt(var), m + c
+    n = x.shape[0]
+    w = min(w, n)
+    c = np.median(x[:: max(1, n // 20000)], axis=0)  # a subsample's median is centre enough
+    x0 = np.ascontiguousarray((x - c).T)  # (3, n)
+    k = x0.shape[0]
+    cs = np.empty((2 * k, n + 1))
+    cs[:, 0] = 0.0
+    np.cumsum(x0, axis=1, out=cs[:k, 1:])
+    np.cumsum(x0 * x0, axis=1, out=cs[k:, 1:])
+    inner = cs[:, w:] - cs[:, : n + 1 - w]
+    inner /= w
+    m, m2 = inner[:k], inner[k:]
+    v = np.clip(m2 - m * m, 0.0, None)
+    var = v[0].copy()
+    for j in range(1, k):
+        var += v[j]
+    spread = _pad_centred(np.sqrt(var), n, w)
+    mean = _pad_centred(m + c[:, None], n, w)
+    return spread, mean.T
+
+
+def _row_norm(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``numpy.linalg.norm(v, axis=1)`` of an (n, 3) array, by columns (fast on transposed views)."""
+    cols = v.T
+    acc = cols[0] * cols[0]
+    for j in range(1, cols.shape[0]):
+        acc += cols[j] * cols[j]
+    return np.sqrt(acc)
+
+
+def quietest_span_quantile(s: NDArray[np.float64], ok: NDArray[np.bool_], span: int, q: float) -> float:
+    """The lowest ``q`` quantile of ``s[ok]`` over spans of ``span`` samples overlapping by half.
+
+    A signal no longer than ``span`` is one span: the plain quantile of ``s[ok]``. The last span
+    ends at the last sample, so every span holds ``span`` samples. NaN when nothing is ``ok``.
+    """
+    n = s.size
+    if n <= span:
+        return float(np.quantile(s[ok], q)) if np.any(ok) else float("nan")
+    starts = list(range(0, n - span, max(1, span // 2))) + [n - span]
+    best = float("nan")
+    for a in starts:
+        seg = s[a : a + span][ok[a : a + span]]
+        if seg.size:
+            v = float(np.quantile(seg, q))
+            best = v if not best <= v else best
+    return best
 
 
 def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -147,10 +220,11 @@ def detect_static_window(log: FlightLog, params: StaticWindowParams | None = Non
     s_g, mean_g = windowed_spread(g_fill, w)
     s_a, mean_a = windowed_spread(a_fill, w)
     # a window touching a non-finite sample is never static
-    bad = _rolling_mean((~finite).astype(np.float64)[:, None], w)[:, 0] > 0
+    bad = empty if g_fill is gyro else _rolling_mean((~finite).astype(np.float64)[:, None], w)[:, 0] > 0
 
-    floor_g = max(float(np.quantile(s_g[~bad], p.floor_quantile)), p.min_gyro_floor_rad_s)
-    floor_a = max(float(np.quantile(s_a[~bad], p.floor_quantile)), p.min_accel_floor_m_s2)
+    span = max(w, int(round(p.floor_span_s / dt_s)))
+    floor_g = max(quietest_span_quantile(s_g, ~bad, span, p.floor_quantile), p.min_gyro_floor_rad_s)
+    floor_a = max(quietest_span_quantile(s_a, ~bad, span, p.floor_quantile), p.min_accel_floor_m_s2)
     thr_g, thr_a = p.k_static * floor_g, p.k_static * floor_a
     if floor_g > p.max_gyro_floor_rad_s or floor_a > p.max_accel_floor_m_s2:
         return StaticDetection(
@@ -162,12 +236,12 @@ def detect_static_window(log: FlightLog, params: StaticWindowParams | None = Non
             s_g,
             s_a,
         )
-    norm_a = np.linalg.norm(mean_a, axis=1)
+    norm_a = _row_norm(mean_a)
     static = (
         ~bad
         & (s_g < thr_g)
         & (s_a < thr_a)
-        & (np.linalg.norm(mean_g, axis=1) < p.max_rate_rad_s)
+        & (_row_norm(mean_g) < p.max_rate_rad_s)
         & (np.abs(norm_a / p.g_m_s2 - 1.0) < p.accel_norm_tolerance)
     )
     motors_used = False

@@ -58,3 +58,40 @@ def random_tilt(rng: np.random.Generator, max_rad: float = 0.05) -> np.ndarray:
     return Rotation.from_euler(
         "ZYX", [rng.uniform(-0.2, 0.2), *rng.uniform(-max_rad, max_rad, 2)]
     ).as_matrix()
+
+
+def rest_then_flight_log(
+    rng: np.random.Generator,
+    *,
+    fs_hz: float = 100.0,
+    rest_s: float = 5.0,
+    flight_s: float = 3595.0,
+    sigma_gyro_rad_s: float = 0.003,
+    sigma_accel_m_s2: float = 0.02,
+    vib_gyro_rad_s: float = 0.08,
+    vib_accel_m_s2: float = 1.5,
+    motors: bool = False,
+) -> FlightLog:
+    """A long hover after a short rest: level and still for ``rest_s``, then ``flight_s`` of flight.
+
+    Rest: white sensor noise only. Flight: the rotors add broadband vibration (white, std
+    ``vib_*`` per axis, well above the rest noise and above ``StaticWindowParams.max_*_floor``)
+    and a slow attitude wobble (0.2 rad/s at 0.3 Hz); the mean specific force stays ~g. With
+    ``motors`` a rotor-speed stream at 50 Hz goes from 0 to 600 rad/s at ``rest_s``.
+    """
+    n_rest, n_fl = int(round(rest_s * fs_hz)), int(round(flight_s * fs_hz))
+    n = n_rest + n_fl
+    t = np.arange(n) / fs_hz
+    gyro = rng.normal(0.0, sigma_gyro_rad_s, (n, 3))
+    acc = rng.normal(0.0, sigma_accel_m_s2, (n, 3))
+    acc[:, 2] += G_M_S2
+    fl = slice(n_rest, n)
+    gyro[fl] += rng.normal(0.0, vib_gyro_rad_s, (n_fl, 3))
+    gyro[fl, 0] += 0.2 * np.sin(2 * np.pi * 0.3 * t[fl])
+    acc[fl] += rng.normal(0.0, vib_accel_m_s2, (n_fl, 3))
+    mot = None
+    if motors:
+        tm = np.arange(0.0, t[-1], 0.02)
+        speed = np.where(tm >= rest_s, 600.0, 0.0)[:, None] * np.ones((1, 4))
+        mot = MotorStream(t_ns=ns_from_seconds(tm), rotor_speed_rad_s=speed)
+    return FlightLog(imu=ImuStream(t_ns=ns_from_seconds(t), gyro_rad_s=gyro, accel_m_s2=acc), motors=mot)
