@@ -41,7 +41,16 @@ from typing import Annotated, Any
 
 import typer
 
-from qtrhlog.cli.common import AccelUnits, GyroUnits, ImuTopic, JsonFlag, LogArg, load_log, print_json
+from qtrhlog.cli.common import (
+    JsonFlag,
+    LogArg,
+    ReadOptions,
+    dash,
+    load_log,
+    print_json,
+    with_read_options,
+    write_json,
+)
 
 MassRatio = Annotated[float, typer.Option("--mass-ratio", help="Absorber mass / chassis mass, per axis (μ).")]
 Freq = Annotated[str, typer.Option("--freq", help="Target frequency: auto (dominant per axis) or Hz.")]
@@ -79,6 +88,7 @@ def _auto_or_float(value: str, name: str) -> float | None:
         raise UsageError(f"{name} must be auto or a number, got {value!r}") from e
 
 
+@with_read_options
 def absorber(
     log: LogArg,
     mass_ratio: MassRatio = 0.1,
@@ -91,9 +101,8 @@ def absorber(
     estimators: Estimators = "cf",
     out: OutDir = None,
     json: JsonFlag = False,
-    imu_topic: ImuTopic = None,
-    gyro_units: GyroUnits = None,
-    accel_units: AccelUnits = None,
+    *,
+    read: ReadOptions,
 ) -> None:
     from qtrhlog.errors import UsageError
     from qtrhlog.models.absorber import TuningMethod
@@ -109,7 +118,7 @@ def absorber(
         raise UsageError(f"--pad-freq must be > 0 Hz, got {pad_freq}")
     if not pad_damping >= 0:
         raise UsageError(f"--pad-damping must be >= 0, got {pad_damping}")
-    flight = load_log(log, imu_topic=imu_topic, gyro_units=gyro_units, accel_units=accel_units)
+    flight = load_log(log, read)
     rep = analyse_vibration(flight)
     design = design_absorber(
         rep,
@@ -176,23 +185,13 @@ def estimation_change(flight: Any, mounted: Any, names: list[str]) -> dict[str, 
 
 
 def write_absorber_outputs(design: Any, doc: dict[str, Any], out: Path) -> list[Path]:
-    import json as _json
-
-    from qtrhlog.cli.common import _jsonable
-    from qtrhlog.io.atomic import atomic_file
+    """The transmissibility figure and absorber.json into ``out`` (each file written atomically)."""
     from qtrhlog.report.figures_vibration import absorber_figures, write_pngs
     from qtrhlog.report.style import styled
 
     with styled():
         paths = write_pngs(absorber_figures(design), out)
-    target = out / "absorber.json"
-    with atomic_file(target) as tmp:
-        tmp.write_text(_json.dumps(_jsonable(doc), indent=2, allow_nan=False) + "\n")
-    return [*paths, target]
-
-
-def _g(v: Any, spec: str = ".3g") -> str:
-    return "-" if v is None else format(v, spec)
+    return [*paths, write_json(out / "absorber.json", doc)]
 
 
 def print_absorber(doc: dict[str, Any]) -> None:
@@ -219,41 +218,40 @@ def print_absorber(doc: dict[str, Any]) -> None:
     for a, e in doc["axes"].items():
         row = [
             a,
-            _g(e["target_hz"], ".4g"),
-            _g(e["k2_over_m2_rad2_s2"], ".4g"),
-            _g(e["absorber_zeta"]),
-            _g(e["pad_f_hz"], ".4g"),
-            _g(e["pad_zeta"]),
+            dash(e["target_hz"], ".4g"),
+            dash(e["k2_over_m2_rad2_s2"], ".4g"),
+            dash(e["absorber_zeta"]),
+            dash(e["pad_f_hz"], ".4g"),
+            dash(e["pad_zeta"]),
         ]
         if not per_kg:
-            row += [_g(e["m2_kg"], ".4g"), _g(e["k2_N_m"], ".4g"), _g(e["c2_N_s_m"], ".4g")]
+            row += [dash(e["m2_kg"], ".4g"), dash(e["k2_N_m"], ".4g"), dash(e["c2_N_s_m"], ".4g")]
         t.add_row(*row)
         p.add_row(
             a,
-            _g(e["ratio_at_target"]),
-            _g(e["ratio_spectral"]),
-            _g(e["ratio_tracked"]),
-            _g(e["ratio_tracked_pad_only"]),
-            _g(e["attenuation_tracked_db"], ".1f"),
+            dash(e["ratio_at_target"]),
+            dash(e["ratio_spectral"]),
+            dash(e["ratio_tracked"]),
+            dash(e["ratio_tracked_pad_only"]),
+            dash(e["attenuation_tracked_db"], ".1f"),
         )
     c.print(t)
     c.print(p)
     w = doc["whatif"]
     if w:
         b, a = w["rms_accel_before_m_s2"], w["rms_accel_after_m_s2"]
+        rms = ", ".join(f"{k} {dash(b[k])} -> {dash(a[k])}" for k in "xyz")
+        c.print(f"what-if accel RMS > 5 Hz (m/s²): {rms}")
         c.print(
-            "what-if accel RMS > 5 Hz (m/s²): " + ", ".join(f"{k} {_g(b[k])} -> {_g(a[k])}" for k in "xyz")
-        )
-        c.print(
-            f"what-if VIBE-style level: {_g(w['vibe_before_m_s2'])} ({w['verdict_before']}) -> "
-            f"{_g(w['vibe_after_m_s2'])} ({w['verdict_after']}) m/s²"
+            f"what-if VIBE-style level: {dash(w['vibe_before_m_s2'])} ({w['verdict_before']}) -> "
+            f"{dash(w['vibe_after_m_s2'])} ({w['verdict_after']}) m/s²"
         )
         est = w.get("estimation") or {}
         for name, e in (est.get("estimators") or {}).items():
             if e.get("before") and e.get("after"):
                 c.print(
-                    f"what-if {name} roll/pitch RMS error (rad): {_g(e['before']['roll'])}/"
-                    f"{_g(e['before']['pitch'])} -> {_g(e['after']['roll'])}/{_g(e['after']['pitch'])}"
+                    f"what-if {name} roll/pitch RMS error (rad): {dash(e['before']['roll'])}/"
+                    f"{dash(e['before']['pitch'])} -> {dash(e['after']['roll'])}/{dash(e['after']['pitch'])}"
                 )
         if est.get("note"):
             c.print(f"note: {escape(est['note'])}")

@@ -31,16 +31,12 @@ from typing import Annotated
 import typer
 
 from qtrhlog.cli.common import (
-    AccelUnits,
-    GyroUnits,
-    ImuInstance,
-    ImuTopic,
     JsonFlag,
     LogArg,
-    MagTopic,
-    ReferenceTopic,
+    ReadOptions,
     load_log,
     print_json,
+    with_read_options,
 )
 
 
@@ -62,6 +58,7 @@ MinDurationOpt = Annotated[
 ]
 
 
+@with_read_options
 def calibrate(
     log: LogArg,
     out: OutFile = None,
@@ -70,12 +67,8 @@ def calibrate(
     target_bias_deg_s: TargetOpt = 0.1,
     window_s: WindowOpt = 0.5,
     min_duration_s: MinDurationOpt = 1.0,
-    imu_topic: ImuTopic = None,
-    mag_topic: MagTopic = None,
-    reference_topic: ReferenceTopic = None,
-    gyro_units: GyroUnits = None,
-    accel_units: AccelUnits = None,
-    imu_instance: ImuInstance = None,
+    *,
+    read: ReadOptions,
 ) -> None:
     from qtrhlog.calibrate import CalibrationParams, StaticWindowParams, TiltReference
     from qtrhlog.calibrate import calibrate as run_calibration
@@ -86,15 +79,7 @@ def calibrate(
         raise UsageError(f"--target-bias-deg-s must be > 0, got {target_bias_deg_s}")
     if not (window_s > 0 and min_duration_s > 0):
         raise UsageError("--window-s and --min-duration-s must be > 0")
-    flight = load_log(
-        log,
-        imu_topic=imu_topic,
-        mag_topic=mag_topic,
-        reference_topic=reference_topic,
-        gyro_units=gyro_units,
-        accel_units=accel_units,
-        imu_instance=imu_instance,
-    )
+    flight = load_log(log, read)
     params = CalibrationParams(
         window=StaticWindowParams(window_s=window_s, min_duration_s=min_duration_s),
         tilt_reference=TiltReference(assume.value),

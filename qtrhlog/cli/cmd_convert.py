@@ -20,30 +20,23 @@ from typing import Annotated
 import typer
 
 from qtrhlog.cli.common import (
-    AccelUnits,
-    GyroUnits,
-    ImuInstance,
-    ImuTopic,
     LogArg,
-    MagTopic,
-    ReferenceTopic,
+    ReadOptions,
     load_log,
     print_warnings,
+    with_read_options,
 )
 
 
+@with_read_options
 def convert(
     log: LogArg,
     out: Annotated[Path, typer.Argument(help="Output file: .mcap or .csv.", show_default=False)],
     per_stream: Annotated[
         bool, typer.Option("--per-stream", help="CSV only: one file per stream (OUT.imu.csv, ...).")
     ] = False,
-    imu_topic: ImuTopic = None,
-    mag_topic: MagTopic = None,
-    reference_topic: ReferenceTopic = None,
-    gyro_units: GyroUnits = None,
-    accel_units: AccelUnits = None,
-    imu_instance: ImuInstance = None,
+    *,
+    read: ReadOptions,
 ) -> None:
     from qtrhlog.errors import UsageError
     from qtrhlog.io import WRITE_SUFFIXES, write_log
@@ -55,15 +48,7 @@ def convert(
     if per_stream and suffix != ".csv":
         raise UsageError("--per-stream applies to CSV output only")
     _refuse_overwriting_input(log, out, per_stream)
-    flight = load_log(
-        log,
-        imu_topic=imu_topic,
-        mag_topic=mag_topic,
-        reference_topic=reference_topic,
-        gyro_units=gyro_units,
-        accel_units=accel_units,
-        imu_instance=imu_instance,
-    )
+    flight = load_log(log, read)
     if suffix == ".csv":
         dropped = streams_not_written(flight, per_stream=per_stream)
         print_warnings([f"{name}: not written to a one-file CSV (use --per-stream)" for name in dropped])

@@ -31,31 +31,25 @@ from typing import Annotated, Any
 import typer
 
 from qtrhlog.cli.common import (
-    AccelUnits,
+    AgainstOpt,
+    AlphaOpt,
     CalibrationOpt,
-    GyroUnits,
-    ImuInstance,
-    ImuTopic,
     JsonFlag,
     LogArg,
-    MagTopic,
-    ReferenceTopic,
+    ReadOptions,
     load_log,
     print_json,
     resolve_calibration,
+    with_read_options,
 )
 
 EstimatorOpt = Annotated[
     str, typer.Option("--estimator", "-e", help="Estimator name (accel, gyro, cf, kf1d, ekf7, ekf9, …).")
 ]
-AlphaOpt = Annotated[
-    float | None, typer.Option("--alpha", help="Complementary-filter alpha in (0, 1) (cf-type estimators).")
-]
 OutOpt = Annotated[
     Path | None,
     typer.Option("-o", "--out", help="Write the estimate: OUT.csv or OUT.mcap.", show_default=False),
 ]
-AgainstOpt = Annotated[str, typer.Option("--against", help="Score against: auto, reference or truth.")]
 EngineOpt = Annotated[
     str, typer.Option("--engine", help="fast (numba, default) or reference (filterpy EKF).")
 ]
@@ -65,6 +59,7 @@ CompensateOpt = Annotated[
 ]
 
 
+@with_read_options
 def estimate(
     log: LogArg,
     estimator: EstimatorOpt,
@@ -75,12 +70,8 @@ def estimate(
     against: AgainstOpt = "auto",
     engine: EngineOpt = "fast",
     compensate_latency: CompensateOpt = False,
-    imu_topic: ImuTopic = None,
-    mag_topic: MagTopic = None,
-    reference_topic: ReferenceTopic = None,
-    gyro_units: GyroUnits = None,
-    accel_units: AccelUnits = None,
-    imu_instance: ImuInstance = None,
+    *,
+    read: ReadOptions,
 ) -> None:
     from qtrhlog.errors import UsageError
     from qtrhlog.estimate import available_estimators, run_estimator
@@ -95,15 +86,7 @@ def estimate(
         raise UsageError(f"unknown estimator {estimator!r}; available: {', '.join(names)}")
     if out is not None and out.suffix.lower() not in (".csv", ".mcap"):
         raise UsageError(f"-o must end in .csv or .mcap, got {out.name!r}")
-    flight = load_log(
-        log,
-        imu_topic=imu_topic,
-        mag_topic=mag_topic,
-        reference_topic=reference_topic,
-        gyro_units=gyro_units,
-        accel_units=accel_units,
-        imu_instance=imu_instance,
-    )
+    flight = load_log(log, read)
     calibrated, calib, calib_summary = resolve_calibration(flight, calibration)
     params: dict[str, Any] = {} if alpha is None else {"alpha": alpha}
     est = run_estimator(estimator, calibrated, params, engine=engine)

@@ -19,41 +19,27 @@ Example: qtrhlog info flight.ulg --json
 from __future__ import annotations
 
 from qtrhlog.cli.common import (
-    AccelUnits,
-    GyroUnits,
-    ImuInstance,
-    ImuTopic,
     JsonFlag,
     LogArg,
-    MagTopic,
-    ReferenceTopic,
+    ReadOptions,
+    dash,
     load_log,
     print_json,
     print_warnings,
+    with_read_options,
 )
 
 
+@with_read_options
 def info(
     log: LogArg,
     json: JsonFlag = False,
-    imu_topic: ImuTopic = None,
-    mag_topic: MagTopic = None,
-    reference_topic: ReferenceTopic = None,
-    gyro_units: GyroUnits = None,
-    accel_units: AccelUnits = None,
-    imu_instance: ImuInstance = None,
+    *,
+    read: ReadOptions,
 ) -> None:
     from qtrhlog.io.summary import summarize
 
-    flight = load_log(
-        log,
-        imu_topic=imu_topic,
-        mag_topic=mag_topic,
-        reference_topic=reference_topic,
-        gyro_units=gyro_units,
-        accel_units=accel_units,
-        imu_instance=imu_instance,
-    )
+    flight = load_log(log, read)
     summary = summarize(flight, path=str(log))
     if flight.source.format == "mcap":
         from qtrhlog.io.mcap_reader import list_mcap_channels
@@ -64,10 +50,6 @@ def info(
         print_json(summary)
         return
     _print_table(summary)
-
-
-def _fmt(v: object, spec: str) -> str:
-    return "-" if v is None else format(v, spec)
 
 
 def _print_table(summary: dict) -> None:
@@ -105,10 +87,10 @@ def _print_table(summary: dict) -> None:
         table.add_row(
             name,
             str(st["count"]),
-            _fmt(st["rate_hz"], ".2f"),
-            _fmt(st["jitter"], ".3f"),
-            _fmt(st["t_start_s"], ".3f"),
-            _fmt(st["t_end_s"], ".3f"),
+            dash(st["rate_hz"], ".2f"),
+            dash(st["jitter"], ".3f"),
+            dash(st["t_start_s"], ".3f"),
+            dash(st["t_end_s"], ".3f"),
             gaps,
             str(st["nonfinite"]),
         )

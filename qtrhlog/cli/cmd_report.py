@@ -24,7 +24,8 @@ from typing import Annotated
 
 import typer
 
-from qtrhlog.cli.cmd_analyse import Alpha, CalibrationOpt, Estimators, NoFigures, parse_config
+from qtrhlog.cli.cmd_analyse import Estimators, NoFigures, parse_config
+from qtrhlog.cli.common import AlphaOpt, CalibrationOpt
 
 Inputs = Annotated[list[str], typer.Argument(help="Log files, folders (searched recursively) or globs.")]
 OutDir = Annotated[Path, typer.Option("-o", "--out", help="Output folder (replaced atomically).")]
@@ -55,7 +56,7 @@ def report(
     workers: Workers = 1,
     dask: Dask = None,
     estimators: Estimators = None,
-    alpha: Alpha = None,
+    alpha: AlphaOpt = None,
     calibration: CalibrationOpt = "auto",
     no_figures: NoFigures = False,
 ) -> None:

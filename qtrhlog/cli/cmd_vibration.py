@@ -33,13 +33,14 @@ from typing import Annotated, Any
 import typer
 
 from qtrhlog.cli.common import (
-    AccelUnits,
-    GyroUnits,
-    ImuTopic,
     JsonFlag,
     LogArg,
+    ReadOptions,
+    dash,
     load_log,
     print_json,
+    with_read_options,
+    write_json,
 )
 
 OutDir = Annotated[
@@ -54,21 +55,21 @@ AccelRange = Annotated[
 ]
 
 
+@with_read_options
 def vibration(
     log: LogArg,
     out: OutDir = None,
     json: JsonFlag = False,
     accel_range: AccelRange = None,
-    imu_topic: ImuTopic = None,
-    gyro_units: GyroUnits = None,
-    accel_units: AccelUnits = None,
+    *,
+    read: ReadOptions,
 ) -> None:
     from qtrhlog.errors import UsageError
     from qtrhlog.vibration import analyse_vibration
 
     if accel_range is not None and not accel_range > 0:
         raise UsageError(f"--accel-range must be > 0 m/s², got {accel_range}")
-    flight = load_log(log, imu_topic=imu_topic, gyro_units=gyro_units, accel_units=accel_units)
+    flight = load_log(log, read)
     rep = analyse_vibration(flight, accel_range_m_s2=accel_range)
     doc = rep.to_dict()
     if out is not None:
@@ -81,23 +82,12 @@ def vibration(
 
 def write_vibration_outputs(rep: Any, doc: dict[str, Any], out: Path) -> list[Path]:
     """Figures and vibration.json into ``out`` (each file written atomically)."""
-    import json as _json
-
-    from qtrhlog.cli.common import _jsonable
-    from qtrhlog.io.atomic import atomic_file
     from qtrhlog.report.figures_vibration import vibration_figures, write_pngs
     from qtrhlog.report.style import styled
 
     with styled():
         paths = write_pngs(vibration_figures(rep), out)
-    target = out / "vibration.json"
-    with atomic_file(target) as tmp:
-        tmp.write_text(_json.dumps(_jsonable(doc), indent=2, allow_nan=False) + "\n")
-    return [*paths, target]
-
-
-def _g(v: Any, spec: str = ".3g") -> str:
-    return "-" if v is None else format(v, spec)
+    return [*paths, write_json(out / "vibration.json", doc)]
 
 
 def print_vibration(doc: dict[str, Any]) -> None:
@@ -128,19 +118,19 @@ def print_vibration(doc: dict[str, Any]) -> None:
     for a in "xyz":
         row = [
             a,
-            _g(d["peak_hz"][a], ".4g"),
-            f"{_g(d['spread_p5_hz'][a], '.4g')}-{_g(d['spread_p95_hz'][a], '.4g')}",
-            _g(doc["rms_accel_m_s2"][a]),
-            _g(doc["rms_gyro_rad_s"][a]),
-            _g(v["p95_m_s2"][a]),
-            _g(v["max_m_s2"][a]),
+            dash(d["peak_hz"][a], ".4g"),
+            f"{dash(d['spread_p5_hz'][a], '.4g')}-{dash(d['spread_p95_hz'][a], '.4g')}",
+            dash(doc["rms_accel_m_s2"][a]),
+            dash(doc["rms_gyro_rad_s"][a]),
+            dash(v["p95_m_s2"][a]),
+            dash(v["max_m_s2"][a]),
         ]
         if h:
-            row += [_g(h[k][a]) for k in h]
+            row += [dash(h[k][a]) for k in h]
         t.add_row(*row)
     c.print(t)
     c.print(
-        f"VIBE-style level {_g(v['level_m_s2'])} m/s²: [bold]{v['verdict']}[/bold] "
+        f"VIBE-style level {dash(v['level_m_s2'])} m/s²: [bold]{v['verdict']}[/bold] "
         "(ArduPilot guidance: < 15 normal, < 30 acceptable, 30-60 high, > 60 problem)"
     )
     cl = doc["clipping"]
@@ -154,8 +144,8 @@ def print_vibration(doc: dict[str, Any]) -> None:
     if doc["rotor_hz"]:
         r = doc["rotor_hz"]
         c.print(
-            f"rotor frequency p5/p50/p95: {_g(r['p5'], '.4g')} / {_g(r['p50'], '.4g')} / "
-            f"{_g(r['p95'], '.4g')} Hz"
+            f"rotor frequency p5/p50/p95: {dash(r['p5'], '.4g')} / {dash(r['p50'], '.4g')} / "
+            f"{dash(r['p95'], '.4g')} Hz"
         )
     for n in doc["notes"]:
         c.print(f"note: {escape(n)}")

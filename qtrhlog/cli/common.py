@@ -1,9 +1,20 @@
-"""Pieces every log-reading command shares: the LOG argument, topic choices, warnings, JSON out."""
+"""Pieces every log-reading command shares: the LOG argument, read options, warnings, JSON out.
+
+Options used by more than one command are defined here once, as ``Annotated`` aliases. The read
+options (``--imu-topic``, ``--mag-topic``, ``--reference-topic``, ``--gyro-units``,
+``--accel-units``, ``--imu-instance``) are added to a command by :func:`with_read_options`, which
+hands them to it as one :class:`ReadOptions` (``load_log(path, read)``).
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import inspect
 import json
 import sys
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -49,32 +60,91 @@ AccelUnits = Annotated[
     typer.Option("--accel-units", help="CSV only: override the accelerometer unit (m/s2 or g)."),
 ]
 JsonFlag = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout instead of a table.")]
+AgainstOpt = Annotated[str, typer.Option("--against", help="Score against: auto, reference or truth.")]
+AlphaOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--alpha", help="Complementary-filter alpha in (0, 1) (cf-type estimators; default: the filter's)."
+    ),
+]
 
 
-def load_log(
-    path: Path,
-    *,
-    imu_topic: str | None = None,
-    mag_topic: str | None = None,
-    reference_topic: str | None = None,
-    gyro_units: str | None = None,
-    accel_units: str | None = None,
-    imu_instance: int | None = None,
-) -> Any:
-    """Read a log through :func:`qtrhlog.io.read_log` and print its warnings on stderr."""
+@dataclass(frozen=True)
+class ReadOptions:
+    """The read options of one command line, as :func:`qtrhlog.io.read_log` takes them."""
+
+    imu_topic: str | None = None
+    mag_topic: str | None = None
+    reference_topic: str | None = None
+    gyro_units: str | None = None
+    accel_units: str | None = None
+    imu_instance: int | None = None
+
+    def kwargs(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+#: (parameter name, typer alias) of every ReadOptions field, in the order --help lists them.
+READ_OPTIONS = (
+    ("imu_topic", ImuTopic),
+    ("mag_topic", MagTopic),
+    ("reference_topic", ReferenceTopic),
+    ("gyro_units", GyroUnits),
+    ("accel_units", AccelUnits),
+    ("imu_instance", ImuInstance),
+)
+
+
+def with_read_options(command: Callable[..., Any]) -> Callable[..., Any]:
+    """Give a log-reading command the shared read options, after its own options.
+
+    ``command`` declares a keyword-only parameter ``read: ReadOptions`` instead of the six
+    options; typer sees the six (the signature is rewritten) and the command receives them
+    gathered into one :class:`ReadOptions`.
+    """
+    sig = inspect.signature(command, eval_str=True)
+    own = [p for p in sig.parameters.values() if p.name != "read"]
+    extra = [
+        inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None, annotation=alias)
+        for name, alias in READ_OPTIONS
+    ]
+
+    @functools.wraps(command)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        read = ReadOptions(**{name: kwargs.pop(name, None) for name, _ in READ_OPTIONS})
+        return command(*args, read=read, **kwargs)
+
+    run.__signature__ = sig.replace(parameters=[*own, *extra])  # type: ignore[attr-defined]
+    run.__annotations__ = {p.name: p.annotation for p in run.__signature__.parameters.values()}  # type: ignore[attr-defined]
+    run.__annotations__["return"] = sig.return_annotation
+    return run
+
+
+def load_log(path: Path, read: ReadOptions | None = None, **options: Any) -> Any:
+    """Read a log through :func:`qtrhlog.io.read_log` and print its warnings on stderr.
+
+    ``read`` are the command line's read options; keyword ``options`` (``imu_topic=...``) override
+    them.
+    """
     from qtrhlog.io import read_log
 
-    log = read_log(
-        path,
-        imu_topic=imu_topic,
-        mag_topic=mag_topic,
-        reference_topic=reference_topic,
-        gyro_units=gyro_units,
-        accel_units=accel_units,
-        imu_instance=imu_instance,
-    )
+    log = read_log(path, **{**(read or ReadOptions()).kwargs(), **options})
     print_warnings(log.warnings)
     return log
+
+
+def dash(v: Any, spec: str = ".3g") -> str:
+    """``format(v, spec)``, or ``-`` for a missing (None) value: table cells."""
+    return "-" if v is None else format(v, spec)
+
+
+def write_json(path: Path, doc: Any) -> Path:
+    """Write ``doc`` as strict JSON (NaN/inf as null) to ``path`` atomically; returns ``path``."""
+    from qtrhlog.io.atomic import atomic_file
+
+    with atomic_file(path) as tmp:
+        tmp.write_text(json.dumps(_jsonable(doc), indent=2, allow_nan=False) + "\n")
+    return path
 
 
 def print_warnings(warnings: Any) -> None:
@@ -116,7 +186,7 @@ CalibrationOpt = Annotated[
         metavar="FILE|auto|none",
         help=(
             "IMU calibration applied before estimating: auto (default) estimates it from the static "
-            "samples before take-off (and continues uncalibrated, with a note on stderr, when there "
+            "samples before take-off (and continues uncalibrated, with a note, when there "
             "are none); none uses the raw IMU; FILE reads a JSON written by `qtrhlog calibrate -o`."
         ),
     ),
