@@ -193,6 +193,17 @@ def _sensor_params() -> dict[str, Any]:
     }
 
 
+def _opt(convert: Callable[[Any], Any], value: Any) -> Any:
+    """``convert(value)``, or None for an argument not given."""
+    return None if value is None else convert(value)
+
+
+def _given(obj: Any, **changes: Any) -> Any:
+    """``dataclasses.replace(obj, **changes)`` with only the changes that are not None."""
+    kept = {k: v for k, v in changes.items() if v is not None}
+    return dataclasses.replace(obj, **kept) if kept else obj
+
+
 def build_config(
     scenario: str | Scenario,
     *,
@@ -234,31 +245,19 @@ def build_config(
         control = dataclasses.replace(control, **_FLYING_CONTROL)
     if sc is Scenario.POSITION:
         control = dataclasses.replace(control, attitude=AttitudeController.FL, att_kp=7.0, att_kd=5.0)
-    # -- explicit arguments
-    if frame is not None:
-        vehicle = dataclasses.replace(vehicle, frame=Frame(frame))
-    if beta_deg is not None:
-        vehicle = dataclasses.replace(vehicle, beta_deg=float(beta_deg))
-    if vehicle.frame is Frame.QTRH:
-        vehicle = dataclasses.replace(vehicle, dl_N_s=0.2 if dl is None else float(dl))
-    elif dl is not None:
-        vehicle = dataclasses.replace(vehicle, dl_N_s=float(dl))
-    if controller is not None:
-        control = dataclasses.replace(control, attitude=AttitudeController(controller))
-    if inner_gains is not None:
-        control = dataclasses.replace(control, gain_units=GainUnits(inner_gains))
-    if pos_kp is not None:
-        control = dataclasses.replace(control, pos_kp_deg_m=float(pos_kp))
-    if pos_kd is not None:
-        control = dataclasses.replace(control, pos_kd_deg_s_m=float(pos_kd))
-    if feedback is not None:
-        control = dataclasses.replace(control, feedback=Feedback(feedback))
-    if x0 is not None:
-        sp = dataclasses.replace(sp, x0_m=float(x0))
-    if y0 is not None:
-        sp = dataclasses.replace(sp, y0_m=float(y0))
-    if duration_s is not None:
-        sp = dataclasses.replace(sp, duration_s=float(duration_s))
+    # -- explicit arguments (None: not given)
+    vehicle = _given(vehicle, frame=_opt(Frame, frame), beta_deg=_opt(float, beta_deg))
+    default_dl = 0.2 if vehicle.frame is Frame.QTRH else None  # N·s, section 6.3
+    vehicle = _given(vehicle, dl_N_s=float(dl) if dl is not None else default_dl)
+    control = _given(
+        control,
+        attitude=_opt(AttitudeController, controller),
+        gain_units=_opt(GainUnits, inner_gains),
+        pos_kp_deg_m=_opt(float, pos_kp),
+        pos_kd_deg_s_m=_opt(float, pos_kd),
+        feedback=_opt(Feedback, feedback),
+    )
+    sp = _given(sp, x0_m=_opt(float, x0), y0_m=_opt(float, y0), duration_s=_opt(float, duration_s))
     # -- overrides "section.field=value"
     groups: dict[str, dict[str, str]] = {}
     for key, value in (overrides or {}).items():
@@ -269,32 +268,31 @@ def build_config(
                 "vehicle, control, scenario, imu, mag, potentiometer, thermopile, onboard"
             )
         groups.setdefault(section, {})[name] = value
+    sections: dict[str, Any] = {"vehicle": vehicle, "control": control, "scenario": sp, "onboard": onboard}
+    sections.update(sensors)
     for section, values in groups.items():
-        if section == "vehicle":
-            vehicle = replace_from_mapping(vehicle, values, where="vehicle.")
-        elif section == "control":
-            control = replace_from_mapping(control, values, where="control.")
-        elif section == "scenario":
-            sp = replace_from_mapping(sp, values, where="scenario.")
-        elif section == "onboard":
-            onboard = replace_from_mapping(onboard, values, where="onboard.")
-        elif section in sensors:
-            sensors[section] = replace_from_mapping(sensors[section], values, where=f"{section}.")
-        else:
+        if section not in sections:
             raise UsageError(f"--set {section}.…: unknown section {section!r}")
+        sections[section] = replace_from_mapping(sections[section], values, where=f"{section}.")
+    vehicle, control, sp, onboard = (sections[k] for k in ("vehicle", "control", "scenario", "onboard"))
+    sensors = {k: sections[k] for k in sensors}
 
     # -- sensor settings the scenario implies
     imu = sensors["imu"]
+    imu_set = groups.get("imu", {})
     imu_changes: dict[str, Any] = {}
     if not vibration:
         imu_changes["rotor_vibration"] = False
-    if sc is Scenario.HOVER and "accel_misalignment_rpy_rad" not in groups.get("imu", {}):
-        imu_changes["accel_misalignment_rpy_rad"] = tuple(math.radians(a) for a in sp.hover_misalignment_deg)
-    if sc is Scenario.HOVER and "gyro_bias_rad_s" not in groups.get("imu", {}):
-        imu_changes["gyro_bias_rad_s"] = tuple(math.radians(a) for a in sp.hover_gyro_bias_deg_s)
+    if sc is Scenario.HOVER:  # the known errors calibration must recover, unless --set imu.… says
+        for name, deg in (
+            ("accel_misalignment_rpy_rad", sp.hover_misalignment_deg),
+            ("gyro_bias_rad_s", sp.hover_gyro_bias_deg_s),
+        ):
+            if name not in imu_set:
+                imu_changes[name] = tuple(math.radians(a) for a in deg)
     dur = sp.duration_s if sp.duration_s is not None else _DEFAULT_DURATION[sc]
     if sc is Scenario.RIG:
-        if vibration and "vibrator_on_s" not in groups.get("imu", {}):
+        if vibration and "vibrator_on_s" not in imu_set:
             imu_changes["vibrator_on_s"] = sp.rig_vibrator_on_fraction * dur
         if not vibration:
             imu_changes["vibrator_on_s"] = None
@@ -347,23 +345,8 @@ def build_config(
 def simulate(
     scenario: str | Scenario,
     *,
-    seed: int = 0,
-    duration_s: float | None = None,
-    imu_rate_hz: float = 1000.0,
-    frame: str | Frame | None = None,
-    beta_deg: float | None = None,
-    dl: float | None = None,
-    vibration: bool = True,
-    absorber: bool = False,
-    controller: str | AttitudeController | None = None,
-    pos_kp: float | None = None,
-    pos_kd: float | None = None,
-    inner_gains: str | GainUnits | None = None,
-    x0: float | None = None,
-    y0: float | None = None,
-    feedback: str | Feedback | None = None,
-    overrides: Mapping[str, str] | None = None,
     progress: Callable[[float], None] | None = None,
+    **options: Any,
 ) -> FlightLog:
     """Simulate one scenario and return its :class:`~qtrhlog.records.FlightLog` (with truth).
 
@@ -375,28 +358,10 @@ def simulate(
     options; ``feedback = estimate`` makes the attitude loop fly on the on-board complementary
     filter. ``overrides`` maps ``section.name`` to a value string (sections ``vehicle``,
     ``control``, ``scenario``, ``imu``, ``mag``, ``potentiometer``, ``thermopile``, ``onboard``).
-    ``progress`` is called with the completed fraction in [0, 1].
+    ``progress`` is called with the completed fraction in [0, 1]. ``options`` are the keyword
+    arguments of :func:`build_config`, where they are listed with their types.
     """
-    cfg = build_config(
-        scenario,
-        seed=seed,
-        duration_s=duration_s,
-        imu_rate_hz=imu_rate_hz,
-        frame=frame,
-        beta_deg=beta_deg,
-        dl=dl,
-        vibration=vibration,
-        absorber=absorber,
-        controller=controller,
-        pos_kp=pos_kp,
-        pos_kd=pos_kd,
-        inner_gains=inner_gains,
-        x0=x0,
-        y0=y0,
-        feedback=feedback,
-        overrides=overrides,
-    )
-    return run_config(cfg, progress=progress)
+    return run_config(build_config(scenario, **options), progress=progress)
 
 
 def run_config(cfg: SimConfig, *, progress: Callable[[float], None] | None = None) -> FlightLog:
