@@ -49,7 +49,6 @@ from qtrhlog.cli.common import (
     load_log,
     print_json,
     with_read_options,
-    write_json,
 )
 
 MassRatio = Annotated[float, typer.Option("--mass-ratio", help="Absorber mass / chassis mass, per axis (μ).")]
@@ -186,12 +185,10 @@ def estimation_change(flight: Any, mounted: Any, names: list[str]) -> dict[str, 
 
 def write_absorber_outputs(design: Any, doc: dict[str, Any], out: Path) -> list[Path]:
     """The transmissibility figure and absorber.json into ``out`` (each file written atomically)."""
-    from qtrhlog.report.figures_vibration import absorber_figures, write_pngs
-    from qtrhlog.report.style import styled
+    from qtrhlog.cli.cmd_vibration import write_figures_and_json
+    from qtrhlog.report.figures_vibration import absorber_figures
 
-    with styled():
-        paths = write_pngs(absorber_figures(design), out)
-    return [*paths, write_json(out / "absorber.json", doc)]
+    return write_figures_and_json(lambda: absorber_figures(design), doc, out / "absorber.json")
 
 
 def print_absorber(doc: dict[str, Any]) -> None:

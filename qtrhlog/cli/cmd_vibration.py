@@ -27,6 +27,7 @@ Example: qtrhlog vibration flight.ulg -o out/ --json
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -82,12 +83,19 @@ def vibration(
 
 def write_vibration_outputs(rep: Any, doc: dict[str, Any], out: Path) -> list[Path]:
     """Figures and vibration.json into ``out`` (each file written atomically)."""
-    from qtrhlog.report.figures_vibration import vibration_figures, write_pngs
+    from qtrhlog.report.figures_vibration import vibration_figures
+
+    return write_figures_and_json(lambda: vibration_figures(rep), doc, out / "vibration.json")
+
+
+def write_figures_and_json(figures: Callable[[], Any], doc: dict[str, Any], json_path: Path) -> list[Path]:
+    """The PNGs of ``figures()`` (in the report style) and ``doc`` as JSON, into ``json_path``'s folder."""
+    from qtrhlog.report.figures_vibration import write_pngs
     from qtrhlog.report.style import styled
 
     with styled():
-        paths = write_pngs(vibration_figures(rep), out)
-    return [*paths, write_json(out / "vibration.json", doc)]
+        paths = write_pngs(figures(), json_path.parent)
+    return [*paths, write_json(json_path, doc)]
 
 
 def print_vibration(doc: dict[str, Any]) -> None:

@@ -39,6 +39,7 @@ peak frame by frame, which needs no motor data.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -79,6 +80,21 @@ def segment_length(fs_hz: float, segment_s: float, n: int) -> int:
     while nper > n and nper > 16:
         nper //= 2
     return min(nper, n)
+
+
+def _segment_kwargs(fs_hz: float, segment_s: float, n: int, cfg: SpectrumConfig) -> dict[str, Any]:
+    """The :mod:`scipy.signal` arguments Welch and the spectrogram share: segment, overlap,
+    window, detrend, one-sided density along the last axis."""
+    nper = segment_length(fs_hz, segment_s, n)
+    return dict(
+        fs=fs_hz,
+        window=cfg.window,
+        nperseg=nper,
+        noverlap=int(nper * cfg.overlap),
+        detrend=cfg.detrend,
+        scaling="density",
+        axis=-1,
+    )
 
 
 #: Headroom kept below float32's largest value (3.4e38) by :func:`single_precision_input` [-]
@@ -127,20 +143,10 @@ def welch_psd(
     10-minute 1 kHz log; float32's 24-bit mantissa keeps the density to ~1e-7 relative, far below the
     estimator's own scatter); the result is returned as float64.
     """
-    nper = segment_length(fs_hz, cfg.psd_segment_s, accel.shape[0])
-    nover = int(nper * cfg.overlap)
+    kw = _segment_kwargs(fs_hz, cfg.psd_segment_s, accel.shape[0], cfg)
+    nper, nover = kw["nperseg"], kw["noverlap"]
     x = single_precision_input(accel, gyro, nper)  # (6, n)
-    f, p = signal.welch(
-        x,
-        fs=fs_hz,
-        window=cfg.window,
-        nperseg=nper,
-        noverlap=nover,
-        detrend=cfg.detrend,
-        scaling="density",
-        return_onesided=True,
-        axis=-1,
-    )
+    f, p = signal.welch(x, return_onesided=True, **kw)
     p = p.T.astype(np.float64)  # (n_f, 6)
     return Psd(
         f,
@@ -157,20 +163,10 @@ def spectrogram(
     accel: NDArray[np.float64], gyro: NDArray[np.float64], fs_hz: float, cfg: SpectrumConfig
 ) -> Spectrogram:
     """Spectrogram (PSD per frame) of the whole log; arrays ``(n_frames, n_f, 3)`` float32."""
-    nper = segment_length(fs_hz, cfg.spec_segment_s, accel.shape[0])
-    nover = int(nper * cfg.overlap)
-    kw = dict(
-        fs=fs_hz,
-        window=cfg.window,
-        nperseg=nper,
-        noverlap=nover,
-        detrend=cfg.detrend,
-        scaling="density",
-        mode="psd",
-        axis=-1,
-    )
+    kw = _segment_kwargs(fs_hz, cfg.spec_segment_s, accel.shape[0], cfg)
+    nper, nover = kw["nperseg"], kw["noverlap"]
     x = single_precision_input(accel, gyro, nper)  # (6, n): one FFT pass
-    f, t, sxx = signal.spectrogram(x, **kw)  # (6, n_f, n_t)
+    f, t, sxx = signal.spectrogram(x, mode="psd", **kw)  # (6, n_f, n_t)
     sxx = np.transpose(sxx, (2, 1, 0))  # (n_t, n_f, 6)
     return Spectrogram(
         t, f, np.ascontiguousarray(sxx[:, :, :3]), np.ascontiguousarray(sxx[:, :, 3:]), nper, nover
