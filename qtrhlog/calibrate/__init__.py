@@ -1,5 +1,8 @@
 """Stage ``calibrate``: static window before take-off, accelerometer misalignment (eq. 7.1), gyro bias.
 
+:func:`resolve_calibration` is the one ``--calibration FILE|auto|none`` policy the commands and
+the pipeline apply (:mod:`.policy`); :func:`load_calibration` the one calibration-file reader.
+
 Imports only :mod:`qtrhlog.records`, :mod:`qtrhlog.conventions` and :mod:`qtrhlog.errors`.
 """
 
