@@ -175,13 +175,8 @@ def quietest_span_quantile(s: NDArray[np.float64], ok: NDArray[np.bool_], span: 
     if n <= span:
         return float(np.quantile(s[ok], q)) if np.any(ok) else float("nan")
     starts = list(range(0, n - span, max(1, span // 2))) + [n - span]
-    best = float("nan")
-    for a in starts:
-        seg = s[a : a + span][ok[a : a + span]]
-        if seg.size:
-            v = float(np.quantile(seg, q))
-            best = v if not best <= v else best
-    return best
+    per_span = [np.quantile(seg, q) for a in starts if (seg := s[a : a + span][ok[a : a + span]]).size]
+    return float(min(per_span)) if per_span else float("nan")
 
 
 def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
