@@ -1,9 +1,20 @@
-"""Pieces every log-reading command shares: the LOG argument, topic choices, warnings, JSON out."""
+"""Pieces every log-reading command shares: the LOG argument, read options, warnings, JSON out.
+
+Options used by more than one command are defined here once, as ``Annotated`` aliases. The read
+options (``--imu-topic``, ``--mag-topic``, ``--reference-topic``, ``--gyro-units``,
+``--accel-units``, ``--imu-instance``) are added to a command by :func:`with_read_options`, which
+hands them to it as one :class:`ReadOptions` (``load_log(path, read)``).
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import inspect
 import json
 import sys
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -49,32 +60,91 @@ AccelUnits = Annotated[
     typer.Option("--accel-units", help="CSV only: override the accelerometer unit (m/s2 or g)."),
 ]
 JsonFlag = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout instead of a table.")]
+AgainstOpt = Annotated[str, typer.Option("--against", help="Score against: auto, reference or truth.")]
+AlphaOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--alpha", help="Complementary-filter alpha in (0, 1) (cf-type estimators; default: the filter's)."
+    ),
+]
 
 
-def load_log(
-    path: Path,
-    *,
-    imu_topic: str | None = None,
-    mag_topic: str | None = None,
-    reference_topic: str | None = None,
-    gyro_units: str | None = None,
-    accel_units: str | None = None,
-    imu_instance: int | None = None,
-) -> Any:
-    """Read a log through :func:`qtrhlog.io.read_log` and print its warnings on stderr."""
+@dataclass(frozen=True)
+class ReadOptions:
+    """The read options of one command line, as :func:`qtrhlog.io.read_log` takes them."""
+
+    imu_topic: str | None = None
+    mag_topic: str | None = None
+    reference_topic: str | None = None
+    gyro_units: str | None = None
+    accel_units: str | None = None
+    imu_instance: int | None = None
+
+    def kwargs(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+#: (parameter name, typer alias) of every ReadOptions field, in the order --help lists them.
+READ_OPTIONS = (
+    ("imu_topic", ImuTopic),
+    ("mag_topic", MagTopic),
+    ("reference_topic", ReferenceTopic),
+    ("gyro_units", GyroUnits),
+    ("accel_units", AccelUnits),
+    ("imu_instance", ImuInstance),
+)
+
+
+def with_read_options(command: Callable[..., Any]) -> Callable[..., Any]:
+    """Give a log-reading command the shared read options, after its own options.
+
+    ``command`` declares a keyword-only parameter ``read: ReadOptions`` instead of the six
+    options; typer sees the six (the signature is rewritten) and the command receives them
+    gathered into one :class:`ReadOptions`.
+    """
+    sig = inspect.signature(command, eval_str=True)
+    own = [p for p in sig.parameters.values() if p.name != "read"]
+    extra = [
+        inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None, annotation=alias)
+        for name, alias in READ_OPTIONS
+    ]
+
+    @functools.wraps(command)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        read = ReadOptions(**{name: kwargs.pop(name, None) for name, _ in READ_OPTIONS})
+        return command(*args, read=read, **kwargs)
+
+    run.__signature__ = sig.replace(parameters=[*own, *extra])  # type: ignore[attr-defined]
+    run.__annotations__ = {p.name: p.annotation for p in run.__signature__.parameters.values()}  # type: ignore[attr-defined]
+    run.__annotations__["return"] = sig.return_annotation
+    return run
+
+
+def load_log(path: Path, read: ReadOptions | None = None, **options: Any) -> Any:
+    """Read a log through :func:`qtrhlog.io.read_log` and print its warnings on stderr.
+
+    ``read`` are the command line's read options; keyword ``options`` (``imu_topic=...``) override
+    them.
+    """
     from qtrhlog.io import read_log
 
-    log = read_log(
-        path,
-        imu_topic=imu_topic,
-        mag_topic=mag_topic,
-        reference_topic=reference_topic,
-        gyro_units=gyro_units,
-        accel_units=accel_units,
-        imu_instance=imu_instance,
-    )
+    log = read_log(path, **{**(read or ReadOptions()).kwargs(), **options})
     print_warnings(log.warnings)
     return log
+
+
+def dash(v: Any, spec: str = ".3g") -> str:
+    """``format(v, spec)``, or ``-`` for a missing (None) value: table cells."""
+    return "-" if v is None else format(v, spec)
+
+
+def write_json(path: Path, doc: Any) -> Path:
+    """Write ``doc`` as strict JSON (NaN/inf as null) to ``path`` atomically; returns ``path``."""
+    from qtrhlog.io.atomic import atomic_file
+
+    with atomic_file(path) as tmp:
+        tmp.write_text(json.dumps(_jsonable(doc), indent=2, allow_nan=False) + "\n")
+    return path
 
 
 def print_warnings(warnings: Any) -> None:
@@ -116,7 +186,7 @@ CalibrationOpt = Annotated[
         metavar="FILE|auto|none",
         help=(
             "IMU calibration applied before estimating: auto (default) estimates it from the static "
-            "samples before take-off (and continues uncalibrated, with a note on stderr, when there "
+            "samples before take-off (and continues uncalibrated, with a note, when there "
             "are none); none uses the raw IMU; FILE reads a JSON written by `qtrhlog calibrate -o`."
         ),
     ),
@@ -126,84 +196,30 @@ CalibrationOpt = Annotated[
 def resolve_calibration(log: Any, spec: str) -> tuple[Any, Any, dict[str, Any]]:
     """Apply ``--calibration`` to ``log``: returns (log to estimate on, Calibration or None, summary).
 
-    ``auto`` runs :func:`qtrhlog.calibrate.calibrate` on the log (level-at-rest assumption) and, when
-    no static window is found, says so on stderr and returns the log uncalibrated; when the tilt at
-    rest is implausibly large for a mounting misalignment (``Calibration.misalignment_plausible``)
-    it applies only the gyro bias and says so. ``none`` returns the log unchanged; anything else is
-    a calibration JSON path (missing file: exit 3), applied whole. The summary is the
+    The policy is :func:`qtrhlog.calibrate.resolve_calibration` (auto / none / FILE, never twice);
+    its notes go to stderr. A missing calibration file exits 3. The summary is the
     ``calibration`` object of the commands' ``--json`` output: ``mode``, ``applied``,
     ``accel_applied``, ``file``, ``static_window_s``, ``gyro_bias_rad_s``,
-    ``misalignment_roll_rad``, ``misalignment_pitch_rad``,
-    ``verdicts``, ``note``.
+    ``misalignment_roll_rad``, ``misalignment_pitch_rad``, ``verdicts``, ``note``.
     """
-    import math
+    from qtrhlog.calibrate import resolve_calibration as resolve
 
-    from qtrhlog.calibrate import NoStaticWindowError, apply_calibration, calibrate
-    from qtrhlog.errors import InputError, LogNotFoundError
-    from qtrhlog.records.calibration import Calibration
-
+    r = resolve(log, spec)
+    for note in r.notes:
+        typer.echo(f"qtrhlog: note: {note}", err=True)
+    calib = r.calibration
+    w = None if calib is None else calib.static_window
     summary: dict[str, Any] = {
-        "mode": spec if spec in ("auto", "none") else "file",
-        "applied": False,
-        "file": None,
-        "static_window_s": None,
-        "gyro_bias_rad_s": None,
-        "misalignment_roll_rad": None,
-        "misalignment_pitch_rad": None,
-        "verdicts": [],
-        "note": "",
+        "mode": r.mode,
+        "applied": r.applied,
+        "file": r.file if r.applied else None,
+        "static_window_s": None if w is None else [w.t_start_s, w.t_end_s],
+        "gyro_bias_rad_s": None if calib is None else list(calib.gyro_bias_rad_s),
+        "misalignment_roll_rad": None if calib is None else calib.misalignment_roll_rad,
+        "misalignment_pitch_rad": None if calib is None else calib.misalignment_pitch_rad,
+        "verdicts": [] if calib is None else list(calib.verdicts),
+        "note": r.note,
     }
-    if spec == "none":
-        summary["note"] = "calibration disabled (--calibration none)"
-        return log, None, summary
-    from qtrhlog.records.calibration import CALIBRATION_METADATA_KEY
-
-    if CALIBRATION_METADATA_KEY in log.metadata:
-        msg = "the log is already calibrated (metadata record qtrhlog.calibration); not applied again"
-        typer.echo(f"qtrhlog: note: {msg}", err=True)
-        summary["note"] = msg
-        return log, None, summary
-    if spec == "auto":
-        try:
-            calib = calibrate(log)
-        except NoStaticWindowError as exc:
-            msg = f"no static window for calibration ({exc.problem}); continuing uncalibrated"
-            typer.echo(f"qtrhlog: note: {msg}", err=True)
-            summary["note"] = msg
-            return log, None, summary
-    else:
-        path = Path(spec)
-        if not path.is_file():
-            raise LogNotFoundError("calibration file not found", path=path)
-        try:
-            calib = Calibration.from_json(path.read_text(encoding="utf-8"))
-        except InputError as exc:
-            raise InputError(exc.problem, path=path) from exc
-        summary["file"] = str(path)
-    accel = True
-    if spec == "auto" and not calib.misalignment_plausible:
-        accel = False
-        msg = (
-            f"accelerometer tilt at rest ({math.degrees(calib.misalignment_roll_rad):+.1f} deg roll, "
-            f"{math.degrees(calib.misalignment_pitch_rad):+.1f} deg pitch) is too large for a mounting "
-            "misalignment; the vehicle probably did not stand level: applying the gyro bias only "
-            "(write a calibration with `qtrhlog calibrate -o` to apply it anyway)"
-        )
-        typer.echo(f"qtrhlog: note: {msg}", err=True)
-    out = apply_calibration(log, calib, accel=accel)
-    w = calib.static_window
-    summary.update(
-        applied=True,
-        static_window_s=None if w is None else [w.t_start_s, w.t_end_s],
-        gyro_bias_rad_s=list(calib.gyro_bias_rad_s),
-        misalignment_roll_rad=calib.misalignment_roll_rad,
-        misalignment_pitch_rad=calib.misalignment_pitch_rad,
-        verdicts=list(calib.verdicts),
-        note=(
-            "accelerometer misalignment (eq. 7.1) and gyro bias applied"
-            if accel
-            else "gyro bias applied; accelerometer misalignment not applied (implausibly large tilt at rest)"
-        ),
-        accel_applied=accel,
-    )
-    return out, calib, summary
+    if r.applied:
+        summary["accel_applied"] = r.accel_applied
+    return r.log, calib, summary

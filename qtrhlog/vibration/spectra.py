@@ -10,6 +10,10 @@ Welch PSD (:func:`welch_psd`, computed in float32): Hann window, segments of
 1 kHz, resolution ~1 Hz), 50 % overlap, each segment's mean removed (``detrend="constant"``, which
 also removes gravity).
 
+Single precision is safe only while no intermediate overflows: :func:`single_precision_input`
+checks the bound (below) and rejects non-finite or absurdly large samples with a clear
+:class:`~qtrhlog.errors.InvalidStreamError` instead of returning ``inf`` densities.
+
 Spectrogram (:func:`spectrogram`): the same estimator per frame, segments of
 :attr:`SpectrumConfig.spec_segment_s` (default 0.25 s: 256 samples at 1 kHz, ~4 Hz resolution),
 50 % overlap, over the whole log.
@@ -35,12 +39,13 @@ peak frame by frame, which needs no motor data.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
-from qtrhlog.errors import UsageError
+from qtrhlog.errors import InvalidStreamError, UsageError
 from qtrhlog.records.vibration import DominantFrequency, Psd, RotorIndexed, Spectrogram
 
 
@@ -77,6 +82,58 @@ def segment_length(fs_hz: float, segment_s: float, n: int) -> int:
     return min(nper, n)
 
 
+def _segment_kwargs(fs_hz: float, segment_s: float, n: int, cfg: SpectrumConfig) -> dict[str, Any]:
+    """The :mod:`scipy.signal` arguments Welch and the spectrogram share: segment, overlap,
+    window, detrend, one-sided density along the last axis."""
+    nper = segment_length(fs_hz, segment_s, n)
+    return dict(
+        fs=fs_hz,
+        window=cfg.window,
+        nperseg=nper,
+        noverlap=int(nper * cfg.overlap),
+        detrend=cfg.detrend,
+        scaling="density",
+        axis=-1,
+    )
+
+
+#: Headroom kept below float32's largest value (3.4e38) by :func:`single_precision_input` [-]
+FLOAT32_HEADROOM = 1e-2
+
+
+def single_precision_input(
+    accel: NDArray[np.float64], gyro: NDArray[np.float64], nperseg: int
+) -> NDArray[np.float32]:
+    """The ``(6, n)`` float32 array the spectra are computed from, or an error when it would overflow.
+
+    Bound. A Hann-windowed segment of ``nperseg`` samples after mean removal has ``|FFT| <=
+    nperseg * 2 max|x|``, so ``|FFT|^2 <= (2 nperseg max|x|)^2`` before the density scale is applied,
+    and Welch's average sums at most ``2 n / nperseg`` segments (50 % overlap or less). When
+    ``4 max|x|^2 nperseg^2 * 2 n / nperseg`` exceeds ``FLOAT32_HEADROOM`` x float32's maximum the
+    samples are rejected (for a 60-minute 1 kHz log that is above ~1e13 m/s^2 or rad/s: no sensor
+    reads that; wrong units or corrupt data). Non-finite samples are rejected too
+    (:func:`qtrhlog.vibration.analyse_vibration` drops them before it gets here).
+    """
+    x = np.concatenate([accel.T, gyro.T], axis=0)
+    finite = np.isfinite(x)
+    if not np.all(finite):
+        raise InvalidStreamError(
+            f"spectra need finite samples; {int(x.size - np.count_nonzero(finite))} value(s) are NaN or "
+            "infinite",
+            stream="imu",
+        )
+    n = x.shape[1]
+    limit = float(np.sqrt(FLOAT32_HEADROOM * np.finfo(np.float32).max / (8.0 * nperseg * max(n, 1))))
+    peak = float(np.max(np.abs(x))) if x.size else 0.0
+    if peak > limit:
+        raise InvalidStreamError(
+            f"IMU samples up to {peak:.3g} in magnitude are too large for a power spectrum of this log "
+            f"(limit {limit:.3g} m/s^2 or rad/s): wrong units or corrupt data",
+            stream="imu",
+        )
+    return x.astype(np.float32)
+
+
 def welch_psd(
     accel: NDArray[np.float64], gyro: NDArray[np.float64], fs_hz: float, cfg: SpectrumConfig
 ) -> Psd:
@@ -86,20 +143,10 @@ def welch_psd(
     10-minute 1 kHz log; float32's 24-bit mantissa keeps the density to ~1e-7 relative, far below the
     estimator's own scatter); the result is returned as float64.
     """
-    nper = segment_length(fs_hz, cfg.psd_segment_s, accel.shape[0])
-    nover = int(nper * cfg.overlap)
-    x = np.concatenate([accel.T, gyro.T], axis=0).astype(np.float32)  # (6, n)
-    f, p = signal.welch(
-        x,
-        fs=fs_hz,
-        window=cfg.window,
-        nperseg=nper,
-        noverlap=nover,
-        detrend=cfg.detrend,
-        scaling="density",
-        return_onesided=True,
-        axis=-1,
-    )
+    kw = _segment_kwargs(fs_hz, cfg.psd_segment_s, accel.shape[0], cfg)
+    nper, nover = kw["nperseg"], kw["noverlap"]
+    x = single_precision_input(accel, gyro, nper)  # (6, n)
+    f, p = signal.welch(x, return_onesided=True, **kw)
     p = p.T.astype(np.float64)  # (n_f, 6)
     return Psd(
         f,
@@ -116,20 +163,10 @@ def spectrogram(
     accel: NDArray[np.float64], gyro: NDArray[np.float64], fs_hz: float, cfg: SpectrumConfig
 ) -> Spectrogram:
     """Spectrogram (PSD per frame) of the whole log; arrays ``(n_frames, n_f, 3)`` float32."""
-    nper = segment_length(fs_hz, cfg.spec_segment_s, accel.shape[0])
-    nover = int(nper * cfg.overlap)
-    kw = dict(
-        fs=fs_hz,
-        window=cfg.window,
-        nperseg=nper,
-        noverlap=nover,
-        detrend=cfg.detrend,
-        scaling="density",
-        mode="psd",
-        axis=-1,
-    )
-    x = np.concatenate([accel.T, gyro.T], axis=0).astype(np.float32)  # (6, n): one FFT pass
-    f, t, sxx = signal.spectrogram(x, **kw)  # (6, n_f, n_t)
+    kw = _segment_kwargs(fs_hz, cfg.spec_segment_s, accel.shape[0], cfg)
+    nper, nover = kw["nperseg"], kw["noverlap"]
+    x = single_precision_input(accel, gyro, nper)  # (6, n): one FFT pass
+    f, t, sxx = signal.spectrogram(x, mode="psd", **kw)  # (6, n_f, n_t)
     sxx = np.transpose(sxx, (2, 1, 0))  # (n_t, n_f, 6)
     return Spectrogram(
         t, f, np.ascontiguousarray(sxx[:, :, :3]), np.ascontiguousarray(sxx[:, :, 3:]), nper, nover
