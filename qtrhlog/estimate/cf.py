@@ -202,6 +202,140 @@ def cf_kernel(
 
 
 @nb.njit(**NJIT)
+def cf_fast_kernel(
+    t_s: np.ndarray,
+    gyro: np.ndarray,
+    meas: np.ndarray,
+    meas_scale: float,
+    mag: np.ndarray,
+    use_mag: bool,
+    alpha: float,
+    alpha_mag: float,
+    g: float,
+    gate_m_s2: float,
+    rho2_0: np.ndarray,
+    rho3_0: np.ndarray,
+    k0: int,
+    planes: np.ndarray,
+) -> tuple[int, float]:
+    """:func:`cf_kernel` with the state in registers and the angle inputs written out directly.
+
+    The same arithmetic in the same order as :func:`cf_kernel` (so the rows are bit-identical;
+    tested), with ``rho2``/``rho3`` and the magnetometer row held in scalars instead of small arrays
+    (no store/load round trip on the step-to-step dependency chain). Instead of the rows it writes
+    the five contiguous planes (5, n) the angles of eq. 2.9 need, ``[r32, r33, clip(-r31, -1, 1),
+    r21, r11]`` with ``r11 = r22 r33 - r23 r32`` (eq. 4.7 corrected), so that numpy's vectorised
+    ``arctan2``/``arcsin`` finish the angles (:func:`euler_from_planes`) exactly as
+    :func:`euler_from_rows` does on the rows. ``mag`` is read only when ``use_mag`` (it may then be
+    a (1, 3) dummy otherwise).
+
+    Returns ``(n_skipped, max_abs_sin_pitch)``: the number of samples whose gyro is not finite (the
+    count :func:`qtrhlog.estimate.registry` reports) and ``max |clip(-r31)|`` (for the gimbal-lock
+    note: no sample can have ``|pitch| >= x`` when this is below ``sin(x)``).
+    """
+    n = t_s.shape[0]
+    r0 = rho3_0[0]
+    r1 = rho3_0[1]
+    r2 = rho3_0[2]
+    u0 = rho2_0[0]
+    u1 = rho2_0[1]
+    u2 = rho2_0[2]
+    b = 1.0 - alpha
+    bm = 1.0 - alpha_mag
+    t_last = t_s[k0]
+    skipped = 0
+    smax = 0.0
+    for k in range(n):
+        w0 = gyro[k, 0]
+        w1 = gyro[k, 1]
+        w2 = gyro[k, 2]
+        fin = math.isfinite(w0) and math.isfinite(w1) and math.isfinite(w2)
+        if not fin:
+            skipped += 1
+        if k < k0:
+            for j in range(5):
+                planes[j, k] = np.nan
+            continue
+        if k > k0 and fin:
+            dt = t_s[k] - t_last
+            t_last = t_s[k]
+            wx = w0 * dt
+            wy = w1 * dt
+            wz = w2 * dt
+            # prediction from the fused estimate (eq. 4.15 / ERRATA)
+            p0 = r0 + r1 * wz - r2 * wy
+            p1 = r1 - r0 * wz + r2 * wx
+            p2 = r2 + r0 * wy - r1 * wx
+            q0 = u0 + u1 * wz - u2 * wy
+            q1 = u1 - u0 * wz + u2 * wx
+            q2 = u2 + u0 * wy - u1 * wx
+            m0 = meas[k, 0]
+            m1 = meas[k, 1]
+            m2 = meas[k, 2]
+            use = math.isfinite(m0) and math.isfinite(m1) and math.isfinite(m2)
+            if use and gate_m_s2 > 0.0:
+                nm = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2) * meas_scale
+                use = abs(nm - 1.0) * g <= gate_m_s2
+            if use:  # fusion (eq. 4.13 corrected): alpha * prediction + (1 - alpha) * measurement
+                p0 = alpha * p0 + b * m0 * meas_scale
+                p1 = alpha * p1 + b * m1 * meas_scale
+                p2 = alpha * p2 + b * m2 * meas_scale
+            # normalise the third row (ERRATA), then the heading row orthogonal to it
+            inv = 1.0 / math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+            r0 = p0 * inv
+            r1 = p1 * inv
+            r2 = p2 * inv
+            if use_mag:  # the magnetometer's horizontal direction against the new gravity row
+                h0 = mag[k, 0]
+                h1 = mag[k, 1]
+                h2 = mag[k, 2]
+                if math.isfinite(h0) and math.isfinite(h1) and math.isfinite(h2):
+                    d = h0 * r0 + h1 * r1 + h2 * r2
+                    h0 = h0 - d * r0
+                    h1 = h1 - d * r1
+                    h2 = h2 - d * r2
+                    nh = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+                    if nh > 0.0:  # (mag_row's rule: no horizontal component, no fusion)
+                        q0 = alpha_mag * q0 + bm * (h0 / nh)
+                        q1 = alpha_mag * q1 + bm * (h1 / nh)
+                        q2 = alpha_mag * q2 + bm * (h2 / nh)
+            d = q0 * r0 + q1 * r1 + q2 * r2
+            h0 = q0 - d * r0
+            h1 = q1 - d * r1
+            h2 = q2 - d * r2
+            inv = 1.0 / math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+            u0 = h0 * inv
+            u1 = h1 * inv
+            u2 = h2 * inv
+        s = -r0
+        if s > 1.0:
+            s = 1.0
+        elif s < -1.0:
+            s = -1.0
+        if abs(s) > smax:
+            smax = abs(s)
+        planes[0, k] = r1
+        planes[1, k] = r2
+        planes[2, k] = s
+        planes[3, k] = u0
+        planes[4, k] = u1 * r2 - u2 * r1
+    return skipped, smax
+
+
+def euler_from_planes(planes: NDArray[np.float64]) -> NDArray[np.float64]:
+    """ZYX angles (n, 3) from :func:`cf_fast_kernel`'s planes (eq. 2.9; yaw by eq. 4.7 corrected).
+
+    The same numpy calls as :func:`euler_from_rows` on the same values, written straight into the
+    columns of the result (numpy's SIMD ``arctan2``/``arcsin`` accept the strided output).
+    """
+    out = np.empty((planes.shape[1], 3))
+    np.arctan2(planes[0], planes[1], out=out[:, 0])
+    np.arcsin(planes[2], out=out[:, 1])
+    np.arctan2(planes[3], planes[4], out=out[:, 2])
+    return out
+
+
+@nb.njit(**NJIT)
 def cf_sweep_kernel(
     t_s: np.ndarray,
     gyro: np.ndarray,

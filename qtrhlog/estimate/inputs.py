@@ -67,8 +67,24 @@ class EstimatorInputs:
         return self.mag_T
 
     def nominal_dt_s(self) -> float:
-        """Median IMU sample interval [s]."""
-        return float(np.median(np.diff(self.t_s)))
+        """Median IMU sample interval [s] (exactly ``np.median(np.diff(t_s))``, see :func:`_median`)."""
+        return _median(np.diff(self.t_s))
+
+
+def _median(d: NDArray[np.float64]) -> float:
+    """``float(np.median(d))`` for finite ``d``, usually without sorting: a log's intervals repeat a
+    few values, so the median of every 64th one is a candidate ``c``; when the middle rank(s) of
+    ``d`` fall inside the run of values equal to ``c`` (two counts), ``c`` is the median exactly
+    (for an even size both middle values equal ``c`` and numpy's mean of them is ``c``). Otherwise
+    numpy's selection decides."""
+    n = d.size
+    if n >= 4096:
+        c = float(np.median(d[::64]))
+        lo = int(np.count_nonzero(d < c))
+        hi = int(np.count_nonzero(d <= c))
+        if lo <= (n - 1) // 2 and n // 2 < hi:
+            return c
+    return float(np.median(d))
 
 
 def _ro(a: object, dtype: type = np.float64) -> NDArray[Any]:
@@ -124,13 +140,13 @@ def initial_rows(
 
     See the module docstring. Raises :class:`InvalidStreamError` when the IMU has no valid sample.
     """
-    valid = np.flatnonzero(inputs.imu_valid())
+    valid = _first_valid(inputs, max(1, int(init_samples)))
     if valid.size == 0:
         raise MissingStreamError(
             "no finite IMU sample: nothing to estimate from", path=inputs.path, stream="imu"
         )
     k0 = int(valid[0])
-    use = valid[: max(1, int(init_samples))]
+    use = valid
     a = inputs.accel_m_s2[use].mean(axis=0)
     na = float(np.linalg.norm(a))
     if not na > 0.0:
@@ -153,3 +169,19 @@ def initial_rows(
         roll = np.arctan2(rho3[1], rho3[2])
         rho2 = np.array([0.0, np.cos(roll), -np.sin(roll)])
     return np.ascontiguousarray(rho2), np.ascontiguousarray(rho3), k0
+
+
+def _first_valid(inputs: EstimatorInputs, count: int) -> NDArray[np.intp]:
+    """Indices of the first ``count`` valid IMU samples (all of them when there are fewer).
+
+    Equal to ``np.flatnonzero(inputs.imu_valid())[:count]`` but scans only as far as needed: a
+    prefix that doubles until it holds ``count`` valid samples (a long log is not checked whole).
+    """
+    n = inputs.n
+    stop = min(n, max(4 * count, 4096))
+    while True:
+        g, a = inputs.gyro_rad_s[:stop], inputs.accel_m_s2[:stop]
+        valid = np.flatnonzero(np.all(np.isfinite(g), axis=1) & np.all(np.isfinite(a), axis=1))
+        if valid.size >= count or stop == n:
+            return valid[:count]
+        stop = min(n, 4 * stop)

@@ -31,8 +31,9 @@ from qtrhlog.estimate.accel import AccelParams, accel_kernel
 from qtrhlog.estimate.cf import (
     CfParams,
     cf_crossover_hz,
-    cf_kernel,
+    cf_fast_kernel,
     cf_time_constant_s,
+    euler_from_planes,
     euler_from_rows,
     thermopile_rows,
 )
@@ -134,8 +135,11 @@ def _params_record(p: Any) -> dict[str, Any]:
 # --- shared wrapping ----------------------------------------------------------------------------------
 
 
-def _skip_note(inp: EstimatorInputs) -> list[str]:
-    bad = int(np.count_nonzero(~np.all(np.isfinite(inp.gyro_rad_s), axis=1)))
+def _skip_note(inp: EstimatorInputs, n_skipped: int | None = None) -> list[str]:
+    """The note on non-finite gyro samples; ``n_skipped`` when the kernel counted them already."""
+    bad = n_skipped
+    if bad is None:
+        bad = int(np.count_nonzero(~np.all(np.isfinite(inp.gyro_rad_s), axis=1)))
     return [f"{bad} IMU sample(s) with non-finite gyro skipped (state held)"] if bad else []
 
 
@@ -143,8 +147,17 @@ def _skip_note(inp: EstimatorInputs) -> list[str]:
 GIMBAL_LOCK_PITCH_RAD = float(np.radians(85.0))
 
 
-def _gimbal_note(inp: EstimatorInputs, euler: NDArray[np.float64]) -> list[str]:
-    """Near pitch = ±90 deg only roll ± yaw is defined (eq. 2.9); the angles stay finite, say so."""
+def _gimbal_note(
+    inp: EstimatorInputs, euler: NDArray[np.float64], max_abs_sin_pitch: float | None = None
+) -> list[str]:
+    """Near pitch = ±90 deg only roll ± yaw is defined (eq. 2.9); the angles stay finite, say so.
+
+    ``max_abs_sin_pitch`` (from a kernel that knows ``max |sin(pitch)|``): when it is below
+    ``sin(85 deg)`` by more than asin's rounding, no sample can be in the region and the scan over
+    the pitch column is skipped (the result is the same).
+    """
+    if max_abs_sin_pitch is not None and max_abs_sin_pitch < _GIMBAL_SIN_BELOW:
+        return []
     near = np.abs(np.nan_to_num(euler[:, 1])) >= GIMBAL_LOCK_PITCH_RAD
     if not near.any():
         return []
@@ -155,14 +168,26 @@ def _gimbal_note(inp: EstimatorInputs, euler: NDArray[np.float64]) -> list[str]:
     ]
 
 
+#: sin(85 deg) less a margin far above asin's error (a few ulp): below it |asin(s)| < 85 deg surely
+_GIMBAL_SIN_BELOW = float(np.sin(GIMBAL_LOCK_PITCH_RAD)) - 1e-9
+
+
 def _estimate(
-    name: str, inp: EstimatorInputs, params: Any, euler: NDArray[np.float64], notes: list[str], **kw: Any
+    name: str,
+    inp: EstimatorInputs,
+    params: Any,
+    euler: NDArray[np.float64],
+    notes: list[str],
+    *,
+    n_skipped: int | None = None,
+    max_abs_sin_pitch: float | None = None,
+    **kw: Any,
 ) -> AttitudeEstimate:
     return AttitudeEstimate(
         estimator=name,
         params=kw.pop("params_record", None) or _params_record(params),
         attitude=AttitudeStream(t_ns=inp.t_ns, euler_rad=euler, source=name),
-        notes=tuple(notes + _skip_note(inp) + _gimbal_note(inp, euler)),
+        notes=tuple(notes + _skip_note(inp, n_skipped) + _gimbal_note(inp, euler, max_abs_sin_pitch)),
         **kw,
     )
 
@@ -207,13 +232,17 @@ def _cf_common(
     notes: list[str],
 ) -> AttitudeEstimate:
     rho2, rho3, k0 = rows0
-    rows = np.empty((inp.n, 6))
-    cf_kernel(
+    planes = np.empty((5, inp.n))
+    use_mag = inp.mag_T is not None
+    no_mag = np.full((1, 3), np.nan)  # cf_fast_kernel's mag argument when there is none
+    no_mag.flags.writeable = False  # like every kernel input (one compiled signature)
+    skipped, smax = cf_fast_kernel(
         inp.t_s,
         inp.gyro_rad_s,
         meas,
         scale,
-        inp.mag_or_nan(),
+        inp.mag_T if use_mag else no_mag,
+        use_mag,
         p.alpha,
         p.alpha_mag_resolved,
         p.g_m_s2,
@@ -221,13 +250,24 @@ def _cf_common(
         rho2,
         rho3,
         k0,
-        rows,
+        planes,
     )
-    out = euler_from_rows(rows[:, :3], rows[:, 3:])
+    out = euler_from_planes(planes)
+    del planes
     more, extras = _cf_notes(p, inp)
     notes = notes + more + [MAG_YAW if inp.has_mag else NO_MAG_YAW_GYRO]
     rec = _params_record(p) | {"alpha_mag": p.alpha_mag_resolved}
-    return _estimate(name, inp, p, out, notes, extras=extras, params_record=rec)
+    return _estimate(
+        name,
+        inp,
+        p,
+        out,
+        notes,
+        extras=extras,
+        params_record=rec,
+        n_skipped=int(skipped),
+        max_abs_sin_pitch=float(smax),
+    )
 
 
 def _run_cf(inp: EstimatorInputs, p: CfParams, engine: Engine) -> AttitudeEstimate:
