@@ -201,6 +201,10 @@ def cf_kernel(
             out_rows[k, 3 + j] = rho3[j]
 
 
+#: samples per :func:`cf_fast_kernel` call in :func:`run_cf_rows` (its planes stay in cache)
+CF_CHUNK = 8192
+
+
 @nb.njit(**NJIT)
 def cf_fast_kernel(
     t_s: np.ndarray,
@@ -213,39 +217,43 @@ def cf_fast_kernel(
     alpha_mag: float,
     g: float,
     gate_m_s2: float,
-    rho2_0: np.ndarray,
-    rho3_0: np.ndarray,
+    state: np.ndarray,
     k0: int,
+    start: int,
     planes: np.ndarray,
-) -> tuple[int, float]:
-    """:func:`cf_kernel` with the state in registers and the angle inputs written out directly.
+) -> tuple[int, int, float]:
+    """:func:`cf_kernel` over samples ``start .. start + m - 1``, with the state in registers and the
+    angle inputs written out directly (``m = min(planes.shape[1], n - start)``, returned first).
 
     The same arithmetic in the same order as :func:`cf_kernel` (so the rows are bit-identical;
     tested), with ``rho2``/``rho3`` and the magnetometer row held in scalars instead of small arrays
-    (no store/load round trip on the step-to-step dependency chain). Instead of the rows it writes
-    the five contiguous planes (5, n) the angles of eq. 2.9 need, ``[r32, r33, clip(-r31, -1, 1),
-    r21, r11]`` with ``r11 = r22 r33 - r23 r32`` (eq. 4.7 corrected), so that numpy's vectorised
-    ``arctan2``/``arcsin`` finish the angles (:func:`euler_from_planes`) exactly as
-    :func:`euler_from_rows` does on the rows. ``mag`` is read only when ``use_mag`` (it may then be
-    a (1, 3) dummy otherwise).
+    (no store/load round trip on the step-to-step dependency chain). ``state`` (7,) carries
+    ``[rho3, rho2, t_last]`` from one call to the next (``t_last`` = time of the last integrated
+    sample; start with the initial rows and ``t_s[k0]``). Instead of the rows it writes the five
+    planes ``[r32, r33, clip(-r31, -1, 1), r21, r11]`` with ``r11 = r22 r33 - r23 r32`` (eq. 4.7
+    corrected) into ``planes[:, :m]``, so that numpy's vectorised ``arctan2``/``arcsin`` finish the
+    angles of eq. 2.9 exactly as :func:`euler_from_rows` does on the rows. ``mag`` is read only
+    when ``use_mag`` (else it may be a (1, 3) dummy).
 
-    Returns ``(n_skipped, max_abs_sin_pitch)``: the number of samples whose gyro is not finite (the
-    count :func:`qtrhlog.estimate.registry` reports) and ``max |clip(-r31)|`` (for the gimbal-lock
-    note: no sample can have ``|pitch| >= x`` when this is below ``sin(x)``).
+    Returns ``(m, n_skipped, max_abs_sin_pitch)``: the samples done, how many of them have a gyro
+    that is not finite (the count :mod:`qtrhlog.estimate.registry` reports) and ``max |clip(-r31)|``
+    (for the gimbal-lock note: no sample can have ``|pitch| >= x`` when this is below ``sin(x)``).
     """
     n = t_s.shape[0]
-    r0 = rho3_0[0]
-    r1 = rho3_0[1]
-    r2 = rho3_0[2]
-    u0 = rho2_0[0]
-    u1 = rho2_0[1]
-    u2 = rho2_0[2]
+    m = min(planes.shape[1], n - start)
+    r0 = state[0]
+    r1 = state[1]
+    r2 = state[2]
+    u0 = state[3]
+    u1 = state[4]
+    u2 = state[5]
+    t_last = state[6]
     b = 1.0 - alpha
     bm = 1.0 - alpha_mag
-    t_last = t_s[k0]
     skipped = 0
     smax = 0.0
-    for k in range(n):
+    for j in range(m):
+        k = start + j
         w0 = gyro[k, 0]
         w1 = gyro[k, 1]
         w2 = gyro[k, 2]
@@ -253,8 +261,8 @@ def cf_fast_kernel(
         if not fin:
             skipped += 1
         if k < k0:
-            for j in range(5):
-                planes[j, k] = np.nan
+            for i in range(5):
+                planes[i, j] = np.nan
             continue
         if k > k0 and fin:
             dt = t_s[k] - t_last
@@ -314,25 +322,70 @@ def cf_fast_kernel(
             s = -1.0
         if abs(s) > smax:
             smax = abs(s)
-        planes[0, k] = r1
-        planes[1, k] = r2
-        planes[2, k] = s
-        planes[3, k] = u0
-        planes[4, k] = u1 * r2 - u2 * r1
-    return skipped, smax
+        planes[0, j] = r1
+        planes[1, j] = r2
+        planes[2, j] = s
+        planes[3, j] = u0
+        planes[4, j] = u1 * r2 - u2 * r1
+    state[0] = r0
+    state[1] = r1
+    state[2] = r2
+    state[3] = u0
+    state[4] = u1
+    state[5] = u2
+    state[6] = t_last
+    return m, skipped, smax
 
 
-def euler_from_planes(planes: NDArray[np.float64]) -> NDArray[np.float64]:
-    """ZYX angles (n, 3) from :func:`cf_fast_kernel`'s planes (eq. 2.9; yaw by eq. 4.7 corrected).
+def run_cf_rows(
+    t_s: NDArray[np.float64],
+    gyro: NDArray[np.float64],
+    meas: NDArray[np.float64],
+    meas_scale: float,
+    mag: NDArray[np.float64] | None,
+    alpha: float,
+    alpha_mag: float,
+    g: float,
+    gate_m_s2: float,
+    rho2_0: NDArray[np.float64],
+    rho3_0: NDArray[np.float64],
+    k0: int,
+    *,
+    chunk: int = CF_CHUNK,
+) -> tuple[NDArray[np.float64], int, float]:
+    """ZYX angles (n, 3) of :func:`cf_kernel`'s rows, ``n_skipped`` and ``max |sin(pitch)|``.
 
-    The same numpy calls as :func:`euler_from_rows` on the same values, written straight into the
-    columns of the result (numpy's SIMD ``arctan2``/``arcsin`` accept the strided output).
+    :func:`cf_fast_kernel` runs over blocks of ``chunk`` samples; after each block numpy's
+    vectorised ``arctan2``/``arcsin`` turn its planes into the block's angles (eq. 2.9; yaw by
+    eq. 4.7 corrected): the same calls on the same values as :func:`euler_from_rows`, so the
+    angles are bit-identical to ``euler_from_rows(cf_kernel(...))``. The planes buffer is reused
+    (it stays in cache; no temporary of the log's size besides the result).
     """
-    out = np.empty((planes.shape[1], 3))
-    np.arctan2(planes[0], planes[1], out=out[:, 0])
-    np.arcsin(planes[2], out=out[:, 1])
-    np.arctan2(planes[3], planes[4], out=out[:, 2])
-    return out
+    n = t_s.shape[0]
+    out = np.empty((n, 3))
+    planes = np.empty((5, max(1, min(int(chunk), n))))
+    state = np.empty(7)
+    state[0:3] = rho3_0
+    state[3:6] = rho2_0
+    state[6] = t_s[k0]
+    use_mag = mag is not None
+    if mag is None:
+        mag = np.full((1, 3), np.nan)
+        mag.flags.writeable = False  # like every kernel input (one compiled signature)
+    skipped, smax = 0, 0.0
+    start = 0
+    while start < n:
+        m, sk, sm = cf_fast_kernel(
+            t_s, gyro, meas, meas_scale, mag, use_mag, alpha, alpha_mag, g, gate_m_s2, state, k0, start, planes
+        )
+        block = out[start : start + m]
+        np.arctan2(planes[0, :m], planes[1, :m], out=block[:, 0])
+        np.arcsin(planes[2, :m], out=block[:, 1])
+        np.arctan2(planes[3, :m], planes[4, :m], out=block[:, 2])
+        skipped += sk
+        smax = max(smax, sm)
+        start += m
+    return out, int(skipped), float(smax)
 
 
 @nb.njit(**NJIT)

@@ -55,7 +55,15 @@ class EstimatorInputs:
 
     @property
     def has_mag(self) -> bool:
-        return self.mag_T is not None and bool(np.any(np.isfinite(self.mag_T[:, 0])))
+        """Whether any magnetometer x sample is finite (scanned in growing blocks: stops at the first)."""
+        if self.mag_T is None:
+            return False
+        col, start, step = self.mag_T[:, 0], 0, 1024
+        while start < col.size:
+            if np.isfinite(col[start : start + step]).any():
+                return True
+            start, step = start + step, 4 * step
+        return False
 
     def imu_valid(self) -> NDArray[np.bool_]:
         return np.all(np.isfinite(self.gyro_rad_s), axis=1) & np.all(np.isfinite(self.accel_m_s2), axis=1)

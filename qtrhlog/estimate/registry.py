@@ -31,10 +31,9 @@ from qtrhlog.estimate.accel import AccelParams, accel_kernel
 from qtrhlog.estimate.cf import (
     CfParams,
     cf_crossover_hz,
-    cf_fast_kernel,
     cf_time_constant_s,
-    euler_from_planes,
     euler_from_rows,
+    run_cf_rows,
     thermopile_rows,
 )
 from qtrhlog.estimate.cf_literal import CfLiteralParams, cf_literal_kernel
@@ -232,17 +231,12 @@ def _cf_common(
     notes: list[str],
 ) -> AttitudeEstimate:
     rho2, rho3, k0 = rows0
-    planes = np.empty((5, inp.n))
-    use_mag = inp.mag_T is not None
-    no_mag = np.full((1, 3), np.nan)  # cf_fast_kernel's mag argument when there is none
-    no_mag.flags.writeable = False  # like every kernel input (one compiled signature)
-    skipped, smax = cf_fast_kernel(
+    out, skipped, smax = run_cf_rows(
         inp.t_s,
         inp.gyro_rad_s,
         meas,
         scale,
-        inp.mag_T if use_mag else no_mag,
-        use_mag,
+        inp.mag_T,
         p.alpha,
         p.alpha_mag_resolved,
         p.g_m_s2,
@@ -250,10 +244,7 @@ def _cf_common(
         rho2,
         rho3,
         k0,
-        planes,
     )
-    out = euler_from_planes(planes)
-    del planes
     more, extras = _cf_notes(p, inp)
     notes = notes + more + [MAG_YAW if inp.has_mag else NO_MAG_YAW_GYRO]
     rec = _params_record(p) | {"alpha_mag": p.alpha_mag_resolved}
