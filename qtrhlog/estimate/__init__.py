@@ -7,6 +7,7 @@ Public API::
     get_estimator(name) -> EstimatorSpec
     run_estimator(name, log, params=None, *, engine="fast") -> AttitudeEstimate
     run_cf_sweep(log, alphas, params=None, *, t_out_ns=None) -> CfSweep
+    iter_cf_sweep(log, alphas, params=None, *, t_out_ns=None) -> iterator of (j0, roll, pitch) blocks
     cf_crossover_hz(alpha, dt_s), cf_time_constant_s(alpha, dt_s)
 
 Estimators: ``accel``, ``gyro``, ``cf``, ``cf-literal``, ``kf1d``, ``ekf7``, ``ekf9``,
@@ -26,7 +27,7 @@ from qtrhlog.estimate.registry import (
     make_params,
     run_estimator,
 )
-from qtrhlog.estimate.sweep import DEFAULT_ALPHAS, alpha_sweep, run_cf_sweep
+from qtrhlog.estimate.sweep import DEFAULT_ALPHAS, alpha_sweep, iter_cf_sweep, run_cf_sweep
 
 __all__ = [
     "DEFAULT_ALPHAS",
@@ -43,6 +44,7 @@ __all__ = [
     "get_estimator",
     "inputs_from_arrays",
     "inputs_from_log",
+    "iter_cf_sweep",
     "make_params",
     "run_cf_sweep",
     "run_estimator",

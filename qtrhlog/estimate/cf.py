@@ -396,40 +396,53 @@ def cf_sweep_kernel(
     alphas: np.ndarray,
     g: float,
     gate_m_s2: float,
-    rho3_0: np.ndarray,
     k0: int,
+    ks: int,
+    ke: int,
+    state: np.ndarray,
+    clock: np.ndarray,
     out_i0: np.ndarray,
     out_w: np.ndarray,
+    ja: int,
+    jb: int,
     out_rows: np.ndarray,
 ) -> None:
-    """The third row of :func:`cf_kernel` for every alpha at once, interpolated onto output times.
+    """The third row of :func:`cf_kernel` for every alpha at once over samples ``ks .. ke - 1``,
+    interpolated onto the outputs ``ja .. jb - 1`` (resumable: call it block after block).
 
     One pass over the samples with all alphas in the inner loop (the gyro increment and the
     measurement are shared; the alphas are independent, so the inner loop is written branch-free
-    on separate component arrays for the compiler to vectorise). Output ``j`` is
-    ``(1 - w_j) row(i0_j) + w_j row(i0_j + 1)`` with ``out_i0`` sorted ascending (NaN where
-    ``i0_j < k0`` or ``w_j`` is NaN); ``out_rows`` is (3, m, len(out_i0)): r31, r32, r33 (not
-    renormalised after the interpolation: use scale-free angle formulas).
+    on separate component arrays for the compiler to vectorise). ``state`` (3, m) holds the rows
+    ``r31, r32, r33`` of every alpha after sample ``ks - 1`` (the initial row before the first
+    block, which starts at ``ks = k0``) and is left after sample ``ke - 1``; ``clock[0]`` is the time
+    of the last integrated sample (``t_s[k0]`` before the first block).
+
+    Output ``j`` is ``(1 - w_j) row(i0_j) + w_j row(i0_j + 1)`` with ``out_i0`` sorted ascending and
+    ``i0_j >= k0`` (outputs before the first valid sample are the caller's: NaN); the block's
+    outputs are those finished in it, ``ks <= i0_j + 1 < ke`` (an output with ``i0_j = ks - 1`` is
+    started from the entry state). A NaN ``w_j`` (outside the IMU span) gives NaN. ``out_rows`` is
+    (3, m, >= jb - ja): r31, r32, r33 of output ``ja + i`` in column ``i`` (not renormalised after
+    the interpolation: use scale-free angle formulas).
     """
-    n = t_s.shape[0]
     m = alphas.shape[0]
-    nout = out_i0.shape[0]
-    s0 = np.full(m, rho3_0[0])
-    s1 = np.full(m, rho3_0[1])
-    s2 = np.full(m, rho3_0[2])
-    al = alphas.copy()
+    s0 = state[0]
+    s1 = state[1]
+    s2 = state[2]
+    al = alphas
     be = 1.0 - alphas
     inv_g = 1.0 / g
-    t_last = t_s[k0]
-    ja = 0  # next output to start (at sample i0)
-    while ja < nout and out_i0[ja] < k0:
-        for i in range(m):
-            out_rows[0, i, ja] = np.nan
-            out_rows[1, i, ja] = np.nan
-            out_rows[2, i, ja] = np.nan
-        ja += 1
-    jb = ja  # next output to finish (at sample i0 + 1)
-    for k in range(k0, n):
+    t_last = clock[0]
+    jc = ja  # next output to start (at sample i0)
+    jd = ja  # next output to finish (at sample i0 + 1)
+    if ks > k0:
+        while jc < jb and out_i0[jc] == ks - 1:
+            wj = 1.0 - out_w[jc]
+            for i in range(m):
+                out_rows[0, i, jc - ja] = wj * s0[i]
+                out_rows[1, i, jc - ja] = wj * s1[i]
+                out_rows[2, i, jc - ja] = wj * s2[i]
+            jc += 1
+    for k in range(ks, ke):
         w = gyro[k]
         if k > k0 and finite3(w):
             dt = t_s[k] - t_last
@@ -469,21 +482,22 @@ def cf_sweep_kernel(
                     s0[i] = p0 / nr
                     s1[i] = p1 / nr
                     s2[i] = p2 / nr
-        while jb < ja and out_i0[jb] + 1 == k:
-            wj = out_w[jb]
+        while jd < jc and out_i0[jd] + 1 == k:
+            wj = out_w[jd]
             if wj != 0.0:
                 for i in range(m):
-                    out_rows[0, i, jb] += wj * s0[i]
-                    out_rows[1, i, jb] += wj * s1[i]
-                    out_rows[2, i, jb] += wj * s2[i]
-            jb += 1
-        while ja < nout and out_i0[ja] == k:
-            wj = 1.0 - out_w[ja]
+                    out_rows[0, i, jd - ja] += wj * s0[i]
+                    out_rows[1, i, jd - ja] += wj * s1[i]
+                    out_rows[2, i, jd - ja] += wj * s2[i]
+            jd += 1
+        while jc < jb and out_i0[jc] == k:
+            wj = 1.0 - out_w[jc]
             for i in range(m):
-                out_rows[0, i, ja] = wj * s0[i]
-                out_rows[1, i, ja] = wj * s1[i]
-                out_rows[2, i, ja] = wj * s2[i]
-            ja += 1
+                out_rows[0, i, jc - ja] = wj * s0[i]
+                out_rows[1, i, jc - ja] = wj * s1[i]
+                out_rows[2, i, jc - ja] = wj * s2[i]
+            jc += 1
+    clock[0] = t_last
 
 
 def euler_from_rows(rho2: NDArray[np.float64] | None, rho3: NDArray[np.float64]) -> NDArray[np.float64]:
