@@ -478,21 +478,31 @@ def _alpha_sweep(log: FlightLog, calibration: Any, warnings: list[str]) -> tuple
     """The complementary filter for many alphas, scored against the reference (figs. 7.4-7.5).
 
     Scored overall and, when the log has both, separately with and without vibration (the
-    evaluate stage's phase masks). The products keep the sweep itself (for the figures), the
-    scored result and the vibration mask on the reference timestamps.
+    evaluate stage's phase masks). The sweep is scored block by block as it runs
+    (``estimate.iter_cf_sweep`` into ``evaluate.AlphaSweepScorer``), so memory does not grow with
+    alphas x samples; the products keep the series of only the alphas the figures draw (lowest,
+    highest, best and the nearest to ``records.FIGURE_ALPHAS``, as a ``KeptSeries``), the scored
+    result and the vibration mask on the reference timestamps.
     """
     if log.reference is None:
         return None, {}, "the log has no reference attitude (potentiometer) to sweep alpha against"
+    from qtrhlog.records import FIGURE_ALPHAS
+
     est = _stage("qtrhlog.estimate")
     ev = _stage("qtrhlog.evaluate")
     ref = log.reference
+    alphas = np.asarray(est.DEFAULT_ALPHAS, dtype=np.float64)
     try:
-        sweep = est.alpha_sweep(log)
         masks = ev.phase_masks(log, ref.t_ns, static_window=getattr(calibration, "static_window", None))
         phases = {k: v for k, v in masks.items() if k in ("vibration", "no_vibration")}
-        scored = ev.evaluate_alpha_sweep(
-            sweep.alphas, sweep.t_ns, sweep.roll_rad, sweep.pitch_rad, ref, phases=phases
-        )
+        inputs = est.inputs_from_log(log)
+        scorer = ev.AlphaSweepScorer(alphas, ref, phases=phases)
+        for j0, roll, pitch in est.iter_cf_sweep(inputs, alphas, t_out_ns=ref.t_ns):
+            scorer.add(j0, roll, pitch)
+        scored = scorer.result()
+        drawn = {0, alphas.size - 1, int(scored.best_index)}
+        drawn |= {int(np.argmin(np.abs(alphas - a))) for a in FIGURE_ALPHAS}
+        sweep = est.run_cf_sweep(inputs, alphas, t_out_ns=ref.t_ns, keep=sorted(drawn))
     except QtrhlogError as exc:
         warnings.append(f"alpha sweep failed: {exc.one_line()}")
         return None, {}, f"alpha sweep failed: {exc.problem}"

@@ -150,8 +150,8 @@ def compare_alpha(
     ) as bar:
         task = bar.add_task("calibrate", total=None)
         calibrated, calib, calib_summary = resolve_calibration(flight, calibration)
-        from qtrhlog.estimate import run_cf_sweep
-        from qtrhlog.evaluate import evaluate_alpha_sweep, phase_masks, reference_of
+        from qtrhlog.estimate import inputs_from_log, iter_cf_sweep, sweep_summary
+        from qtrhlog.evaluate import AlphaSweepScorer, phase_masks, reference_of
 
         ref = reference_of(calibrated, against)  # type: ignore[arg-type]
         if ref is None:
@@ -160,18 +160,21 @@ def compare_alpha(
                 path=log,
                 stream="reference",
             )
-        bar.update(task, description=f"complementary filter for {len(values)} alphas")
-        sweep = run_cf_sweep(calibrated, values, t_out_ns=ref.t_ns)
-        bar.update(task, description="evaluate")
         static_window = None if calib is None else calib.static_window
         phases = phase_masks(calibrated, ref.t_ns, static_window=static_window)
-        res = evaluate_alpha_sweep(
-            sweep.alphas, sweep.t_ns, sweep.roll_rad, sweep.pitch_rad, ref, phases=phases
-        )
+        bar.update(task, description=f"complementary filter for {len(values)} alphas")
+        # every alpha's roll/pitch is scored block by block as the sweep produces it: memory does
+        # not grow with alphas x samples (the figures rerun only the alphas they draw)
+        inputs = inputs_from_log(calibrated)
+        scorer = AlphaSweepScorer(values, ref, phases=phases)
+        for j0, roll, pitch in iter_cf_sweep(inputs, values, t_out_ns=ref.t_ns):
+            scorer.add(j0, roll, pitch)
+        res = scorer.result()
+        sweep = sweep_summary(inputs, values)
         doc = sweep_json(res, sweep, calib_summary)
         if out is not None:
             bar.update(task, description="figures")
-            _write_dir(out, doc, res, sweep, calibrated, ref, phases)
+            _write_dir(out, doc, res, sweep, inputs, ref, phases)
             doc["output"] = str(out)
     if json:
         print_json(doc)
@@ -180,7 +183,11 @@ def compare_alpha(
 
 
 def sweep_json(res: Any, sweep: Any, calib_summary: dict[str, Any]) -> dict[str, Any]:
-    """The ``--json`` object: the required keys first, then the per-phase results and context."""
+    """The ``--json`` object: the required keys first, then the per-phase results and context.
+
+    ``sweep`` is the :class:`~qtrhlog.records.CfSweep` of the alphas (its series are not used:
+    :func:`qtrhlog.estimate.sweep_summary` is enough).
+    """
     import numpy as np
 
     d = res.to_dict()

@@ -6,8 +6,9 @@ Public API::
     available_estimators() -> list[str]
     get_estimator(name) -> EstimatorSpec
     run_estimator(name, log, params=None, *, engine="fast") -> AttitudeEstimate
-    run_cf_sweep(log, alphas, params=None, *, t_out_ns=None) -> CfSweep
+    run_cf_sweep(log, alphas, params=None, *, t_out_ns=None, keep=None) -> CfSweep
     iter_cf_sweep(log, alphas, params=None, *, t_out_ns=None) -> iterator of (j0, roll, pitch) blocks
+    sweep_summary(log, alphas, params=None) -> CfSweep without series (crossover, time constants)
     cf_crossover_hz(alpha, dt_s), cf_time_constant_s(alpha, dt_s)
 
 Estimators: ``accel``, ``gyro``, ``cf``, ``cf-literal``, ``kf1d``, ``ekf7``, ``ekf9``,
@@ -27,7 +28,7 @@ from qtrhlog.estimate.registry import (
     make_params,
     run_estimator,
 )
-from qtrhlog.estimate.sweep import DEFAULT_ALPHAS, alpha_sweep, iter_cf_sweep, run_cf_sweep
+from qtrhlog.estimate.sweep import DEFAULT_ALPHAS, alpha_sweep, iter_cf_sweep, run_cf_sweep, sweep_summary
 
 __all__ = [
     "DEFAULT_ALPHAS",
@@ -48,4 +49,5 @@ __all__ = [
     "make_params",
     "run_cf_sweep",
     "run_estimator",
+    "sweep_summary",
 ]

@@ -376,7 +376,20 @@ def run_cf_rows(
     start = 0
     while start < n:
         m, sk, sm = cf_fast_kernel(
-            t_s, gyro, meas, meas_scale, mag, use_mag, alpha, alpha_mag, g, gate_m_s2, state, k0, start, planes
+            t_s,
+            gyro,
+            meas,
+            meas_scale,
+            mag,
+            use_mag,
+            alpha,
+            alpha_mag,
+            g,
+            gate_m_s2,
+            state,
+            k0,
+            start,
+            planes,
         )
         block = out[start : start + m]
         np.arctan2(planes[0, :m], planes[1, :m], out=block[:, 0])

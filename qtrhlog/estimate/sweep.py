@@ -32,7 +32,7 @@ from qtrhlog.errors import UsageError
 from qtrhlog.estimate.cf import CfParams, cf_crossover_hz, cf_sweep_kernel, cf_time_constant_s
 from qtrhlog.estimate.inputs import EstimatorInputs, initial_rows, inputs_from_log
 from qtrhlog.estimate.registry import _params_record, make_params
-from qtrhlog.records import CfSweep, FlightLog
+from qtrhlog.records import CfSweep, FlightLog, KeptSeries
 
 #: alphas swept by default: 50 values from 0.9 to 0.999 (compare-alpha's default range)
 DEFAULT_ALPHAS: tuple[float, ...] = tuple(float(a) for a in np.linspace(0.9, 0.999, 50))
@@ -113,18 +113,43 @@ def run_cf_sweep(
     params: Mapping[str, Any] | CfParams | None = None,
     *,
     t_out_ns: ArrayLike | None = None,
+    keep: Sequence[int] | None = None,
 ) -> CfSweep:
-    """Roll/pitch of ``cf`` for every alpha; ``params`` as for ``cf`` (its ``alpha`` is ignored)."""
+    """Roll/pitch of ``cf`` for every alpha; ``params`` as for ``cf`` (its ``alpha`` is ignored).
+
+    ``keep`` (indices into ``alphas``): hold only those alphas' series (a
+    :class:`~qtrhlog.records.KeptSeries`; only they are run, each alpha's filter being independent
+    of the others, so their values are the same bit for bit); the record still describes every
+    alpha (crossover, time constant).
+    """
     a = _alphas(alphas)
     p = make_params(CfParams, params)
     inp = log if isinstance(log, EstimatorInputs) else inputs_from_log(log)
     t_out = inp.t_ns if t_out_ns is None else np.asarray(t_out_ns, dtype=np.int64)
-    roll = np.empty((a.size, t_out.size))
-    pitch = np.empty((a.size, t_out.size))
-    for j0, r, q in iter_cf_sweep(inp, a, p, t_out_ns=t_out):
+    rows = np.arange(a.size) if keep is None else np.unique(np.asarray(keep, dtype=np.intp))
+    if keep is not None and (rows.size == 0 or rows[0] < 0 or rows[-1] >= a.size):
+        raise UsageError(f"keep must index the {a.size} alphas, got {list(keep)}")
+    roll = np.empty((rows.size, t_out.size))
+    pitch = np.empty((rows.size, t_out.size))
+    for j0, r, q in iter_cf_sweep(inp, a[rows], p, t_out_ns=t_out):
         roll[:, j0 : j0 + r.shape[1]] = r
         pitch[:, j0 : j0 + r.shape[1]] = q
+    if keep is not None:
+        roll, pitch = KeptSeries(a.size, rows, roll), KeptSeries(a.size, rows, pitch)
     return cf_sweep_record(inp, a, p, t_out, roll, pitch)
+
+
+def sweep_summary(
+    log: FlightLog | EstimatorInputs,
+    alphas: Sequence[float] | ArrayLike = DEFAULT_ALPHAS,
+    params: Mapping[str, Any] | CfParams | None = None,
+) -> CfSweep:
+    """The :class:`CfSweep` of ``alphas`` without series (no output times): crossover frequency,
+    time constant, the nominal interval and the parameters, for a sweep consumed block by block."""
+    a = _alphas(alphas)
+    inp = log if isinstance(log, EstimatorInputs) else inputs_from_log(log)
+    empty = np.empty((a.size, 0))
+    return cf_sweep_record(inp, a, make_params(CfParams, params), inp.t_ns[:0], empty, empty)
 
 
 def cf_sweep_record(

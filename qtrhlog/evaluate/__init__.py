@@ -10,7 +10,7 @@ from qtrhlog.evaluate.evaluate import evaluate, reference_of
 from qtrhlog.evaluate.latency import estimate_latency
 from qtrhlog.evaluate.metrics import angle_errors_rad, axis_metrics
 from qtrhlog.evaluate.phases import VibrationParams, phase_masks, vibration_mask, vibration_on
-from qtrhlog.evaluate.sweep import evaluate_alpha_sweep
+from qtrhlog.evaluate.sweep import AlphaSweepScorer, evaluate_alpha_sweep
 
 __all__ = [
     "VibrationParams",
@@ -19,6 +19,7 @@ __all__ = [
     "estimate_latency",
     "evaluate",
     "evaluate_alpha_sweep",
+    "AlphaSweepScorer",
     "phase_masks",
     "reference_of",
     "vibration_mask",

@@ -83,13 +83,7 @@ def evaluate_alpha_sweep(
         w = np.zeros(t_ns.size)
     else:
         i, w, inside = _interp_weights(reference.t_ns, t_ns)
-    n_in = int(np.count_nonzero(inside))
-    masks = {name: (np.asarray(m, dtype=bool)[inside], how) for name, (m, how) in (phases or {}).items()}
-    masks = {k: v for k, v in masks.items() if np.any(v[0])}
-    keys: list[str | None] = [None, *masks]
-    mk = np.zeros((len(masks), n_in), dtype=np.uint8)
-    for r, k in enumerate(masks):
-        mk[r] = masks[k][0]
+    masks, keys, mk = _phase_masks(phases, inside, int(np.count_nonzero(inside)))
     i = np.ascontiguousarray(i, dtype=np.int64)
     w = np.ascontiguousarray(w, dtype=np.float64)
     sums = {}
@@ -100,6 +94,33 @@ def evaluate_alpha_sweep(
         sq_err_sums(np.ascontiguousarray(src, dtype=np.float64), i, w, ref_row, mk, ss, cnt)
         sums[name] = (ss, cnt)
     (ss_r, n_r), (ss_p, n_p) = sums["roll"], sums["pitch"]
+    return _finish(a, keys, masks, ss_r, n_r, ss_p, n_p, reference)
+
+
+def _phase_masks(
+    phases: Mapping[str, tuple[NDArray[np.bool_], str]] | None, inside: NDArray[np.bool_] | slice, n_in: int
+) -> tuple[dict[str, tuple[NDArray[np.bool_], str]], list[str | None], NDArray[np.uint8]]:
+    """The non-empty phase masks (restricted to ``inside``), the sums' column keys and the masks
+    as one (k, n) uint8 array for the kernel."""
+    masks = {name: (np.asarray(m, dtype=bool)[inside], how) for name, (m, how) in (phases or {}).items()}
+    masks = {k: v for k, v in masks.items() if np.any(v[0])}
+    keys: list[str | None] = [None, *masks]
+    mk = np.zeros((len(masks), n_in), dtype=np.uint8)
+    for r, k in enumerate(masks):
+        mk[r] = masks[k][0]
+    return masks, keys, mk
+
+
+def _finish(
+    a: NDArray[np.float64],
+    keys: list[str | None],
+    masks: Mapping[str, tuple[NDArray[np.bool_], str]],
+    ss_r: NDArray[np.float64],
+    n_r: NDArray[np.int64],
+    ss_p: NDArray[np.float64],
+    n_p: NDArray[np.int64],
+    reference: AttitudeStream,
+) -> AlphaSweepResult:
     acc = {k: (ss_r[:, c], n_r[:, c], ss_p[:, c], n_p[:, c]) for c, k in enumerate(keys)}
     r_rms, p_rms = _rms(acc[None][0], acc[None][1]), _rms(acc[None][2], acc[None][3])
     comb, k = _best(a, r_rms, p_rms)
@@ -127,3 +148,63 @@ def evaluate_alpha_sweep(
         reference_source=reference.source,
         phases=out_phases,
     )
+
+
+class AlphaSweepScorer:
+    """:func:`evaluate_alpha_sweep` fed block by block, for a sweep recorded on the reference
+    timestamps (``iter_cf_sweep(..., t_out_ns=reference.t_ns)``): memory does not grow with the
+    number of alphas times the number of samples.
+
+    ``add(j0, roll, pitch)`` takes every alpha's roll/pitch (m, b) for reference samples
+    ``j0 .. j0 + b - 1``; blocks must come in order and cover every sample once. ``result()``
+    then gives the same :class:`AlphaSweepResult` as :func:`evaluate_alpha_sweep` on the whole
+    (m, n) arrays, to the last bit: the per-alpha sums are accumulated in the same sample order.
+    """
+
+    def __init__(
+        self,
+        alphas: Sequence[float] | NDArray[np.float64],
+        reference: AttitudeStream,
+        *,
+        phases: Mapping[str, tuple[NDArray[np.bool_], str]] | None = None,
+    ) -> None:
+        self._a = np.asarray(alphas, dtype=np.float64)
+        self._ref = reference
+        n = reference.t_ns.size
+        if n < 2:
+            raise UsageError("the sweep needs at least 2 samples")
+        self._masks, self._keys, self._mk = _phase_masks(phases, slice(None), n)
+        self._ref_rows = [np.ascontiguousarray(reference.euler_rad[:, c], dtype=np.float64) for c in (0, 1)]
+        shape = (self._a.size, len(self._keys))
+        self._ss = [np.zeros(shape), np.zeros(shape)]
+        self._cnt = [np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=np.int64)]
+        self._next = 0
+
+    def add(self, j0: int, roll_rad: NDArray[np.float64], pitch_rad: NDArray[np.float64]) -> None:
+        """Score one block (see the class docstring)."""
+        from qtrhlog.evaluate._sweep_kernel import sq_err_sums
+
+        roll = np.ascontiguousarray(roll_rad, dtype=np.float64)
+        pitch = np.ascontiguousarray(pitch_rad, dtype=np.float64)
+        b = roll.shape[1] if roll.ndim == 2 else -1
+        if j0 != self._next or roll.shape != (self._a.size, b) or pitch.shape != roll.shape:
+            raise UsageError(
+                f"sweep block at {j0} of shape {roll.shape} does not continue at {self._next} with "
+                f"{self._a.size} alphas"
+            )
+        if j0 + b > self._ref.t_ns.size:
+            raise UsageError("sweep blocks run past the reference samples")
+        idx = np.arange(b, dtype=np.int64)
+        w = np.zeros(b)
+        mk = np.ascontiguousarray(self._mk[:, j0 : j0 + b])
+        for c, src in enumerate((roll, pitch)):
+            sq_err_sums(src, idx, w, self._ref_rows[c][j0 : j0 + b], mk, self._ss[c], self._cnt[c])
+        self._next = j0 + b
+
+    def result(self) -> AlphaSweepResult:
+        """The scored sweep; every reference sample must have been added."""
+        if self._next != self._ref.t_ns.size:
+            raise UsageError(f"sweep scored on {self._next} of {self._ref.t_ns.size} reference samples")
+        return _finish(
+            self._a, self._keys, self._masks, self._ss[0], self._cnt[0], self._ss[1], self._cnt[1], self._ref
+        )

@@ -83,6 +83,6 @@ from qtrhlog.records.vibration import AbsorberDesign, VibeVerdict, VibrationRepo
 
 __all__ += ["AbsorberDesign", "VibeVerdict", "VibrationReport", "WhatIf"]
 
-from qtrhlog.records.cf_sweep import CfSweep  # noqa: E402
+from qtrhlog.records.cf_sweep import FIGURE_ALPHAS, CfSweep, KeptSeries  # noqa: E402
 
-__all__ += ["CfSweep"]
+__all__ += ["CfSweep", "FIGURE_ALPHAS", "KeptSeries"]

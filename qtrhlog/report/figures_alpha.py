@@ -88,7 +88,9 @@ def figure_data_from_products(record: Mapping[str, Any]) -> AlphaFigureData:
 
     The product is ``{"sweep": CfSweep, "result": AlphaSweepResult, "vibration_mask": bool array on
     the sweep's times or None, "reference": AttitudeStream}``. The alphas drawn are the lowest, the
-    best, the highest and the one nearest the thesis's 0.98 (section 7.2) when it lies inside.
+    best, the highest and the one nearest the thesis's 0.98 (section 7.2) when it lies inside; the
+    sweep may hold only those alphas' series (``CfSweep.roll_rad`` a ``KeptSeries``, indexed by
+    alpha index like the full array).
     Raises :class:`~qtrhlog.report.figures.FigureSkipped` when the reference is not included.
     """
     from qtrhlog.records.flightlog import interpolate_onto
@@ -111,8 +113,8 @@ def figure_data_from_products(record: Mapping[str, Any]) -> AlphaFigureData:
         t_ns=t,
         reference_rad=ref_rad,
         alphas=[float(a[i]) for i in idx],
-        roll_rad=np.asarray(sweep.roll_rad)[idx],
-        pitch_rad=np.asarray(sweep.pitch_rad)[idx],
+        roll_rad=np.asarray(sweep.roll_rad[idx]),
+        pitch_rad=np.asarray(sweep.pitch_rad[idx]),
         vibration=record.get("vibration_mask"),
         reference_source=ref.source or "reference",
         best_alpha=None if best is None else float(a[best]),
