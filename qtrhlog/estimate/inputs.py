@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
@@ -75,24 +76,40 @@ class EstimatorInputs:
         return self.mag_T
 
     def nominal_dt_s(self) -> float:
-        """Median IMU sample interval [s] (exactly ``np.median(np.diff(t_s))``, see :func:`_median`)."""
-        return _median(np.diff(self.t_s))
+        """Median IMU sample interval [s] (exactly ``np.median(np.diff(t_s))``, see :func:`_median_dt`)."""
+        return _median_dt(self.t_s)
 
 
-def _median(d: NDArray[np.float64]) -> float:
-    """``float(np.median(d))`` for finite ``d``, usually without sorting: a log's intervals repeat a
-    few values, so the median of every 64th one is a candidate ``c``; when the middle rank(s) of
-    ``d`` fall inside the run of values equal to ``c`` (two counts), ``c`` is the median exactly
-    (for an even size both middle values equal ``c`` and numpy's mean of them is ``c``). Otherwise
-    numpy's selection decides."""
-    n = d.size
+def _median_dt(t_s: NDArray[np.float64]) -> float:
+    """``float(np.median(np.diff(t_s)))``, usually without forming or sorting the differences.
+
+    A log's intervals repeat a few values, so the median of every 64th interval is a candidate
+    ``c``; when the middle rank(s) of all intervals fall inside the run of values equal to ``c``
+    (two counts, :func:`_count_below`), ``c`` is the median exactly (for an even count both middle
+    values equal ``c`` and numpy's mean of them is ``c``). Otherwise numpy's selection decides.
+    """
+    n = t_s.size - 1
     if n >= 4096:
-        c = float(np.median(d[::64]))
-        lo = int(np.count_nonzero(d < c))
-        hi = int(np.count_nonzero(d <= c))
+        c = float(np.median(t_s[1::64] - t_s[0:-1:64]))
+        lo, hi = _count_below(t_s, c)
         if lo <= (n - 1) // 2 and n // 2 < hi:
             return c
-    return float(np.median(d))
+    return float(np.median(np.diff(t_s)))
+
+
+@nb.njit(cache=True)
+def _count_below(t_s: np.ndarray, c: float) -> tuple[int, int]:  # pragma: no cover - compiled
+    """How many intervals ``t_s[k+1] - t_s[k]`` are ``< c`` and ``<= c`` (the same subtraction as
+    ``np.diff``)."""
+    lo = 0
+    hi = 0
+    for k in range(t_s.shape[0] - 1):
+        d = t_s[k + 1] - t_s[k]
+        if d < c:
+            lo += 1
+        if d <= c:
+            hi += 1
+    return lo, hi
 
 
 def _ro(a: object, dtype: type = np.float64) -> NDArray[Any]:

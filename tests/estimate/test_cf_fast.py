@@ -17,7 +17,7 @@ from _synth import Motion, synth
 
 from qtrhlog.estimate import inputs_from_arrays, run_estimator
 from qtrhlog.estimate.cf import cf_kernel, euler_from_rows, run_cf_rows, thermopile_rows
-from qtrhlog.estimate.inputs import _median, initial_rows
+from qtrhlog.estimate.inputs import _median_dt, initial_rows
 from qtrhlog.estimate.registry import GIMBAL_LOCK_PITCH_RAD
 
 
@@ -125,14 +125,15 @@ def test_initial_rows_scan_only_a_prefix_but_agree():
 
 
 def test_median_shortcut_is_numpy_median(rng):
-    """``_median`` returns ``float(np.median(d))`` exactly: its shortcut applies only when the
-    middle rank(s) fall inside the run of values equal to the candidate."""
+    """``_median_dt`` returns ``float(np.median(np.diff(t_s)))`` exactly: its shortcut applies only
+    when the middle rank(s) fall inside the run of intervals equal to the candidate."""
     for _ in range(300):
         n = int(rng.integers(4096, 12000))
         d = rng.choice(1e-3 + 1e-16 * rng.integers(-3, 4, size=int(rng.integers(1, 6))), n)
         if rng.random() < 0.3:
-            d = d + 1e-5 * rng.standard_normal(n)  # jittery: no repeated value, numpy decides
-        assert _median(d) == float(np.median(d))
+            d = np.abs(d + 1e-5 * rng.standard_normal(n))  # jittery: no repeated value, numpy decides
+        t_s = np.concatenate([[0.0], np.cumsum(d)])
+        assert _median_dt(t_s) == float(np.median(np.diff(t_s)))
     t = np.cumsum(np.r_[0, np.full(9999, 1_000_000)]).astype(np.int64) + 10**9
     inp = inputs_from_arrays(t, np.zeros((t.size, 3)), np.tile([0, 0, 9.81], (t.size, 1)))
     assert inp.nominal_dt_s() == float(np.median(np.diff(inp.t_s)))
