@@ -225,15 +225,25 @@ def cf_fast_kernel(
     """:func:`cf_kernel` over samples ``start .. start + m - 1``, with the state in registers and the
     angle inputs written out directly (``m = min(planes.shape[1], n - start)``, returned first).
 
-    The same arithmetic in the same order as :func:`cf_kernel` (so the rows are bit-identical;
-    tested), with ``rho2``/``rho3`` and the magnetometer row held in scalars instead of small arrays
-    (no store/load round trip on the step-to-step dependency chain). ``state`` (7,) carries
-    ``[rho3, rho2, t_last]`` from one call to the next (``t_last`` = time of the last integrated
-    sample; start with the initial rows and ``t_s[k0]``). Instead of the rows it writes the five
-    planes ``[r32, r33, clip(-r31, -1, 1), r21, r11]`` with ``r11 = r22 r33 - r23 r32`` (eq. 4.7
-    corrected) into ``planes[:, :m]``, so that numpy's vectorised ``arctan2``/``arcsin`` finish the
-    angles of eq. 2.9 exactly as :func:`euler_from_rows` does on the rows. ``mag`` is read only
-    when ``use_mag`` (else it may be a (1, 3) dummy).
+    The gravity row ``rho3`` is computed with the same operations in the same order as
+    :func:`cf_kernel` (roll and pitch are bit-identical; tested). The heading row is carried as
+    ``u = |u| rho2`` without normalising it each step (the normalisation is a square root and a
+    division on the step-to-step dependency chain): every step of it is invariant to the scale
+    except the magnetometer fusion, which is written for the scaled row,
+    ``alpha_mag q + (1 - alpha_mag) |u| m2`` = ``|u|`` times ``alpha_mag q/|u| + (1 - alpha_mag) m2``
+    (ERRATA's fusion on the unit row), and yaw ``atan2(r21, r11)`` is scale-free. So the heading
+    direction is the one of :func:`cf_kernel` up to rounding (a few ulp per step, contracted by
+    ``alpha_mag`` when the magnetometer fuses; tested to 1e-12 rad). ``|u|`` changes only by
+    ``sqrt(1 + |omega dt|^2)`` per prediction; each call first rescales ``u`` by an exact power of
+    two (no rounding), so it can neither overflow nor underflow.
+
+    ``state`` (7,) carries ``[rho3, u, t_last]`` from one call to the next (``t_last`` = time of
+    the last integrated sample; start with the initial rows and ``t_s[k0]``). Instead of the rows
+    it writes the five planes ``[r32, r33, clip(-r31, -1, 1), u1, u2 r33 - u3 r32]`` (the last is
+    ``|u| r11``, ``r11 = r22 r33 - r23 r32``, eq. 4.7 corrected) into ``planes[:, :m]``, so that
+    numpy's vectorised ``arctan2``/``arcsin`` finish the angles of eq. 2.9 as
+    :func:`euler_from_rows` does on the rows. ``mag`` is read only when ``use_mag`` (else it may be
+    a (1, 3) dummy).
 
     Returns ``(m, n_skipped, max_abs_sin_pitch)``: the samples done, how many of them have a gyro
     that is not finite (the count :mod:`qtrhlog.estimate.registry` reports) and ``max |clip(-r31)|``
@@ -248,6 +258,14 @@ def cf_fast_kernel(
     u1 = state[4]
     u2 = state[5]
     t_last = state[6]
+    # the heading row is carried at any scale (see the docstring); bring its norm near 1 by an
+    # exact power of two (no rounding: every later operation scales exactly with it)
+    nu2 = u0 * u0 + u1 * u1 + u2 * u2
+    if nu2 > 0.0 and math.isfinite(nu2):
+        sc = math.ldexp(1.0, -(math.frexp(nu2)[1] // 2))
+        u0 *= sc
+        u1 *= sc
+        u2 *= sc
     b = 1.0 - alpha
     bm = 1.0 - alpha_mag
     skipped = 0
@@ -288,7 +306,7 @@ def cf_fast_kernel(
                 p0 = alpha * p0 + b * m0 * meas_scale
                 p1 = alpha * p1 + b * m1 * meas_scale
                 p2 = alpha * p2 + b * m2 * meas_scale
-            # normalise the third row (ERRATA), then the heading row orthogonal to it
+            # normalise the third row (ERRATA)
             inv = 1.0 / math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
             r0 = p0 * inv
             r1 = p1 * inv
@@ -304,17 +322,16 @@ def cf_fast_kernel(
                     h2 = h2 - d * r2
                     nh = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
                     if nh > 0.0:  # (mag_row's rule: no horizontal component, no fusion)
-                        q0 = alpha_mag * q0 + bm * (h0 / nh)
-                        q1 = alpha_mag * q1 + bm * (h1 / nh)
-                        q2 = alpha_mag * q2 + bm * (h2 / nh)
+                        # alpha_mag u/|u| + (1 - alpha_mag) h/|h|, times |u|
+                        c = bm * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2) / nh
+                        q0 = alpha_mag * q0 + c * h0
+                        q1 = alpha_mag * q1 + c * h1
+                        q2 = alpha_mag * q2 + c * h2
+            # the heading row orthogonal to the gravity row (its length is left as it is)
             d = q0 * r0 + q1 * r1 + q2 * r2
-            h0 = q0 - d * r0
-            h1 = q1 - d * r1
-            h2 = q2 - d * r2
-            inv = 1.0 / math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
-            u0 = h0 * inv
-            u1 = h1 * inv
-            u2 = h2 * inv
+            u0 = q0 - d * r0
+            u1 = q1 - d * r1
+            u2 = q2 - d * r2
         s = -r0
         if s > 1.0:
             s = 1.0
@@ -357,8 +374,9 @@ def run_cf_rows(
 
     :func:`cf_fast_kernel` runs over blocks of ``chunk`` samples; after each block numpy's
     vectorised ``arctan2``/``arcsin`` turn its planes into the block's angles (eq. 2.9; yaw by
-    eq. 4.7 corrected): the same calls on the same values as :func:`euler_from_rows`, so the
-    angles are bit-identical to ``euler_from_rows(cf_kernel(...))``. The planes buffer is reused
+    eq. 4.7 corrected): the same calls as :func:`euler_from_rows`, so roll and pitch are
+    bit-identical to ``euler_from_rows(cf_kernel(...))`` and yaw equal to rounding (see
+    :func:`cf_fast_kernel`), whatever the block size. The planes buffer is reused
     (it stays in cache; no temporary of the log's size besides the result).
     """
     n = t_s.shape[0]

@@ -1,12 +1,21 @@
 """The fast cf path (``cf_fast_kernel`` in blocks + numpy angles) against the reference form
 (``cf_kernel`` rows + ``euler_from_rows``), and the exact shortcuts of the runner.
 
-The fast kernel performs the same floating-point operations in the same order as the reference
-kernel (only the state moves from small arrays to registers) and the angles are the same numpy
-calls on the same values, so the results must be equal to the last bit (``array_equal``, NaN
-included) -- on every invalid-sample path: non-finite gyro (state held), non-finite accelerometer
-(prediction only), the acceleration gate, magnetometer gaps, a late first valid sample (NaN
-before it), the thermopile's unit rows, and block boundaries anywhere.
+Roll and pitch: the fast kernel computes the gravity row with the same floating-point operations
+in the same order as the reference kernel (only the state moves from small arrays to registers)
+and the angles are the same numpy calls on the same values, so they must be equal to the last bit
+(``array_equal``, NaN included) -- on every invalid-sample path: non-finite gyro (state held),
+non-finite accelerometer (prediction only), the acceleration gate, magnetometer gaps, a late first
+valid sample (NaN before it), the thermopile's unit rows, and block boundaries anywhere.
+
+Yaw: the fast kernel carries the heading row unnormalised (mathematically the same direction;
+see its docstring), so yaw differs by rounding only. Tolerance: each step's rounding differs by a
+few ulp (~1e-16 rad); with the magnetometer fusing, an error decays by alpha_mag per step, so it
+stays below ~1e-16 / (1 - alpha_mag) = 4e-15 at alpha_mag = 0.97; gyro-only yaw (no magnetometer)
+keeps every step's difference, a random walk of ~1e-16 sqrt(n) = 6e-15 for n = 3000. 1e-12 rad
+is far above both and far below any real difference (a wrong formula moves yaw by > 1e-6 here).
+The rescaling of the heading row by powers of two is exact, so the result is the same bit for bit
+whatever the block size.
 """
 
 from __future__ import annotations
@@ -50,7 +59,7 @@ def _reference(inp, meas, scale, alpha, gate, rows0):
 @pytest.mark.parametrize("with_mag", [True, False])
 @pytest.mark.parametrize("gate", [0.0, 2.0])
 @pytest.mark.parametrize("chunk", [1, 7, 1000, 10**6])
-def test_fast_equals_reference_bit_for_bit(rng, with_mag, gate, chunk):
+def test_fast_equals_reference(rng, with_mag, gate, chunk):
     inp = _damaged(rng, with_mag=with_mag)
     rows0 = initial_rows(inp, 50)
     assert rows0[2] == 37
@@ -68,13 +77,18 @@ def test_fast_equals_reference_bit_for_bit(rng, with_mag, gate, chunk):
         *rows0,
         chunk=chunk,
     )
-    assert np.array_equal(got, expect, equal_nan=True)
+    assert np.array_equal(got[:, :2], expect[:, :2], equal_nan=True)
+    np.testing.assert_allclose(got[:, 2], expect[:, 2], rtol=0, atol=1e-12)
+    one_block, _, _ = run_cf_rows(
+        inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, 1 / 9.81, inp.mag_T, 0.97, 0.97, 9.81, gate, *rows0
+    )
+    assert np.array_equal(got, one_block, equal_nan=True)
     assert np.isnan(got[:37]).all() and np.isfinite(got[37:]).all()
     assert skipped == 37 + 10
     assert smax == pytest.approx(np.nanmax(np.abs(np.sin(expect[:, 1]))), abs=1e-12)
 
 
-def test_thermopile_rows_bit_for_bit(rng):
+def test_thermopile_rows(rng):
     inp = _damaged(rng)
     th = np.column_stack([np.linspace(-0.3, 0.3, inp.n), np.linspace(0.2, -0.1, inp.n)])
     th[2000:2100] = np.nan
@@ -84,7 +98,8 @@ def test_thermopile_rows_bit_for_bit(rng):
     got, _, _ = run_cf_rows(
         inp.t_s, inp.gyro_rad_s, meas, 1.0, inp.mag_T, 0.99, 0.99, 9.81, 0.0, *rows0, chunk=333
     )
-    assert np.array_equal(got, expect, equal_nan=True)
+    assert np.array_equal(got[:, :2], expect[:, :2], equal_nan=True)
+    np.testing.assert_allclose(got[:, 2], expect[:, 2], rtol=0, atol=1e-12)
 
 
 def test_runner_notes_use_the_kernel_counts(rng):
