@@ -9,8 +9,10 @@ cache-load time is excluded (warm-up). Times are wall-clock (``time.perf_counter
 time (``time.process_time``; on a shared machine the CPU time is the fairer measure, the load
 average is printed). Slow engines run on a subset and are scaled linearly to the full log (said
 in the table): filterpy's EKF on 20,000 steps, ahrs's EKF on 10,000, the other ahrs filters on
-60,000. ``compare-alpha`` is the 100-alpha sweep recorded at a 100 Hz reference rate (and at the
-full 1 kHz with ``--full-sweep``, which needs ~2.4 GB).
+60,000. ``compare-alpha`` is the 100-alpha sweep recorded at a 100 Hz reference rate, collected
+into full arrays (``run_cf_sweep``) and, as the command does, scored block by block
+(``iter_cf_sweep`` into ``AlphaSweepScorer``: memory independent of alphas x samples); at the
+full 1 kHz with ``--full-sweep`` (full arrays: 2 x 8 x 100 x n bytes, ~1 GB for 10 minutes).
 """
 
 from __future__ import annotations
@@ -26,8 +28,10 @@ from rich.console import Console
 from rich.table import Table
 
 from qtrhlog.conventions import G_M_S2, R_WB_from_euler, ns_from_seconds
-from qtrhlog.estimate import inputs_from_arrays, inputs_from_log, run_cf_sweep, run_estimator
+from qtrhlog.estimate import inputs_from_arrays, inputs_from_log, iter_cf_sweep, run_cf_sweep, run_estimator
 from qtrhlog.estimate.inputs import EstimatorInputs
+from qtrhlog.evaluate import AlphaSweepScorer
+from qtrhlog.records import AttitudeStream
 
 
 def synthetic_log(minutes: float, rate_hz: float, rng: np.random.Generator) -> EstimatorInputs:
@@ -122,6 +126,17 @@ def main() -> None:
         lambda d: run_cf_sweep(d, alphas, t_out_ns=t100[t100 <= d.t_ns[-1]]),
         note="alpha-samples/s = 100 x",
     )
+    ref100 = AttitudeStream(t_ns=t100, euler_rad=np.zeros((t100.size, 3)), source="zero")
+
+    def scored(d: EstimatorInputs) -> Any:
+        t = t100[t100 <= d.t_ns[-1]]
+        ref = ref100 if t.size == t100.size else AttitudeStream(t_ns=t, euler_rad=np.zeros((t.size, 3)))
+        scorer = AlphaSweepScorer(alphas, ref)
+        for block in iter_cf_sweep(d, alphas, t_out_ns=t):
+            scorer.add(*block)
+        return scorer.result()
+
+    add("compare-alpha: 100 alphas, 100 Hz out, scored per block", scored, note="as the command")
     if args.full_sweep:
         add(
             "compare-alpha: 100 alphas, 1 kHz out",
