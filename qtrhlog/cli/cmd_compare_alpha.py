@@ -1,7 +1,8 @@
 """Sweep the complementary filter's alpha against the reference (thesis figs. 7.4-7.5).
 
 Runs the corrected complementary filter (section 4.2, ERRATA) for every
-alpha in one compiled pass, scores roll and pitch against the log's
+alpha in one compiled pass (scored block by block as it runs, so memory does
+not grow with alphas x samples), scores roll and pitch against the log's
 reference attitude (potentiometers; simulation truth when there is no
 reference) and prints the table, the best alpha -- the one minimising the
 tilt RMS sqrt((roll² + pitch²)/2) -- and its crossover frequency (where

@@ -131,6 +131,8 @@ def cf_kernel(
 
     Writes the rows ``[rho2, rho3]`` (n, 6) of every step; angles are computed from them
     vectorised (:func:`euler_from_rows`; numpy's atan2 is ~4x faster than a scalar libm call).
+    This is the reference form, written for reading: ``run_estimator("cf")`` runs
+    :func:`run_cf_rows` (:func:`cf_fast_kernel`), tested equal to it.
 
     ``meas`` (n, 3) is the gravity-row measurement times ``1/meas_scale`` (``acc`` with
     ``meas_scale = 1/g``, or unit rows with ``meas_scale = 1``); the gate compares
