@@ -1,18 +1,22 @@
 """Benchmark the attitude estimators on one 10-minute 1 kHz log (600,000 IMU samples).
 
     python bench/estimators.py [--minutes 10] [--rate-hz 1000] [--source synthetic|sim] [--full-sweep]
+                               [--log FILE] [--repeat N] [--only LABEL-PREFIX ...]
 
 The log is synthetic by default (numpy: a smooth attitude trajectory with noisy, biased gyro,
 accelerometer and magnetometer; see ``synthetic_log``) or ``--source sim`` (qtrhlog's simulator,
 ``hover`` scenario). Every estimator first runs once on a short slice so that numba's compile /
-cache-load time is excluded (warm-up). Times are wall-clock (``time.perf_counter``) and process CPU
-time (``time.process_time``; on a shared machine the CPU time is the fairer measure, the load
-average is printed). Slow engines run on a subset and are scaled linearly to the full log (said
-in the table): filterpy's EKF on 20,000 steps, ahrs's EKF on 10,000, the other ahrs filters on
-60,000. ``compare-alpha`` is the 100-alpha sweep recorded at a 100 Hz reference rate, collected
-into full arrays (``run_cf_sweep``) and, as the command does, scored block by block
-(``iter_cf_sweep`` into ``AlphaSweepScorer``: memory independent of alphas x samples); at the
-full 1 kHz with ``--full-sweep`` (full arrays: 2 x 8 x 100 x n bytes, ~1 GB for 10 minutes).
+cache-load time is excluded (warm-up). ``--log FILE`` times on a real log's estimator inputs instead
+(e.g. ``bench/_data/suite/hover-10min-1khz.mcap``), ``--repeat N`` reports the best of N runs (CPU
+time), ``--only`` keeps the rows whose label starts with one of the prefixes. Times are wall-clock
+(``time.perf_counter``) and process CPU time (``time.process_time``; on a shared machine the CPU
+time is the fairer measure, the load average is printed). Slow engines run on a subset and are
+scaled linearly to the full log (said in the table): filterpy's EKF on 20,000 steps, ahrs's EKF on
+10,000, the other ahrs filters on 60,000. ``compare-alpha`` is the 100-alpha sweep recorded at a 100
+Hz reference rate, collected into full arrays (``run_cf_sweep``) and, as the command does, scored
+block by block (``iter_cf_sweep`` into ``AlphaSweepScorer``: memory independent of alphas x
+samples); at the full 1 kHz with ``--full-sweep`` (full arrays: 2 x 8 x 100 x n bytes, ~1 GB for 10
+minutes).
 """
 
 from __future__ import annotations
@@ -84,9 +88,17 @@ def main() -> None:
     ap.add_argument("--rate-hz", type=float, default=1000.0)
     ap.add_argument("--source", choices=["synthetic", "sim"], default="synthetic")
     ap.add_argument("--full-sweep", action="store_true", help="also time the 100-alpha sweep at full rate")
+    ap.add_argument("--log", help="time on this log's estimator inputs instead of a generated one")
+    ap.add_argument("--repeat", type=int, default=1, help="best of N timed runs (CPU time)")
+    ap.add_argument("--only", nargs="+", default=None, help="rows whose label starts with one of these")
     args = ap.parse_args()
     con = Console(width=170)
-    if args.source == "sim":
+    if args.log:
+        from qtrhlog.io import read_log
+
+        inp = inputs_from_log(read_log(args.log))
+        args.source = args.log
+    elif args.source == "sim":
         from qtrhlog.sim import simulate
 
         inp = inputs_from_log(
@@ -101,9 +113,11 @@ def main() -> None:
     def add(
         label: str, run: Callable[[EstimatorInputs], Any], n_run: int | None = None, note: str = ""
     ) -> float:
+        if args.only and not any(label.startswith(o) for o in args.only):
+            return float("nan")
         run(small)  # warm-up: numba compile / cache load, imports
         data = inp if n_run is None else _subset(inp, n_run)
-        wall, cpu = _timed(lambda: run(data))
+        wall, cpu = min((_timed(lambda: run(data)) for _ in range(max(1, args.repeat))), key=lambda x: x[1])
         scale = n / data.n
         wall, cpu = wall * scale, cpu * scale
         if n_run is not None and data.n < n:
@@ -177,7 +191,8 @@ def main() -> None:
     for label, ns, wall, cpu, rate, note in rows:
         table.add_row(label, ns, f"{wall:.3f}", f"{cpu:.3f}", f"{rate:.2f}", note)
     con.print(table)
-    con.print(f"ekf7 fast engine / filterpy engine speed ratio (CPU): {cpu_ref / cpu_fast:.0f}x")
+    if np.isfinite(cpu_ref / cpu_fast):
+        con.print(f"ekf7 fast engine / filterpy engine speed ratio (CPU): {cpu_ref / cpu_fast:.0f}x")
     con.print(
         f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; "
         "numba compile time excluded (warm-up)"
