@@ -131,6 +131,8 @@ def cf_kernel(
 
     Writes the rows ``[rho2, rho3]`` (n, 6) of every step; angles are computed from them
     vectorised (:func:`euler_from_rows`; numpy's atan2 is ~4x faster than a scalar libm call).
+    This is the reference form, written for reading: ``run_estimator("cf")`` runs
+    :func:`run_cf_rows` (:func:`cf_fast_kernel`), tested equal to it.
 
     ``meas`` (n, 3) is the gravity-row measurement times ``1/meas_scale`` (``acc`` with
     ``meas_scale = 1/g``, or unit rows with ``meas_scale = 1``); the gate compares
@@ -201,6 +203,224 @@ def cf_kernel(
             out_rows[k, 3 + j] = rho3[j]
 
 
+#: samples per :func:`cf_fast_kernel` call in :func:`run_cf_rows` (its planes stay in cache)
+CF_CHUNK = 8192
+
+
+@nb.njit(**NJIT)
+def cf_fast_kernel(
+    t_s: np.ndarray,
+    gyro: np.ndarray,
+    meas: np.ndarray,
+    meas_scale: float,
+    mag: np.ndarray,
+    use_mag: bool,
+    alpha: float,
+    alpha_mag: float,
+    g: float,
+    gate_m_s2: float,
+    state: np.ndarray,
+    k0: int,
+    start: int,
+    planes: np.ndarray,
+) -> tuple[int, int, float]:
+    """:func:`cf_kernel` over samples ``start .. start + m - 1``, with the state in registers and the
+    angle inputs written out directly (``m = min(planes.shape[1], n - start)``, returned first).
+
+    The gravity row ``rho3`` is computed with the same operations in the same order as
+    :func:`cf_kernel` (roll and pitch are bit-identical; tested). The heading row is carried as
+    ``u = |u| rho2`` without normalising it each step (the normalisation is a square root and a
+    division on the step-to-step dependency chain): every step of it is invariant to the scale
+    except the magnetometer fusion, which is written for the scaled row,
+    ``alpha_mag q + (1 - alpha_mag) |u| m2`` = ``|u|`` times ``alpha_mag q/|u| + (1 - alpha_mag) m2``
+    (ERRATA's fusion on the unit row), and yaw ``atan2(r21, r11)`` is scale-free. So the heading
+    direction is the one of :func:`cf_kernel` up to rounding (a few ulp per step, contracted by
+    ``alpha_mag`` when the magnetometer fuses; tested to 1e-12 rad). ``|u|`` changes only by
+    ``sqrt(1 + |omega dt|^2)`` per prediction; each call first rescales ``u`` by an exact power of
+    two (no rounding), so it can neither overflow nor underflow.
+
+    ``state`` (7,) carries ``[rho3, u, t_last]`` from one call to the next (``t_last`` = time of
+    the last integrated sample; start with the initial rows and ``t_s[k0]``). Instead of the rows
+    it writes the five planes ``[r32, r33, clip(-r31, -1, 1), u1, u2 r33 - u3 r32]`` (the last is
+    ``|u| r11``, ``r11 = r22 r33 - r23 r32``, eq. 4.7 corrected) into ``planes[:, :m]``, so that
+    numpy's vectorised ``arctan2``/``arcsin`` finish the angles of eq. 2.9 as
+    :func:`euler_from_rows` does on the rows. ``mag`` is read only when ``use_mag`` (else it may be
+    a (1, 3) dummy).
+
+    Returns ``(m, n_skipped, max_abs_sin_pitch)``: the samples done, how many of them have a gyro
+    that is not finite (the count :mod:`qtrhlog.estimate.registry` reports) and ``max |clip(-r31)|``
+    (for the gimbal-lock note: no sample can have ``|pitch| >= x`` when this is below ``sin(x)``).
+    """
+    n = t_s.shape[0]
+    m = min(planes.shape[1], n - start)
+    r0 = state[0]
+    r1 = state[1]
+    r2 = state[2]
+    u0 = state[3]
+    u1 = state[4]
+    u2 = state[5]
+    t_last = state[6]
+    # the heading row is carried at any scale (see the docstring); bring its norm near 1 by an
+    # exact power of two (no rounding: every later operation scales exactly with it)
+    nu2 = u0 * u0 + u1 * u1 + u2 * u2
+    if nu2 > 0.0 and math.isfinite(nu2):
+        sc = math.ldexp(1.0, -(math.frexp(nu2)[1] // 2))
+        u0 *= sc
+        u1 *= sc
+        u2 *= sc
+    b = 1.0 - alpha
+    bm = 1.0 - alpha_mag
+    skipped = 0
+    smax = 0.0
+    for j in range(m):
+        k = start + j
+        w0 = gyro[k, 0]
+        w1 = gyro[k, 1]
+        w2 = gyro[k, 2]
+        fin = math.isfinite(w0) and math.isfinite(w1) and math.isfinite(w2)
+        if not fin:
+            skipped += 1
+        if k < k0:
+            for i in range(5):
+                planes[i, j] = np.nan
+            continue
+        if k > k0 and fin:
+            dt = t_s[k] - t_last
+            t_last = t_s[k]
+            wx = w0 * dt
+            wy = w1 * dt
+            wz = w2 * dt
+            # prediction from the fused estimate (eq. 4.15 / ERRATA)
+            p0 = r0 + r1 * wz - r2 * wy
+            p1 = r1 - r0 * wz + r2 * wx
+            p2 = r2 + r0 * wy - r1 * wx
+            q0 = u0 + u1 * wz - u2 * wy
+            q1 = u1 - u0 * wz + u2 * wx
+            q2 = u2 + u0 * wy - u1 * wx
+            m0 = meas[k, 0]
+            m1 = meas[k, 1]
+            m2 = meas[k, 2]
+            use = math.isfinite(m0) and math.isfinite(m1) and math.isfinite(m2)
+            if use and gate_m_s2 > 0.0:
+                nm = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2) * meas_scale
+                use = abs(nm - 1.0) * g <= gate_m_s2
+            if use:  # fusion (eq. 4.13 corrected): alpha * prediction + (1 - alpha) * measurement
+                p0 = alpha * p0 + b * m0 * meas_scale
+                p1 = alpha * p1 + b * m1 * meas_scale
+                p2 = alpha * p2 + b * m2 * meas_scale
+            # normalise the third row (ERRATA)
+            inv = 1.0 / math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+            r0 = p0 * inv
+            r1 = p1 * inv
+            r2 = p2 * inv
+            if use_mag:  # the magnetometer's horizontal direction against the new gravity row
+                h0 = mag[k, 0]
+                h1 = mag[k, 1]
+                h2 = mag[k, 2]
+                if math.isfinite(h0) and math.isfinite(h1) and math.isfinite(h2):
+                    d = h0 * r0 + h1 * r1 + h2 * r2
+                    h0 = h0 - d * r0
+                    h1 = h1 - d * r1
+                    h2 = h2 - d * r2
+                    nh = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+                    if nh > 0.0:  # (mag_row's rule: no horizontal component, no fusion)
+                        # alpha_mag u/|u| + (1 - alpha_mag) h/|h|, times |u|
+                        c = bm * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2) / nh
+                        q0 = alpha_mag * q0 + c * h0
+                        q1 = alpha_mag * q1 + c * h1
+                        q2 = alpha_mag * q2 + c * h2
+            # the heading row orthogonal to the gravity row (its length is left as it is)
+            d = q0 * r0 + q1 * r1 + q2 * r2
+            u0 = q0 - d * r0
+            u1 = q1 - d * r1
+            u2 = q2 - d * r2
+        s = -r0
+        if s > 1.0:
+            s = 1.0
+        elif s < -1.0:
+            s = -1.0
+        if abs(s) > smax:
+            smax = abs(s)
+        planes[0, j] = r1
+        planes[1, j] = r2
+        planes[2, j] = s
+        planes[3, j] = u0
+        planes[4, j] = u1 * r2 - u2 * r1
+    state[0] = r0
+    state[1] = r1
+    state[2] = r2
+    state[3] = u0
+    state[4] = u1
+    state[5] = u2
+    state[6] = t_last
+    return m, skipped, smax
+
+
+def run_cf_rows(
+    t_s: NDArray[np.float64],
+    gyro: NDArray[np.float64],
+    meas: NDArray[np.float64],
+    meas_scale: float,
+    mag: NDArray[np.float64] | None,
+    alpha: float,
+    alpha_mag: float,
+    g: float,
+    gate_m_s2: float,
+    rho2_0: NDArray[np.float64],
+    rho3_0: NDArray[np.float64],
+    k0: int,
+    *,
+    chunk: int = CF_CHUNK,
+) -> tuple[NDArray[np.float64], int, float]:
+    """ZYX angles (n, 3) of :func:`cf_kernel`'s rows, ``n_skipped`` and ``max |sin(pitch)|``.
+
+    :func:`cf_fast_kernel` runs over blocks of ``chunk`` samples; after each block numpy's
+    vectorised ``arctan2``/``arcsin`` turn its planes into the block's angles (eq. 2.9; yaw by
+    eq. 4.7 corrected): the same calls as :func:`euler_from_rows`, so roll and pitch are
+    bit-identical to ``euler_from_rows(cf_kernel(...))`` and yaw equal to rounding (see
+    :func:`cf_fast_kernel`), whatever the block size. The planes buffer is reused
+    (it stays in cache; no temporary of the log's size besides the result).
+    """
+    n = t_s.shape[0]
+    out = np.empty((n, 3))
+    planes = np.empty((5, max(1, min(int(chunk), n))))
+    state = np.empty(7)
+    state[0:3] = rho3_0
+    state[3:6] = rho2_0
+    state[6] = t_s[k0]
+    use_mag = mag is not None
+    if mag is None:
+        mag = np.full((1, 3), np.nan)
+        mag.flags.writeable = False  # like every kernel input (one compiled signature)
+    skipped, smax = 0, 0.0
+    start = 0
+    while start < n:
+        m, sk, sm = cf_fast_kernel(
+            t_s,
+            gyro,
+            meas,
+            meas_scale,
+            mag,
+            use_mag,
+            alpha,
+            alpha_mag,
+            g,
+            gate_m_s2,
+            state,
+            k0,
+            start,
+            planes,
+        )
+        block = out[start : start + m]
+        np.arctan2(planes[0, :m], planes[1, :m], out=block[:, 0])
+        np.arcsin(planes[2, :m], out=block[:, 1])
+        np.arctan2(planes[3, :m], planes[4, :m], out=block[:, 2])
+        skipped += sk
+        smax = max(smax, sm)
+        start += m
+    return out, int(skipped), float(smax)
+
+
 @nb.njit(**NJIT)
 def cf_sweep_kernel(
     t_s: np.ndarray,
@@ -209,40 +429,53 @@ def cf_sweep_kernel(
     alphas: np.ndarray,
     g: float,
     gate_m_s2: float,
-    rho3_0: np.ndarray,
     k0: int,
+    ks: int,
+    ke: int,
+    state: np.ndarray,
+    clock: np.ndarray,
     out_i0: np.ndarray,
     out_w: np.ndarray,
+    ja: int,
+    jb: int,
     out_rows: np.ndarray,
 ) -> None:
-    """The third row of :func:`cf_kernel` for every alpha at once, interpolated onto output times.
+    """The third row of :func:`cf_kernel` for every alpha at once over samples ``ks .. ke - 1``,
+    interpolated onto the outputs ``ja .. jb - 1`` (resumable: call it block after block).
 
     One pass over the samples with all alphas in the inner loop (the gyro increment and the
     measurement are shared; the alphas are independent, so the inner loop is written branch-free
-    on separate component arrays for the compiler to vectorise). Output ``j`` is
-    ``(1 - w_j) row(i0_j) + w_j row(i0_j + 1)`` with ``out_i0`` sorted ascending (NaN where
-    ``i0_j < k0`` or ``w_j`` is NaN); ``out_rows`` is (3, m, len(out_i0)): r31, r32, r33 (not
-    renormalised after the interpolation: use scale-free angle formulas).
+    on separate component arrays for the compiler to vectorise). ``state`` (3, m) holds the rows
+    ``r31, r32, r33`` of every alpha after sample ``ks - 1`` (the initial row before the first
+    block, which starts at ``ks = k0``) and is left after sample ``ke - 1``; ``clock[0]`` is the time
+    of the last integrated sample (``t_s[k0]`` before the first block).
+
+    Output ``j`` is ``(1 - w_j) row(i0_j) + w_j row(i0_j + 1)`` with ``out_i0`` sorted ascending and
+    ``i0_j >= k0`` (outputs before the first valid sample are the caller's: NaN); the block's
+    outputs are those finished in it, ``ks <= i0_j + 1 < ke`` (an output with ``i0_j = ks - 1`` is
+    started from the entry state). A NaN ``w_j`` (outside the IMU span) gives NaN. ``out_rows`` is
+    (3, m, >= jb - ja): r31, r32, r33 of output ``ja + i`` in column ``i`` (not renormalised after
+    the interpolation: use scale-free angle formulas).
     """
-    n = t_s.shape[0]
     m = alphas.shape[0]
-    nout = out_i0.shape[0]
-    s0 = np.full(m, rho3_0[0])
-    s1 = np.full(m, rho3_0[1])
-    s2 = np.full(m, rho3_0[2])
-    al = alphas.copy()
+    s0 = state[0]
+    s1 = state[1]
+    s2 = state[2]
+    al = alphas
     be = 1.0 - alphas
     inv_g = 1.0 / g
-    t_last = t_s[k0]
-    ja = 0  # next output to start (at sample i0)
-    while ja < nout and out_i0[ja] < k0:
-        for i in range(m):
-            out_rows[0, i, ja] = np.nan
-            out_rows[1, i, ja] = np.nan
-            out_rows[2, i, ja] = np.nan
-        ja += 1
-    jb = ja  # next output to finish (at sample i0 + 1)
-    for k in range(k0, n):
+    t_last = clock[0]
+    jc = ja  # next output to start (at sample i0)
+    jd = ja  # next output to finish (at sample i0 + 1)
+    if ks > k0:
+        while jc < jb and out_i0[jc] == ks - 1:
+            wj = 1.0 - out_w[jc]
+            for i in range(m):
+                out_rows[0, i, jc - ja] = wj * s0[i]
+                out_rows[1, i, jc - ja] = wj * s1[i]
+                out_rows[2, i, jc - ja] = wj * s2[i]
+            jc += 1
+    for k in range(ks, ke):
         w = gyro[k]
         if k > k0 and finite3(w):
             dt = t_s[k] - t_last
@@ -282,21 +515,22 @@ def cf_sweep_kernel(
                     s0[i] = p0 / nr
                     s1[i] = p1 / nr
                     s2[i] = p2 / nr
-        while jb < ja and out_i0[jb] + 1 == k:
-            wj = out_w[jb]
+        while jd < jc and out_i0[jd] + 1 == k:
+            wj = out_w[jd]
             if wj != 0.0:
                 for i in range(m):
-                    out_rows[0, i, jb] += wj * s0[i]
-                    out_rows[1, i, jb] += wj * s1[i]
-                    out_rows[2, i, jb] += wj * s2[i]
-            jb += 1
-        while ja < nout and out_i0[ja] == k:
-            wj = 1.0 - out_w[ja]
+                    out_rows[0, i, jd - ja] += wj * s0[i]
+                    out_rows[1, i, jd - ja] += wj * s1[i]
+                    out_rows[2, i, jd - ja] += wj * s2[i]
+            jd += 1
+        while jc < jb and out_i0[jc] == k:
+            wj = 1.0 - out_w[jc]
             for i in range(m):
-                out_rows[0, i, ja] = wj * s0[i]
-                out_rows[1, i, ja] = wj * s1[i]
-                out_rows[2, i, ja] = wj * s2[i]
-            ja += 1
+                out_rows[0, i, jc - ja] = wj * s0[i]
+                out_rows[1, i, jc - ja] = wj * s1[i]
+                out_rows[2, i, jc - ja] = wj * s2[i]
+            jc += 1
+    clock[0] = t_last
 
 
 def euler_from_rows(rho2: NDArray[np.float64] | None, rho3: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -25,6 +25,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 
@@ -55,7 +56,15 @@ class EstimatorInputs:
 
     @property
     def has_mag(self) -> bool:
-        return self.mag_T is not None and bool(np.any(np.isfinite(self.mag_T[:, 0])))
+        """Whether any magnetometer x sample is finite (scanned in growing blocks: stops at the first)."""
+        if self.mag_T is None:
+            return False
+        col, start, step = self.mag_T[:, 0], 0, 1024
+        while start < col.size:
+            if np.isfinite(col[start : start + step]).any():
+                return True
+            start, step = start + step, 4 * step
+        return False
 
     def imu_valid(self) -> NDArray[np.bool_]:
         return np.all(np.isfinite(self.gyro_rad_s), axis=1) & np.all(np.isfinite(self.accel_m_s2), axis=1)
@@ -67,8 +76,40 @@ class EstimatorInputs:
         return self.mag_T
 
     def nominal_dt_s(self) -> float:
-        """Median IMU sample interval [s]."""
-        return float(np.median(np.diff(self.t_s)))
+        """Median IMU sample interval [s] (exactly ``np.median(np.diff(t_s))``, see :func:`_median_dt`)."""
+        return _median_dt(self.t_s)
+
+
+def _median_dt(t_s: NDArray[np.float64]) -> float:
+    """``float(np.median(np.diff(t_s)))``, usually without forming or sorting the differences.
+
+    A log's intervals repeat a few values, so the median of every 64th interval is a candidate
+    ``c``; when the middle rank(s) of all intervals fall inside the run of values equal to ``c``
+    (two counts, :func:`_count_below`), ``c`` is the median exactly (for an even count both middle
+    values equal ``c`` and numpy's mean of them is ``c``). Otherwise numpy's selection decides.
+    """
+    n = t_s.size - 1
+    if n >= 4096:
+        c = float(np.median(t_s[1::64] - t_s[0:-1:64]))
+        lo, hi = _count_below(t_s, c)
+        if lo <= (n - 1) // 2 and n // 2 < hi:
+            return c
+    return float(np.median(np.diff(t_s)))
+
+
+@nb.njit(cache=True)
+def _count_below(t_s: np.ndarray, c: float) -> tuple[int, int]:  # pragma: no cover - compiled
+    """How many intervals ``t_s[k+1] - t_s[k]`` are ``< c`` and ``<= c`` (the same subtraction as
+    ``np.diff``)."""
+    lo = 0
+    hi = 0
+    for k in range(t_s.shape[0] - 1):
+        d = t_s[k + 1] - t_s[k]
+        if d < c:
+            lo += 1
+        if d <= c:
+            hi += 1
+    return lo, hi
 
 
 def _ro(a: object, dtype: type = np.float64) -> NDArray[Any]:
@@ -124,13 +165,13 @@ def initial_rows(
 
     See the module docstring. Raises :class:`InvalidStreamError` when the IMU has no valid sample.
     """
-    valid = np.flatnonzero(inputs.imu_valid())
+    valid = _first_valid(inputs, max(1, int(init_samples)))
     if valid.size == 0:
         raise MissingStreamError(
             "no finite IMU sample: nothing to estimate from", path=inputs.path, stream="imu"
         )
     k0 = int(valid[0])
-    use = valid[: max(1, int(init_samples))]
+    use = valid
     a = inputs.accel_m_s2[use].mean(axis=0)
     na = float(np.linalg.norm(a))
     if not na > 0.0:
@@ -153,3 +194,19 @@ def initial_rows(
         roll = np.arctan2(rho3[1], rho3[2])
         rho2 = np.array([0.0, np.cos(roll), -np.sin(roll)])
     return np.ascontiguousarray(rho2), np.ascontiguousarray(rho3), k0
+
+
+def _first_valid(inputs: EstimatorInputs, count: int) -> NDArray[np.intp]:
+    """Indices of the first ``count`` valid IMU samples (all of them when there are fewer).
+
+    Equal to ``np.flatnonzero(inputs.imu_valid())[:count]`` but scans only as far as needed: a
+    prefix that doubles until it holds ``count`` valid samples (a long log is not checked whole).
+    """
+    n = inputs.n
+    stop = min(n, max(4 * count, 4096))
+    while True:
+        g, a = inputs.gyro_rad_s[:stop], inputs.accel_m_s2[:stop]
+        valid = np.flatnonzero(np.all(np.isfinite(g), axis=1) & np.all(np.isfinite(a), axis=1))
+        if valid.size >= count or stop == n:
+            return valid[:count]
+        stop = min(n, 4 * stop)
