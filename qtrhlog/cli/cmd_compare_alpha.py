@@ -35,18 +35,15 @@ from typing import Annotated, Any
 import typer
 
 from qtrhlog.cli.common import (
-    AccelUnits,
+    AgainstOpt,
     CalibrationOpt,
-    GyroUnits,
-    ImuInstance,
-    ImuTopic,
     JsonFlag,
     LogArg,
-    MagTopic,
-    ReferenceTopic,
+    ReadOptions,
     load_log,
     print_json,
     resolve_calibration,
+    with_read_options,
 )
 
 DEFAULT_ALPHAS = "0.9:0.999:50"
@@ -59,7 +56,6 @@ OutDirOpt = Annotated[
     Path | None,
     typer.Option("-o", "--out", help="Folder for sweep.json, sweep.csv and figures.", show_default=False),
 ]
-AgainstOpt = Annotated[str, typer.Option("--against", help="Score against: auto, reference or truth.")]
 #: the number of alphas drawn in figs. 7.4-7.5 (lowest, best, highest, and the thesis's 0.98 when inside)
 THESIS_ALPHA = 0.98
 
@@ -109,6 +105,7 @@ def parse_alphas(spec: str) -> list[float]:
     return sorted(set(vals))
 
 
+@with_read_options
 def compare_alpha(
     log: LogArg,
     alphas: AlphasOpt = DEFAULT_ALPHAS,
@@ -116,12 +113,8 @@ def compare_alpha(
     out: OutDirOpt = None,
     json: JsonFlag = False,
     against: AgainstOpt = "auto",
-    imu_topic: ImuTopic = None,
-    mag_topic: MagTopic = None,
-    reference_topic: ReferenceTopic = None,
-    gyro_units: GyroUnits = None,
-    accel_units: AccelUnits = None,
-    imu_instance: ImuInstance = None,
+    *,
+    read: ReadOptions,
 ) -> None:
     from rich.console import Console
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -131,15 +124,7 @@ def compare_alpha(
     values = parse_alphas(alphas)
     if against not in ("auto", "reference", "truth"):
         raise UsageError(f"--against must be auto, reference or truth, not {against!r}")
-    flight = load_log(
-        log,
-        imu_topic=imu_topic,
-        mag_topic=mag_topic,
-        reference_topic=reference_topic,
-        gyro_units=gyro_units,
-        accel_units=accel_units,
-        imu_instance=imu_instance,
-    )
+    flight = load_log(log, read)
     console = Console(stderr=True)
     with Progress(
         SpinnerColumn(),
