@@ -356,8 +356,8 @@ def _case_compare_alpha(path: Path, warm: Path, _arg: str) -> tuple[Callable, Ca
     import numpy as np
 
     from qtrhlog.cli.common import resolve_calibration
-    from qtrhlog.estimate import run_cf_sweep
-    from qtrhlog.evaluate import evaluate_alpha_sweep, phase_masks
+    from qtrhlog.estimate import iter_cf_sweep
+    from qtrhlog.evaluate import AlphaSweepScorer, phase_masks
 
     alphas = np.linspace(0.9, 0.999, 100)
 
@@ -367,9 +367,11 @@ def _case_compare_alpha(path: Path, warm: Path, _arg: str) -> tuple[Callable, Ca
 
     def sweep(log: Any, cal: Any) -> Any:
         ref = log.reference
-        s = run_cf_sweep(log, alphas, t_out_ns=ref.t_ns)
         ph = phase_masks(log, ref.t_ns, static_window=None if cal is None else cal.static_window)
-        return evaluate_alpha_sweep(s.alphas, s.t_ns, s.roll_rad, s.pitch_rad, ref, phases=ph)
+        scorer = AlphaSweepScorer(alphas, ref, phases=ph)  # scored block by block, as the command does
+        for j0, roll, pitch in iter_cf_sweep(log, alphas, t_out_ns=ref.t_ns):
+            scorer.add(j0, roll, pitch)
+        return scorer.result()
 
     log, cal = prepare(path)
     wlog, wcal = prepare(warm)
