@@ -1,19 +1,48 @@
 """Fast engine of ``ekf7`` / ``ekf9``: the whole log in one compiled loop (numba, cached).
 
-Per valid sample (gyro finite; ``dt`` from the last valid sample):
+Per valid sample (gyro finite; ``dt`` from the last valid sample), :func:`ekf7_step` /
+:func:`ekf9_step`:
 
-1. predict: ``x = f(x, omega_g, dt)``, ``P = F P F^T + Q`` (section 2.3; models in :mod:`.ekf_model`);
+1. predict: ``x = f(x, omega_g, dt)`` (:func:`.ekf_model.ekf7_f`, eq. 4.24), ``P = F P F^T + Q``
+   (section 2.3) evaluated on the block structure of the Jacobian, never as dense products:
+   ``F = [[A, B], [0, I]]`` with ``A`` the rotation block ``I - w^ dt`` (plus ekf7's identity row
+   for ``r21``) and ``B = -rho^ dt`` (eq. 4.25 corrected; ERRATA option 3 for ekf9). With
+   ``[U; .] = F P``, only ``U = [A, B] P`` (the row-block rows) is formed, each entry from the
+   4-5 nonzeros of its ``F`` row; then ``F P F^T = [[U F_top^T, U_b], [U_b^T, P_bb]]``. Only one
+   triangle of ``U F_top^T`` is computed and mirrored, so ``P`` is symmetric bit for bit. ``Q``
+   is written from closed forms of ``W W^T`` (``hat(a) hat(b)^T = (a.b) I - b a^T``);
 2. update with the rows measured this step (``H`` selects states, eq. 4.26 corrected; ``R``
-   diagonal), in the Joseph form ``P = (I - K H) P (I - K H)^T + K R K^T`` (keeps ``P`` symmetric
-   positive definite in floating point, unlike ``(I - K H) P``). filterpy's
-   ``ExtendedKalmanFilter.update`` does this as one batch with ``inv(S)``; here the rows are
-   processed sequentially (identical in exact arithmetic for diagonal ``R``; the engines agree to
-   1e-9, tested), which needs no inverse;
+   diagonal), processed sequentially as scalar updates -- equal to filterpy's batch update in
+   exact arithmetic for diagonal ``R`` (the engines agree to 1e-9, tested) and needing no matrix
+   inverse. Each scalar row (state ``s``, noise ``r``, ``p = P e_s``, ``S = p_s + r``,
+   ``k = p / S``) is the Joseph form ``(I - k e_s^T) P (I - k e_s^T)^T + r k k^T``, which for
+   *any* gain ``k`` expands exactly to ``P - k p^T - p k^T + S k k^T = P - k p^T - d k^T`` with
+   ``d = p - S k`` (the rounding residual of the gain); it is evaluated in that form on one
+   triangle and mirrored (symmetric positive definite: tested with Cholesky over 1e5
+   adversarial steps, 1e7 in ``bench/ekf_health.py``);
 3. renormalise the rows of ``R`` in the state (ERRATA).
 
-Divergence (documented policy: stop cleanly): when the state or ``P`` stops being finite or
-``trace(P)`` exceeds ``max_cov_trace``, the kernel stops and returns the sample index; the outputs
-from there on are NaN and the runner sets ``AttitudeEstimate.diverged_at_s``. Returns -1 otherwise.
+Normalised innovation squared (issue 9). Processing a group of rows sequentially gives its NIS
+``y^T S^-1 y`` for free: the sequential innovations are the whitened (``L D L^T``) innovations of
+the batch, so ``sum_j y_j^2 / S_j = y^T S^-1 y`` exactly (tested against the batch closed form and
+against filterpy's ``y``, ``S``). The accelerometer group's NIS (3 dof) is conditioned on the
+magnetometer rows processed before it this step; under a consistent filter both are chi-square
+with their dof. :func:`nis_monitor` counts, in a sliding window of the last ``N`` fused updates
+of each group, how many exceed the chi-square bound; an *alarm* is raised when the count reaches
+``c`` (``N``, ``c`` and the bounds come from the runner, see :mod:`.ekf_params`). Policy: recover --
+the alarm is recorded (sample index and group), ``P`` is re-initialised to ``P0`` (the filter
+re-learns bias and attitude from the measurements, as at start-up), the windows are cleared and
+the run continues.
+
+Divergence (documented policy: stop cleanly): when the state or ``P`` stops being finite, an
+innovation variance is not positive, or ``trace(P)`` exceeds ``max_cov_trace``, the kernel stops
+and returns the sample index; the outputs from there on are NaN and the runner sets
+``AttitudeEstimate.diverged_at_s``. Returns -1 otherwise.
+
+The kernels update the filter state (``x``, ``P``, ``r2``, ``clock``, the monitor) in place, so a
+long log can be fed in chunks; when ``stats`` is non-empty they also record numerical-health
+statistics after every step (:func:`health_check`; used by the tests and ``bench/ekf_health.py``,
+a predictable branch otherwise).
 """
 
 from __future__ import annotations
@@ -24,289 +53,530 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from qtrhlog.estimate._rows import NJIT, accel_ok, finite3
+from qtrhlog.estimate._rows import NJIT, accel_ok, finite3, mag_row
 from qtrhlog.estimate.ekf_model import (
+    P_ACC,
     P_G,
     P_GATE,
+    P_MAG,
     P_MAXTR,
-    ekf7_F,
+    P_SIGB,
+    P_SIGW,
     ekf7_f,
-    ekf7_measurement,
-    ekf7_Q,
     ekf7_r2_source,
     ekf7_renormalise,
-    ekf9_F,
     ekf9_f,
-    ekf9_measurement,
-    ekf9_Q,
     ekf9_renormalise,
 )
 
+#: ``nis_prm`` layout: chi-square bound of the accelerometer group, of the magnetometer group,
+#: alarm count ``c`` in the window (0 = monitor off), time constant of the accelerometer-noise
+#: estimate [s]. The window length ``N`` is ``ring.shape[1]``.
+N_BOUND_ACC, N_BOUND_MAG, N_COUNT, N_NOISE_TAU = range(4)
+#: ``mon`` layout (float64): ring position and exceedance count per group, number of alarms,
+#: previous ``acc/g`` (3), estimated accelerometer white-noise variance per axis (3).
+M_POS_ACC, M_CNT_ACC, M_POS_MAG, M_CNT_MAG, M_EVENTS = range(5)
+M_PREV, M_VAR = 5, 8
+N_MON = 11
+#: alarm kinds in ``events[:, 1]``
+ALARM_ACC, ALARM_MAG = 1, 2
 
-def _make_predict(nx: int) -> Any:
-    """``P = F P F^T + Q`` specialised to ``nx`` states (see :func:`_make_update`).
+#: ``stats`` layout of :func:`health_check`
+S_ASYM, S_NOT_PD, S_FIRST_NOT_PD, S_R3, S_R2, S_R2R3, S_TRACE, S_STEPS, S_DIVERGED = range(9)
+N_STATS = 9
 
-    With ``F = I + E``: ``F P F^T = P + E P + (E P)^T + (E P) E^T``; ``T = E P`` is formed from the
-    nonzeros of ``E`` only (ekf7: 16 of 49 entries, ekf9: 30 of 81), ~3x fewer operations than
-    the dense product. ``T`` (nx, nx) and ``nz`` (nx*nx, 2) are scratch; the result is symmetric.
-    """
+
+def new_stats() -> np.ndarray:
+    """An empty statistics vector for the kernels' ``stats`` argument."""
+    s = np.zeros(N_STATS)
+    s[S_FIRST_NOT_PD] = -1.0
+    s[S_DIVERGED] = -1.0
+    return s
+
+
+NO_STATS = np.zeros(0)
+
+
+# --- Kalman algebra on structure ------------------------------------------------------------------
+
+
+@nb.njit(**NJIT)
+def _blk(
+    a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
+    wx: float, wy: float, wz: float, c0: float, c1: float, c2: float,
+) -> tuple[float, float, float]:  # fmt: skip
+    """Rows ``[I - w^ dt | -c^]`` (``w`` already times ``dt``, ``c = rho dt``) applied to the
+    vector whose row-block entries are ``a`` and bias entries ``b`` (eq. 4.25 corrected rows)."""
+    return (
+        a0 + wz * a1 - wy * a2 + c2 * b1 - c1 * b2,
+        a1 - wz * a0 + wx * a2 - c2 * b0 + c0 * b2,
+        a2 + wy * a0 - wx * a1 + c1 * b0 - c0 * b1,
+    )
+
+
+def _make_row_update(nx: int) -> Any:
+    """Scalar Joseph update specialised to ``nx`` states (constant trip counts: unrolled)."""
 
     @nb.njit(**NJIT)
-    def predict_cov(P: np.ndarray, F: np.ndarray, Q: np.ndarray, T: np.ndarray, nz: np.ndarray) -> None:
-        cnt = 0
+    def row_update(x: np.ndarray, P: np.ndarray, s: int, z: float, r: float, ps: np.ndarray) -> float:
+        """Fuse ``z = x[s] + v``, ``v ~ N(0, r)`` (see module docstring); returns the innovation
+        ``y`` (its variance ``S = P[s, s] + r`` is known to the caller), or NaN when ``S`` is not
+        positive (divergence). ``ps`` (nx) is scratch."""
+        S = P[s, s] + r
+        if not S > 0.0:
+            return np.nan
+        y = z - x[s]
+        inv = 1.0 / S
         for i in range(nx):
-            for m in range(nx):
-                if i != m and F[i, m] != 0.0:
-                    nz[cnt, 0] = i
-                    nz[cnt, 1] = m
-                    cnt += 1
+            ps[i] = P[s, i]
         for i in range(nx):
-            for j in range(nx):
-                T[i, j] = 0.0
-        for c in range(cnt):
-            i = nz[c, 0]
-            m = nz[c, 1]
-            e = F[i, m]
-            for j in range(nx):
-                T[i, j] += e * P[m, j]
+            x[i] += ps[i] * inv * y
         for i in range(nx):
-            for j in range(nx):
-                P[i, j] = P[i, j] + T[i, j] + T[j, i] + Q[i, j]
-        for c in range(cnt):
-            j = nz[c, 0]
-            m = nz[c, 1]
-            e = F[j, m]
-            for i in range(nx):
-                P[i, j] += T[i, m] * e
-        for i in range(nx):
-            for j in range(i + 1, nx):
-                v = 0.5 * (P[i, j] + P[j, i])
+            ki = ps[i] * inv
+            di = ps[i] - S * ki
+            for j in range(i, nx):
+                v = P[i, j] - ki * ps[j] - ps[j] * inv * di
                 P[i, j] = v
                 P[j, i] = v
+        return y
 
-    return predict_cov
-
-
-def _make_update(nx: int) -> Any:
-    """Kalman update specialised to ``nx`` states (a compile-time constant inside the closure, so
-    every loop has a known trip count and is unrolled/vectorised: measured ~2.5x faster on a 7x7
-    product than loops over ``P.shape[0]``).
-
-    ``H`` selects states and ``R`` is diagonal, so the ``m`` rows are processed one at a time
-    (sequential processing: with uncorrelated measurement noise this equals the batch update in
-    exact arithmetic, and it needs no matrix inverse). Each scalar row ``j`` (state ``s``, noise
-    ``r``) is a Joseph-form update, ``k = P e_s / (P_ss + r)``,
-    ``P = (I - k e_s^T) P (I - k e_s^T)^T + r k k^T``, evaluated in that factored form.
-    """
-
-    @nb.njit(**NJIT)
-    def update_selected(
-        x: np.ndarray,
-        P: np.ndarray,
-        sel: np.ndarray,
-        m: int,
-        z: np.ndarray,
-        rdiag: np.ndarray,
-        k: np.ndarray,
-        T: np.ndarray,
-    ) -> bool:
-        """Update ``x``, ``P`` in place with rows ``sel[:m]`` measured as ``z[:m]`` (variances
-        ``rdiag[:m]``). ``k`` (>=nx) and ``T`` (nx, nx) are scratch. False if an innovation
-        variance is not positive (the caller treats that as divergence)."""
-        for j in range(m):
-            st = sel[j]
-            r = rdiag[j]
-            S = P[st, st] + r
-            if not S > 0.0:
-                return False
-            y = z[j] - x[st]
-            for i in range(nx):
-                k[i] = P[i, st] / S
-            for i in range(nx):
-                x[i] += k[i] * y
-            for i in range(nx):  # T = (I - k e_s^T) P
-                ki = k[i]
-                for c in range(nx):
-                    T[i, c] = P[i, c] - ki * P[st, c]
-            for i in range(nx):  # P = T (I - k e_s^T)^T + r k k^T
-                a = T[i, st]
-                b = r * k[i]
-                for c in range(nx):
-                    P[i, c] = T[i, c] + (b - a) * k[c]
-        for i in range(nx):
-            for c in range(i + 1, nx):
-                v = 0.5 * (P[i, c] + P[c, i])
-                P[i, c] = v
-                P[c, i] = v
-        return True
-
-    return update_selected
+    return row_update
 
 
-def _make_healthy(nx: int) -> Any:
-    @nb.njit(**NJIT)
-    def healthy(x: np.ndarray, P: np.ndarray, max_trace: float) -> bool:
-        """Finite state and covariance diagonal, ``trace(P) <= max_trace`` (a NaN anywhere in
-        ``P`` reaches the diagonal within a step through ``F P F^T``)."""
-        tr = 0.0
-        for i in range(nx):
-            if not (math.isfinite(x[i]) and math.isfinite(P[i, i])):
-                return False
-            tr += P[i, i]
-        return tr <= max_trace
-
-    return healthy
-
-
-_predict7, _predict9 = _make_predict(7), _make_predict(9)
-_healthy7, _healthy9 = _make_healthy(7), _make_healthy(9)
-_update7, _update9 = _make_update(7), _make_update(9)
+_row7, _row9 = _make_row_update(7), _make_row_update(9)
 
 
 @nb.njit(**NJIT)
-def _nan_row(out_rows: np.ndarray, out_bias: np.ndarray, out_pdiag: np.ndarray, k: int) -> None:
-    for j in range(6):
-        out_rows[k, j] = np.nan
+def _addsym(P: np.ndarray, i: int, j: int, v: float) -> None:
+    P[i, j] += v
+    P[j, i] = P[i, j]
+
+
+@nb.njit(**NJIT)
+def predict_cov7(
+    x: np.ndarray, w0: float, w1: float, w2: float, r22: float, r23: float, dt: float,
+    sw2: float, sb2: float, P: np.ndarray, U: np.ndarray,
+) -> None:  # fmt: skip
+    """``P = F P F^T + Q`` of ekf7 at the prior state ``x`` (call before ``x = f(x)``); ``U``
+    (4, 7) is scratch. ``sw2``, ``sb2``: ``sigma_w^2``, ``sigma_b^2``."""
+    wx = (w0 - x[4]) * dt
+    wy = (w1 - x[5]) * dt
+    wz = (w2 - x[6]) * dt
+    c0, c1, c2 = x[1] * dt, x[2] * dt, x[3] * dt
+    e1, e2 = r23 * dt, r22 * dt
+    for j in range(7):  # U = F_top P
+        b0, b1, b2 = P[4, j], P[5, j], P[6, j]
+        U[0, j] = P[0, j] + e1 * b1 - e2 * b2
+        U[1, j], U[2, j], U[3, j] = _blk(P[1, j], P[2, j], P[3, j], b0, b1, b2, wx, wy, wz, c0, c1, c2)
+    for i in range(4):  # P_top = U F^T: row i of U through the F rows, one triangle
+        b0, b1, b2 = U[i, 4], U[i, 5], U[i, 6]
+        v1, v2, v3 = _blk(U[i, 1], U[i, 2], U[i, 3], b0, b1, b2, wx, wy, wz, c0, c1, c2)
+        if i == 0:
+            P[0, 0] = U[0, 0] + e1 * b1 - e2 * b2
+            P[0, 1] = P[1, 0] = v1
+        if i <= 1:
+            P[i, 2] = P[2, i] = v2
+        P[i, 3] = P[3, i] = v3
+        if i == 1:
+            P[1, 1] = v1
+        if i == 2:
+            P[2, 2] = v2
+        for j in range(4, 7):
+            P[i, j] = P[j, i] = U[i, j]
+    # Q = sigma_w^2 dt W W^T, W rows [0, -r23, r22] and hat(rho3); bias random walk sigma_b^2 dt
+    q = sw2 * dt
+    a1, a2, a3 = x[1], x[2], x[3]
+    _addsym(P, 0, 0, q * (r22 * r22 + r23 * r23))
+    _addsym(P, 0, 1, q * (r22 * a2 + r23 * a3))
+    _addsym(P, 0, 2, -q * r22 * a1)
+    _addsym(P, 0, 3, -q * r23 * a1)
+    _addsym(P, 1, 1, q * (a2 * a2 + a3 * a3))
+    _addsym(P, 1, 2, -q * a1 * a2)
+    _addsym(P, 1, 3, -q * a1 * a3)
+    _addsym(P, 2, 2, q * (a1 * a1 + a3 * a3))
+    _addsym(P, 2, 3, -q * a2 * a3)
+    _addsym(P, 3, 3, q * (a1 * a1 + a2 * a2))
+    qb = sb2 * dt
+    for i in range(4, 7):
+        P[i, i] += qb
+
+
+@nb.njit(**NJIT)
+def predict_cov9(
+    x: np.ndarray, w0: float, w1: float, w2: float, dt: float, sw2: float, sb2: float,
+    P: np.ndarray, U: np.ndarray,
+) -> None:  # fmt: skip
+    """``P = F P F^T + Q`` of ekf9 at the prior state (see :func:`predict_cov7`); ``U`` (6, 9)."""
+    wx = (w0 - x[6]) * dt
+    wy = (w1 - x[7]) * dt
+    wz = (w2 - x[8]) * dt
+    c0, c1, c2 = x[0] * dt, x[1] * dt, x[2] * dt
+    d0, d1, d2 = x[3] * dt, x[4] * dt, x[5] * dt
+    for j in range(9):
+        b0, b1, b2 = P[6, j], P[7, j], P[8, j]
+        U[0, j], U[1, j], U[2, j] = _blk(P[0, j], P[1, j], P[2, j], b0, b1, b2, wx, wy, wz, c0, c1, c2)
+        U[3, j], U[4, j], U[5, j] = _blk(P[3, j], P[4, j], P[5, j], b0, b1, b2, wx, wy, wz, d0, d1, d2)
+    for i in range(6):
+        b0, b1, b2 = U[i, 6], U[i, 7], U[i, 8]
+        v0, v1, v2 = _blk(U[i, 0], U[i, 1], U[i, 2], b0, b1, b2, wx, wy, wz, c0, c1, c2)
+        v3, v4, v5 = _blk(U[i, 3], U[i, 4], U[i, 5], b0, b1, b2, wx, wy, wz, d0, d1, d2)
+        if i == 0:
+            P[0, 0] = v0
+        if i <= 1:
+            P[i, 1] = P[1, i] = v1
+        if i <= 2:
+            P[i, 2] = P[2, i] = v2
+        if i <= 3:
+            P[i, 3] = P[3, i] = v3
+        if i <= 4:
+            P[i, 4] = P[4, i] = v4
+        P[i, 5] = P[5, i] = v5
+        for j in range(6, 9):
+            P[i, j] = P[j, i] = U[i, j]
+    # Q rows block: sigma_w^2 dt [hat(rho_r) hat(rho_s)^T] = sigma_w^2 dt ((rho_r.rho_s) I - rho_s rho_r^T)
+    q = sw2 * dt
+    for i in range(6):
+        r, ii = i // 3, i % 3
+        for j in range(i, 6):
+            s, jj = j // 3, j % 3
+            v = -x[3 * s + ii] * x[3 * r + jj]
+            if ii == jj:
+                v += x[3 * r] * x[3 * s] + x[3 * r + 1] * x[3 * s + 1] + x[3 * r + 2] * x[3 * s + 2]
+            if i == j:
+                P[i, i] += q * v
+            else:
+                _addsym(P, i, j, q * v)
+    qb = sb2 * dt
+    for i in range(6, 9):
+        P[i, i] += qb
+
+
+@nb.njit(**NJIT)
+def _healthy(x: np.ndarray, P: np.ndarray, max_trace: float) -> bool:
+    """Finite state and covariance diagonal, ``trace(P) <= max_trace`` (a NaN anywhere in ``P``
+    reaches the diagonal within a step through ``F P F^T``)."""
+    tr = 0.0
+    for i in range(x.shape[0]):
+        if not (math.isfinite(x[i]) and math.isfinite(P[i, i])):
+            return False
+        tr += P[i, i]
+    return tr <= max_trace
+
+
+# --- one step -------------------------------------------------------------------------------------
+
+
+@nb.njit(**NJIT)
+def ekf7_step(
+    x: np.ndarray, P: np.ndarray, r2: np.ndarray, scr: np.ndarray, U: np.ndarray,
+    w: np.ndarray, acc: np.ndarray, mag: np.ndarray, dt: float, prm: np.ndarray, dvar: np.ndarray,
+    nis: np.ndarray,
+) -> bool:  # fmt: skip
+    """One ekf7 step in place (module docstring). ``r2`` in/out ``[r21_meas, r22, r23]``; ``scr``
+    (>= 17) and ``U`` (4, 7) scratch; ``nis`` out ``[acc group (3 dof), mag row (1 dof)]``, NaN
+    where not fused. False on divergence."""
+    r2n = scr[0:3]
+    xn = scr[3:10]
+    ps = scr[10:17]
+    have_mag = ekf7_r2_source(x, mag, w, dt, r2, r2n)
+    r2[0] = r2n[0]
+    r2[1] = r2n[1]
+    r2[2] = r2n[2]
+    predict_cov7(x, w[0], w[1], w[2], r2[1], r2[2], dt, prm[P_SIGW] ** 2, prm[P_SIGB] ** 2, P, U)
+    ekf7_f(x, w, r2[1], r2[2], dt, xn)
+    for i in range(7):
+        x[i] = xn[i]
+    nis[0] = nis[1] = nis[2] = np.nan
+    if have_mag:
+        rm = prm[P_MAG] ** 2
+        S = P[0, 0] + rm
+        y = _row7(x, P, 0, r2[0], rm, ps)
+        if y != y:
+            return False
+        nis[1] = y * y / S
+    g = prm[P_G]
+    if accel_ok(acc, g, prm[P_GATE]):
+        ra = prm[P_ACC] ** 2
+        tot = 0.0
+        tot_m = 0.0
+        for j in range(3):
+            S = P[1 + j, 1 + j] + ra
+            y = _row7(x, P, 1 + j, acc[j] / g, ra, ps)
+            if y != y:
+                return False
+            tot += y * y / S
+            tot_m += y * y / (S + dvar[j])
+        nis[0] = tot
+        nis[2] = tot_m
+    ekf7_renormalise(x)
+    return _healthy(x, P, prm[P_MAXTR])
+
+
+@nb.njit(**NJIT)
+def ekf9_step(
+    x: np.ndarray, P: np.ndarray, r2: np.ndarray, scr: np.ndarray, U: np.ndarray,
+    w: np.ndarray, acc: np.ndarray, mag: np.ndarray, dt: float, prm: np.ndarray, dvar: np.ndarray,
+    nis: np.ndarray,
+) -> bool:  # fmt: skip
+    """One ekf9 step in place; as :func:`ekf7_step` (``r2`` scratch here, ``U`` (6, 9), ``scr``
+    >= 18; the magnetometer group has 3 dof)."""
+    xn = scr[0:9]
+    ps = scr[9:18]
+    predict_cov9(x, w[0], w[1], w[2], dt, prm[P_SIGW] ** 2, prm[P_SIGB] ** 2, P, U)
+    ekf9_f(x, w, dt, xn)
+    for i in range(9):
+        x[i] = xn[i]
+    nis[0] = nis[1] = nis[2] = np.nan
+    # magnetometer row tilt-compensated against the predicted third row (ekf_model.ekf9_measurement)
+    if mag_row(mag, x[3:6], r2):
+        rm = prm[P_MAG] ** 2
+        tot = 0.0
+        for j in range(3):
+            S = P[j, j] + rm
+            y = _row9(x, P, j, r2[j], rm, ps)
+            if y != y:
+                return False
+            tot += y * y / S
+        nis[1] = tot
+    g = prm[P_G]
+    if accel_ok(acc, g, prm[P_GATE]):
+        ra = prm[P_ACC] ** 2
+        tot = 0.0
+        tot_m = 0.0
+        for j in range(3):
+            S = P[3 + j, 3 + j] + ra
+            y = _row9(x, P, 3 + j, acc[j] / g, ra, ps)
+            if y != y:
+                return False
+            tot += y * y / S
+            tot_m += y * y / (S + dvar[j])
+        nis[0] = tot
+        nis[2] = tot_m
+    ekf9_renormalise(x)
+    return _healthy(x, P, prm[P_MAXTR])
+
+
+# --- innovation monitor ---------------------------------------------------------------------------
+
+
+@nb.njit(**NJIT)
+def _push(ring: np.ndarray, g: int, mon: np.ndarray, ip: int, ic: int, exceeded: bool) -> float:
+    pos = int(mon[ip])
+    old = ring[g, pos]
+    new = 1 if exceeded else 0
+    ring[g, pos] = new
+    mon[ic] += new - old
+    pos += 1
+    mon[ip] = 0.0 if pos == ring.shape[1] else float(pos)
+    return mon[ic]
+
+
+def new_monitor(n_win: int, var0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(ring, mon)`` of an empty monitor: windows of ``n_win`` updates, the accelerometer's
+    white-noise estimate started at ``var0`` (3,) [(acc/g)^2] (the runner measures it over the
+    first ``nis_noise_tau_s`` of the log, see :func:`.ekf_params.initial_noise_var`)."""
+    mon = np.zeros(N_MON)
+    mon[M_PREV : M_PREV + 3] = np.nan
+    mon[M_VAR : M_VAR + 3] = var0
+    return np.zeros((2, max(1, n_win)), dtype=np.uint8), mon
+
+
+@nb.njit(**NJIT)
+def noise_excess(mon: np.ndarray, r_acc: float, dvar: np.ndarray) -> None:
+    """``dvar = max(0, sigma_hat^2 - r_acc)`` per accelerometer axis: what the measured white
+    noise exceeds the configured ``R`` by (added to ``S`` in the monitor's NIS only)."""
     for j in range(3):
-        out_bias[k, j] = np.nan
-    for j in range(out_pdiag.shape[1]):
-        out_pdiag[k, j] = np.nan
+        v = mon[M_VAR + j] - r_acc
+        dvar[j] = v if v > 0.0 else 0.0
 
 
 @nb.njit(**NJIT)
-def ekf7_kernel(
-    t_s: np.ndarray,
-    gyro: np.ndarray,
-    acc: np.ndarray,
-    mag: np.ndarray,
-    prm: np.ndarray,
-    x0: np.ndarray,
-    P0: np.ndarray,
-    r2_0: np.ndarray,
-    k0: int,
-    out_rows: np.ndarray,
-    out_bias: np.ndarray,
-    out_pdiag: np.ndarray,
-) -> int:
-    """ekf7 over the whole log. Outputs per sample: rows ``[r21, r22, r23, r31, r32, r33]`` (r22, r23
-    as used by the step), bias (3), diag(P) (7). Returns the divergence index or -1."""
-    n = t_s.shape[0]
-    nx = 7
-    x = x0.copy()
-    xn = np.empty(nx)
-    P = P0.copy()
-    F = np.empty((nx, nx))
-    Q = np.empty((nx, nx))
-    T = np.empty((nx, nx))
-    nz = np.empty((nx * nx, 2), dtype=np.int64)
-    kv = np.empty(nx)
-    W = np.empty((6, 3))
-    sel = np.empty(6, dtype=np.int64)
-    z = np.empty(6)
-    rd = np.empty(6)
-    r2 = r2_0.copy()
-    r2n = np.empty(3)
-    g = prm[P_G]
-    t_last = t_s[k0]
-    diverged = -1
-    for k in range(n):
-        if k < k0 or diverged >= 0:
-            _nan_row(out_rows, out_bias, out_pdiag, k)
-            continue
-        w = gyro[k]
-        if k > k0 and finite3(w):
-            dt = t_s[k] - t_last
-            t_last = t_s[k]
-            have_mag = ekf7_r2_source(x, mag[k], w, dt, r2, r2n)
-            r2[0] = r2n[0]
-            r2[1] = r2n[1]
-            r2[2] = r2n[2]
-            ekf7_F(x, w, r2[1], r2[2], dt, F)
-            ekf7_Q(x, r2[1], r2[2], dt, prm, Q, W)
-            ekf7_f(x, w, r2[1], r2[2], dt, xn)
-            x[:] = xn
-            _predict7(P, F, Q, T, nz)
-            use_acc = accel_ok(acc[k], g, prm[P_GATE])
-            m = ekf7_measurement(x, r2, have_mag, acc[k], use_acc, g, prm, sel, z, rd)
-            ok = True
-            if m > 0:
-                ok = _update7(x, P, sel, m, z, rd, kv, T)
-            ekf7_renormalise(x)
-            if not ok or not _healthy7(x, P, prm[P_MAXTR]):
-                diverged = k
-                _nan_row(out_rows, out_bias, out_pdiag, k)
-                continue
-        out_rows[k, 0] = x[0]
-        out_rows[k, 1] = r2[1]
-        out_rows[k, 2] = r2[2]
-        for j in range(3):
-            out_rows[k, 3 + j] = x[1 + j]
-            out_bias[k, j] = x[4 + j]
-        for j in range(nx):
-            out_pdiag[k, j] = P[j, j]
-    return diverged
+def noise_update(mon: np.ndarray, acc: np.ndarray, g: float, beta: float) -> None:
+    """Running estimate of the accelerometer's white-noise variance per axis [(acc/g)^2]:
+    ``sigma_hat^2 += beta (d^2 / 2 - sigma_hat^2)`` with ``d`` the first difference of ``acc/g``
+    (white noise of variance s^2 gives E[d^2] = 2 s^2; motion, whose spectrum is low-frequency,
+    contributes (jerk dt / g)^2, negligible; a step fault contributes one sample, weighted by
+    ``beta``)."""
+    if not finite3(acc):
+        return
+    for j in range(3):
+        a = acc[j] / g
+        pv = mon[M_PREV + j]
+        if pv == pv:
+            d = a - pv
+            mon[M_VAR + j] += beta * (0.5 * d * d - mon[M_VAR + j])
+        mon[M_PREV + j] = a
 
 
 @nb.njit(**NJIT)
-def ekf9_kernel(
-    t_s: np.ndarray,
-    gyro: np.ndarray,
-    acc: np.ndarray,
-    mag: np.ndarray,
-    prm: np.ndarray,
-    x0: np.ndarray,
-    P0: np.ndarray,
-    k0: int,
-    out_rows: np.ndarray,
-    out_bias: np.ndarray,
-    out_pdiag: np.ndarray,
-) -> int:
-    """ekf9 over the whole log; outputs as :func:`ekf7_kernel` (diag(P) has 9 columns)."""
-    n = t_s.shape[0]
-    nx = 9
-    x = x0.copy()
-    xn = np.empty(nx)
-    P = P0.copy()
-    F = np.empty((nx, nx))
-    Q = np.empty((nx, nx))
-    T = np.empty((nx, nx))
-    nz = np.empty((nx * nx, 2), dtype=np.int64)
-    kv = np.empty(nx)
-    W = np.empty((6, 3))
-    sel = np.empty(6, dtype=np.int64)
-    z = np.empty(6)
-    rd = np.empty(6)
-    r2 = np.empty(3)
-    g = prm[P_G]
-    t_last = t_s[k0]
-    diverged = -1
-    for k in range(n):
-        if k < k0 or diverged >= 0:
-            _nan_row(out_rows, out_bias, out_pdiag, k)
-            continue
-        w = gyro[k]
-        if k > k0 and finite3(w):
-            dt = t_s[k] - t_last
-            t_last = t_s[k]
-            ekf9_F(x, w, dt, F)
-            ekf9_Q(x, dt, prm, Q, W)
-            ekf9_f(x, w, dt, xn)
-            x[:] = xn
-            _predict9(P, F, Q, T, nz)
-            use_acc = accel_ok(acc[k], g, prm[P_GATE])
-            m = ekf9_measurement(x, mag[k], acc[k], use_acc, g, prm, sel, z, rd, r2)
-            ok = True
-            if m > 0:
-                ok = _update9(x, P, sel, m, z, rd, kv, T)
-            ekf9_renormalise(x)
-            if not ok or not _healthy9(x, P, prm[P_MAXTR]):
-                diverged = k
-                _nan_row(out_rows, out_bias, out_pdiag, k)
-                continue
-        for j in range(6):
-            out_rows[k, j] = x[j]
-        for j in range(3):
-            out_bias[k, j] = x[6 + j]
+def nis_monitor(ring: np.ndarray, mon: np.ndarray, nis: np.ndarray, nis_prm: np.ndarray) -> int:
+    """Push this step's fused groups into their windows; 0, or the alarm kind (``ALARM_ACC``,
+    ``ALARM_MAG``) when a window's exceedance count reaches ``nis_prm[N_COUNT]`` (then both
+    windows are cleared). The accelerometer group is judged by ``nis[2]`` (``S`` with the measured
+    noise, see :func:`noise_excess`), the magnetometer by ``nis[1]``. ``ring`` (2, N) uint8 and
+    ``mon`` (``N_MON``,) in/out."""
+    c = nis_prm[N_COUNT]
+    if c <= 0:
+        return 0
+    kind = 0
+    if nis[2] == nis[2]:
+        if _push(ring, 0, mon, M_POS_ACC, M_CNT_ACC, nis[2] > nis_prm[N_BOUND_ACC]) >= c:
+            kind = ALARM_ACC
+    if nis[1] == nis[1]:
+        if _push(ring, 1, mon, M_POS_MAG, M_CNT_MAG, nis[1] > nis_prm[N_BOUND_MAG]) >= c and kind == 0:
+            kind = ALARM_MAG
+    if kind:
+        ring[:, :] = 0
+        mon[M_POS_ACC] = mon[M_CNT_ACC] = mon[M_POS_MAG] = mon[M_CNT_MAG] = 0.0
+    return kind
+
+
+# --- health statistics (tests, bench) -------------------------------------------------------------
+
+
+@nb.njit(**NJIT)
+def health_check(x: np.ndarray, P: np.ndarray, L: np.ndarray, stats: np.ndarray, k_global: float) -> None:
+    """Record after a step: ``max |P - P^T| / max |P|``, whether ``P`` is positive definite
+    (Cholesky; count and first failing step), ``trace(P)``, ``| |r3| - 1 |`` and for ekf9
+    ``| |r2| - 1 |``, ``|r2 . r3|``. ``L`` (nx, nx) scratch."""
+    nx = P.shape[0]
+    big = 0.0
+    asym = 0.0
+    tr = 0.0
+    for i in range(nx):
+        tr += P[i, i]
         for j in range(nx):
-            out_pdiag[k, j] = P[j, j]
-    return diverged
+            big = max(big, abs(P[i, j]))
+            asym = max(asym, abs(P[i, j] - P[j, i]))
+    if big > 0.0:
+        stats[S_ASYM] = max(stats[S_ASYM], asym / big)
+    stats[S_TRACE] = max(stats[S_TRACE], tr)
+    pd = True
+    for j in range(nx):
+        s = P[j, j]
+        for m in range(j):
+            s -= L[j, m] * L[j, m]
+        if not (s > 0.0):
+            pd = False
+            break
+        L[j, j] = math.sqrt(s)
+        for i in range(j + 1, nx):
+            s = P[i, j]
+            for m in range(j):
+                s -= L[i, m] * L[j, m]
+            L[i, j] = s / L[j, j]
+    if not pd:
+        stats[S_NOT_PD] += 1.0
+        if stats[S_FIRST_NOT_PD] < 0:
+            stats[S_FIRST_NOT_PD] = k_global
+    o = 1 if nx == 7 else 3
+    n3 = math.sqrt(x[o] * x[o] + x[o + 1] * x[o + 1] + x[o + 2] * x[o + 2])
+    stats[S_R3] = max(stats[S_R3], abs(n3 - 1.0))
+    if nx == 9:
+        n2 = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+        stats[S_R2] = max(stats[S_R2], abs(n2 - 1.0))
+        stats[S_R2R3] = max(stats[S_R2R3], abs(x[0] * x[3] + x[1] * x[4] + x[2] * x[5]))
+    stats[S_STEPS] += 1.0
+
+
+# --- whole-log kernels ----------------------------------------------------------------------------
+
+
+def _make_kernel(nx: int) -> Any:
+    step = ekf7_step if nx == 7 else ekf9_step
+    nu = 4 if nx == 7 else 6
+
+    @nb.njit(**NJIT)
+    def kernel(
+        t_s: np.ndarray, gyro: np.ndarray, acc: np.ndarray, mag: np.ndarray,
+        prm: np.ndarray, nis_prm: np.ndarray,
+        x: np.ndarray, P: np.ndarray, r2: np.ndarray, clock: np.ndarray, P0: np.ndarray, k0: int,
+        ring: np.ndarray, mon: np.ndarray, events: np.ndarray, k_offset: int,
+        out_rows: np.ndarray, out_bias: np.ndarray, out_pdiag: np.ndarray, out_nis: np.ndarray,
+        stats: np.ndarray,
+    ) -> int:  # fmt: skip
+        n = t_s.shape[0]
+        scr = np.empty(2 * nx + 3)
+        U = np.empty((nu, nx))
+        L = np.zeros((nx, nx))
+        nis = np.empty(3)
+        dvar = np.zeros(3)
+        r_acc = prm[P_ACC] ** 2
+        g = prm[P_G]
+        tau = nis_prm[N_NOISE_TAU]
+        check = stats.shape[0] > 0
+        if k0 >= 0:
+            clock[0] = t_s[k0]
+        diverged = -1
+        for k in range(n):
+            if k < k0 or diverged >= 0:
+                for j in range(6):
+                    out_rows[k, j] = np.nan
+                for j in range(3):
+                    out_bias[k, j] = np.nan
+                for j in range(nx):
+                    out_pdiag[k, j] = np.nan
+                out_nis[k, 0] = out_nis[k, 1] = out_nis[k, 2] = np.nan
+                continue
+            w = gyro[k]
+            out_nis[k, 0] = out_nis[k, 1] = out_nis[k, 2] = np.nan
+            if k > k0 and finite3(w):
+                dt = t_s[k] - clock[0]
+                clock[0] = t_s[k]
+                noise_excess(mon, r_acc, dvar)
+                if not step(x, P, r2, scr, U, w, acc[k], mag[k], dt, prm, dvar, nis):
+                    diverged = k
+                    if check:
+                        stats[S_DIVERGED] = k_offset + k
+                    for j in range(6):
+                        out_rows[k, j] = np.nan
+                    for j in range(3):
+                        out_bias[k, j] = np.nan
+                    for j in range(nx):
+                        out_pdiag[k, j] = np.nan
+                    continue
+                for j in range(out_nis.shape[1]):
+                    out_nis[k, j] = nis[j]
+                noise_update(mon, acc[k], g, min(1.0, dt / tau) if tau > 0 else 0.0)
+                kind = nis_monitor(ring, mon, nis, nis_prm)
+                if kind:
+                    ne = int(mon[M_EVENTS])
+                    if ne < events.shape[0]:
+                        events[ne, 0] = k_offset + k
+                        events[ne, 1] = kind
+                    mon[M_EVENTS] = ne + 1
+                    for i in range(nx):
+                        for j in range(nx):
+                            P[i, j] = P0[i, j]
+                if check:
+                    health_check(x, P, L, stats, k_offset + k)
+            if nx == 7:
+                out_rows[k, 0] = x[0]
+                out_rows[k, 1] = r2[1]
+                out_rows[k, 2] = r2[2]
+                for j in range(3):
+                    out_rows[k, 3 + j] = x[1 + j]
+                    out_bias[k, j] = x[4 + j]
+            else:
+                for j in range(6):
+                    out_rows[k, j] = x[j]
+                for j in range(3):
+                    out_bias[k, j] = x[6 + j]
+            for j in range(nx):
+                out_pdiag[k, j] = P[j, j]
+        return diverged
+
+    kernel.__doc__ = f"""ekf{nx} over ``t_s`` (one log or one chunk of it), state in place.
+
+    ``x``, ``P``, ``r2`` (ekf7: ``[r21_meas, r22, r23]``; ekf9: scratch), ``clock`` (1: time of the
+    last valid sample) and the monitor (``ring``, ``mon``, ``events`` (cap, 2): sample index +
+    ``k_offset`` and alarm kind) are updated in place; ``P0`` is what ``P`` is reset to on an
+    alarm; ``k0`` the initialisation sample (-1 for a continuation chunk). Outputs per sample: rows
+    ``[r21, r22, r23, r31, r32, r33]`` (ekf7: r22, r23 as used by the step), bias (3), diag(P)
+    ({nx}), NIS ``[acc, mag]`` (NaN when not fused). ``stats``: empty, or a :func:`new_stats`
+    vector to fill. Returns the local divergence index or -1."""
+    return kernel
+
+
+ekf7_kernel = _make_kernel(7)
+ekf9_kernel = _make_kernel(9)

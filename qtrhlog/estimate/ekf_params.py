@@ -24,6 +24,13 @@ class EkfParams:
     init_bias_std_rad_s: initial standard deviation of each bias [rad/s] [0.02].
     g_m_s2 [9.81]; accel_gate_m_s2: acceleration rejection on ``| |acc| - g |``, 0 = off [0].
     max_cov_trace: divergence threshold on trace(P) [1e3]; init_samples (see :mod:`.inputs`) [50].
+    nis_quantile: the chi-square quantile an update's normalised innovation squared is compared
+        with [0.999: the 0.1 % false-alarm bound per update of a consistent filter].
+    nis_window_s: length T of the sliding window of fused updates the monitor counts over [s] [2.0;
+        0 = monitor off]. nis_alarm_fraction: alarm when at least this fraction of the window's
+        updates exceed the bound [0.5]. nis_noise_tau_s: time constant of the running estimate of
+        the accelerometer's white noise the monitor judges against [s] [2]. Derivation of all
+        three in :func:`nis_monitor_setup`.
     """
 
     gyro_noise_rad_s_rthz: float = 0.015
@@ -36,12 +43,20 @@ class EkfParams:
     accel_gate_m_s2: float = 0.0
     max_cov_trace: float = 1e3
     init_samples: int = 50
+    nis_quantile: float = 0.999
+    nis_window_s: float = 2.0
+    nis_alarm_fraction: float = 0.5
+    nis_noise_tau_s: float = 2.0
 
     def __post_init__(self) -> None:
         if not (self.accel_noise_g > 0 and self.mag_noise > 0 and self.g_m_s2 > 0):
             raise UsageError("EKF noise standard deviations and g must be > 0")
         if self.gyro_noise_rad_s_rthz < 0 or self.gyro_bias_rw_rad_s_rts < 0:
             raise UsageError("EKF process-noise densities must be >= 0")
+        if not (0.0 < self.nis_quantile < 1.0 and 0.0 < self.nis_alarm_fraction <= 1.0):
+            raise UsageError("nis_quantile must be in (0, 1) and nis_alarm_fraction in (0, 1]")
+        if self.nis_window_s < 0:
+            raise UsageError("nis_window_s must be >= 0 (0 = innovation monitor off)")
 
     def vector(self) -> NDArray[np.float64]:
         """The kernels' parameter vector (layout ``P_*`` in :mod:`.ekf_model`)."""
@@ -78,3 +93,55 @@ def ekf9_initial(
 
 EKF7_STATE_NAMES = ("r21", "r31", "r32", "r33", "bias_x_rad_s", "bias_y_rad_s", "bias_z_rad_s")
 EKF9_STATE_NAMES = ("r21", "r22", "r23", "r31", "r32", "r33", "bias_x_rad_s", "bias_y_rad_s", "bias_z_rad_s")
+
+
+def nis_monitor_setup(
+    params: EkfParams, nominal_dt_s: float, mag_dof: int
+) -> tuple[NDArray[np.float64], int]:
+    """``(nis_prm, N)`` for the kernels' innovation monitor (:func:`.ekf_fast.nis_monitor`):
+    chi-square bounds ``chi2.ppf(nis_quantile, dof)`` of the accelerometer group (3 dof) and the
+    magnetometer group (``mag_dof``: 1 for ekf7's ``r21``, 3 for ekf9's row), the alarm count
+    ``c = ceil(nis_alarm_fraction * N)`` and the window length ``N = round(nis_window_s / dt)``
+    in fused updates (at least ``nis_window_s`` of log: a gated or missing update is not counted).
+
+    Why these defaults. Under consistency each fused update exceeds its bound with probability
+    ``alpha = 1 - nis_quantile = 1e-3`` (independently: the innovations of a consistent Kalman
+    filter are white), so the count in a window is Binomial(N, alpha); at the default
+    ``T = 2 s`` (N = 2000 at 1 kHz) its mean is 2 and P(count >= c = 1000) < 1e-2000 -- a
+    statistical false alarm never happens, at any log length. What does happen is model error:
+    the accelerometer measures specific force, so during a manoeuvre (linear acceleration ``a``)
+    the innovation carries ``a/g`` against a noise of ``accel_noise_g``; a multirotor holds
+    ``|a|`` above the bound's ``sqrt(16.3) * 0.1 g ~ 4 m/s^2`` only briefly (a position step,
+    a turn), and vibration is zero-mean. ``T`` must outlast such a burst and ``f`` must exceed the
+    fraction of a window it fills: ``f = 50 % of 2 s`` needs at least 1 s of inconsistency inside
+    2 s. Measured on the bundled sims (hover, rig, position-classic, -qtrh) and the PX4 logs,
+    the largest window fraction seen is recorded in ``tests/estimate/test_ekf_nis.py``. A fault
+    that makes every update exceed (an accelerometer axis flipped, a large gyro-bias jump) is
+    flagged after ``c`` updates: ``f T = 1 s`` after onset at the latest once the innovations
+    exceed (detection-time bound derived in the tests). Acceleration-rejected updates (the gate)
+    are not fused and not counted: the gate already declared them inconsistent.
+    """
+    if params.nis_window_s <= 0:
+        return np.array([np.inf, np.inf, 0.0, 0.0]), 1
+    from scipy.stats import chi2
+
+    n_win = max(1, int(round(params.nis_window_s / nominal_dt_s)))
+    c = max(1, int(np.ceil(params.nis_alarm_fraction * n_win)))
+    q = params.nis_quantile
+    bounds = [float(chi2.ppf(q, 3)), float(chi2.ppf(q, mag_dof))]
+    return np.array([*bounds, float(c), params.nis_noise_tau_s]), n_win
+
+
+def initial_noise_var(
+    params: EkfParams, accel_m_s2: NDArray[np.float64], nominal_dt_s: float
+) -> NDArray[np.float64]:
+    """Start value of the monitor's accelerometer white-noise estimate [(acc/g)^2] per axis:
+    ``mean(d^2) / 2`` of the first differences ``d`` of ``acc/g`` over the first
+    ``nis_noise_tau_s`` of the log (non-finite samples left out), at least ``accel_noise_g**2``."""
+    r = params.accel_noise_g**2
+    m = int(max(2, round(params.nis_noise_tau_s / nominal_dt_s) + 1))
+    d = np.diff(accel_m_s2[:m], axis=0) / params.g_m_s2
+    d = d[np.all(np.isfinite(d), axis=1)]
+    if d.shape[0] == 0:
+        return np.full(3, r)
+    return np.maximum(0.5 * np.mean(d * d, axis=0), r)

@@ -25,7 +25,9 @@ from filterpy.kalman import ExtendedKalmanFilter
 from numpy.typing import NDArray
 
 from qtrhlog.estimate._rows import accel_ok, finite3
+from qtrhlog.estimate.ekf_fast import M_EVENTS, nis_monitor, noise_excess, noise_update
 from qtrhlog.estimate.ekf_model import (
+    P_ACC,
     P_G,
     P_GATE,
     P_MAXTR,
@@ -67,9 +69,25 @@ class _RowsEKF(ExtendedKalmanFilter):  # type: ignore[misc]
 
 
 def _update(
-    ekf: _RowsEKF, sel: NDArray[np.int64], m: int, z: NDArray[np.float64], rd: NDArray[np.float64]
+    ekf: _RowsEKF,
+    sel: NDArray[np.int64],
+    m: int,
+    z: NDArray[np.float64],
+    rd: NDArray[np.float64],
+    n_mag: int,
+    dvar: NDArray[np.float64],
+    nis: NDArray[np.float64],
 ) -> bool:
-    """filterpy's update; False when it cannot run (non-finite or singular ``S``: divergence)."""
+    """filterpy's update; False when it cannot run (non-finite or singular ``S``: divergence).
+
+    ``nis`` out: ``[acc, mag, acc monitor]`` as the fast engine defines them. From filterpy's own
+    batch ``y`` and ``S``: the magnetometer rows (the first ``n_mag``) ``y_m^T S_mm^-1 y_m``, the
+    accelerometer group conditioned on them ``y^T S^-1 y - y_m^T S_mm^-1 y_m`` (chain rule of the
+    Gaussian). The monitor statistic (innovation variances of the accelerometer rows, each
+    conditioned on the rows before it, plus ``dvar``) is the same chain of conditionals written out:
+    ``S_j|<j = 1 / (S^-1)_jj`` of the leading ``(j+1) x (j+1)`` block, and ``y_j|<j`` likewise.
+    """
+    nis[:] = np.nan
     if not (np.all(np.isfinite(ekf.P)) and np.all(np.isfinite(ekf.x))):
         return False
     H = np.zeros((m, ekf.dim_x))
@@ -78,6 +96,24 @@ def _update(
         ekf.update(z[:m].reshape(m, 1).copy(), HJacobian=lambda _x: H, Hx=lambda x: H @ x, R=np.diag(rd[:m]))
     except np.linalg.LinAlgError:
         return False
+    y, S = ekf.y[:, 0], ekf.S
+    if not (np.all(np.isfinite(S)) and np.all(np.diag(S) > 0)):
+        return False
+    total = float(y @ np.linalg.solve(S, y))
+    nm = float(y[:n_mag] @ np.linalg.solve(S[:n_mag, :n_mag], y[:n_mag])) if n_mag else 0.0
+    if n_mag:
+        nis[1] = nm
+    if m > n_mag:
+        nis[0] = total - nm
+        mon = 0.0
+        for j in range(n_mag, m):  # conditional innovation of row j given rows < j
+            if j == 0:
+                yj, sj = y[0], S[0, 0]
+            else:
+                g = np.linalg.solve(S[:j, :j], S[:j, j])
+                yj, sj = y[j] - g @ y[:j], S[j, j] - g @ S[:j, j]
+            mon += yj * yj / (sj + dvar[j - n_mag])
+        nis[2] = mon
     return True
 
 
@@ -96,134 +132,138 @@ def _quiet(fn: Callable[..., int]) -> Callable[..., int]:
     return run
 
 
-@_quiet
-def ekf7_reference(
+def _run(
+    nx: int,
     t_s: NDArray[np.float64],
     gyro: NDArray[np.float64],
     acc: NDArray[np.float64],
     mag: NDArray[np.float64],
     prm: NDArray[np.float64],
-    x0: NDArray[np.float64],
+    nis_prm: NDArray[np.float64],
+    x: NDArray[np.float64],
+    P: NDArray[np.float64],
+    r2: NDArray[np.float64],
+    clock: NDArray[np.float64],
     P0: NDArray[np.float64],
-    r2_0: NDArray[np.float64],
     k0: int,
+    ring: NDArray[np.uint8],
+    mon: NDArray[np.float64],
+    events: NDArray[np.int64],
+    k_offset: int,
     out_rows: NDArray[np.float64],
     out_bias: NDArray[np.float64],
     out_pdiag: NDArray[np.float64],
+    out_nis: NDArray[np.float64],
+    stats: NDArray[np.float64],
 ) -> int:
-    """Same contract as :func:`.ekf_fast.ekf7_kernel`."""
-    ekf = _RowsEKF(
-        7,
-        model=lambda x, u, out: ekf7_f(x, u[0], u[1], u[2], u[3], out),
-        jac=lambda x, u, F: ekf7_F(x, u[0], u[1], u[2], u[3], F),
-    )
-    ekf.x = x0.reshape(-1, 1).copy()
-    ekf.P = P0.copy()
-    r2 = r2_0.copy()
+    if nx == 7:
+        ekf = _RowsEKF(
+            7,
+            model=lambda x, u, out: ekf7_f(x, u[0], u[1], u[2], u[3], out),
+            jac=lambda x, u, F: ekf7_F(x, u[0], u[1], u[2], u[3], F),
+        )
+    else:
+        ekf = _RowsEKF(
+            9,
+            model=lambda x, u, out: ekf9_f(x, u[0], u[1], out),
+            jac=lambda x, u, F: ekf9_F(x, u[0], u[1], F),
+        )
+    ekf.x = x.reshape(-1, 1).copy()
+    ekf.P = P.copy()
     r2n = np.empty(3)
-    Q = np.empty((7, 7))
+    Q = np.empty((nx, nx))
     W = np.empty((6, 3))
-    sel = np.empty(4, dtype=np.int64)
-    z = np.empty(4)
-    rd = np.empty(4)
-    g = prm[P_G]
-    t_last = t_s[k0]
-    diverged = -1
-    out_rows[:k0] = np.nan
-    out_bias[:k0] = np.nan
-    out_pdiag[:k0] = np.nan
-    for k in range(k0, t_s.shape[0]):
-        w = np.ascontiguousarray(gyro[k])
-        if k > k0 and finite3(w):
-            dt = t_s[k] - t_last
-            t_last = t_s[k]
-            x = np.ascontiguousarray(ekf.x[:, 0])
-            have_mag = ekf7_r2_source(x, np.ascontiguousarray(mag[k]), w, dt, r2, r2n)
-            r2[:] = r2n
-            ekf7_Q(x, r2[1], r2[2], dt, prm, Q, W)
-            ekf.Q = Q.copy()
-            ekf.predict(u=(w, r2[1], r2[2], dt))
-            a = np.ascontiguousarray(acc[k])
-            use_acc = accel_ok(a, g, prm[P_GATE])
-            m = ekf7_measurement(
-                np.ascontiguousarray(ekf.x[:, 0]), r2, have_mag, a, use_acc, g, prm, sel, z, rd
-            )
-            ok = _update(ekf, sel, m, z, rd) if m > 0 else True
-            x = np.ascontiguousarray(ekf.x[:, 0])
-            ekf7_renormalise(x)
-            ekf.x = x.reshape(-1, 1)
-            if not ok or not _healthy(x, ekf.P, prm[P_MAXTR]):
-                diverged = k
-                out_rows[k:] = np.nan
-                out_bias[k:] = np.nan
-                out_pdiag[k:] = np.nan
-                break
-        x = ekf.x[:, 0]
-        out_rows[k] = (x[0], r2[1], r2[2], x[1], x[2], x[3])
-        out_bias[k] = x[4:7]
-        out_pdiag[k] = np.diag(ekf.P)
-    return diverged
-
-
-@_quiet
-def ekf9_reference(
-    t_s: NDArray[np.float64],
-    gyro: NDArray[np.float64],
-    acc: NDArray[np.float64],
-    mag: NDArray[np.float64],
-    prm: NDArray[np.float64],
-    x0: NDArray[np.float64],
-    P0: NDArray[np.float64],
-    k0: int,
-    out_rows: NDArray[np.float64],
-    out_bias: NDArray[np.float64],
-    out_pdiag: NDArray[np.float64],
-) -> int:
-    """Same contract as :func:`.ekf_fast.ekf9_kernel`."""
-    ekf = _RowsEKF(
-        9,
-        model=lambda x, u, out: ekf9_f(x, u[0], u[1], out),
-        jac=lambda x, u, F: ekf9_F(x, u[0], u[1], F),
-    )
-    ekf.x = x0.reshape(-1, 1).copy()
-    ekf.P = P0.copy()
-    Q = np.empty((9, 9))
-    W = np.empty((6, 3))
-    r2 = np.empty(3)
     sel = np.empty(6, dtype=np.int64)
     z = np.empty(6)
     rd = np.empty(6)
+    nis = np.empty(3)
+    dvar = np.zeros(3)
     g = prm[P_G]
-    t_last = t_s[k0]
+    r_acc = prm[P_ACC] ** 2
+    tau = nis_prm[3]
+    k0 = max(k0, 0) if k0 >= 0 else -1
+    if k0 >= 0:
+        clock[0] = t_s[k0]
     diverged = -1
-    out_rows[:k0] = np.nan
-    out_bias[:k0] = np.nan
-    out_pdiag[:k0] = np.nan
-    for k in range(k0, t_s.shape[0]):
+    start = max(k0, 0)
+    out_rows[:start] = np.nan
+    out_bias[:start] = np.nan
+    out_pdiag[:start] = np.nan
+    out_nis[:start] = np.nan
+    for k in range(start, t_s.shape[0]):
         w = np.ascontiguousarray(gyro[k])
+        out_nis[k] = np.nan
         if k > k0 and finite3(w):
-            dt = t_s[k] - t_last
-            t_last = t_s[k]
-            x = np.ascontiguousarray(ekf.x[:, 0])
-            ekf9_Q(x, dt, prm, Q, W)
-            ekf.Q = Q.copy()
-            ekf.predict(u=(w, dt))
+            dt = t_s[k] - clock[0]
+            clock[0] = t_s[k]
+            xp = np.ascontiguousarray(ekf.x[:, 0])
+            mk = np.ascontiguousarray(mag[k])
+            if nx == 7:
+                have_mag = ekf7_r2_source(xp, mk, w, dt, r2, r2n)
+                r2[:] = r2n
+                ekf7_Q(xp, r2[1], r2[2], dt, prm, Q, W)
+                ekf.Q = Q.copy()
+                ekf.predict(u=(w, r2[1], r2[2], dt))
+            else:
+                ekf9_Q(xp, dt, prm, Q, W)
+                ekf.Q = Q.copy()
+                ekf.predict(u=(w, dt))
             a = np.ascontiguousarray(acc[k])
             use_acc = accel_ok(a, g, prm[P_GATE])
-            xp = np.ascontiguousarray(ekf.x[:, 0])
-            m = ekf9_measurement(xp, np.ascontiguousarray(mag[k]), a, use_acc, g, prm, sel, z, rd, r2)
-            ok = _update(ekf, sel, m, z, rd) if m > 0 else True
-            x = np.ascontiguousarray(ekf.x[:, 0])
-            ekf9_renormalise(x)
-            ekf.x = x.reshape(-1, 1)
-            if not ok or not _healthy(x, ekf.P, prm[P_MAXTR]):
+            xq = np.ascontiguousarray(ekf.x[:, 0])
+            if nx == 7:
+                m = ekf7_measurement(xq, r2, have_mag, a, use_acc, g, prm, sel, z, rd)
+            else:
+                m = ekf9_measurement(xq, mk, a, use_acc, g, prm, sel, z, rd, r2)
+            n_mag = m - (3 if use_acc else 0)
+            noise_excess(mon, r_acc, dvar)
+            ok = _update(ekf, sel, m, z, rd, n_mag, dvar, nis) if m > 0 else True
+            if m == 0:
+                nis[:] = np.nan
+            xu = np.ascontiguousarray(ekf.x[:, 0])
+            (ekf7_renormalise if nx == 7 else ekf9_renormalise)(xu)
+            ekf.x = xu.reshape(-1, 1)
+            if not ok or not _healthy(xu, ekf.P, prm[P_MAXTR]):
                 diverged = k
                 out_rows[k:] = np.nan
                 out_bias[k:] = np.nan
                 out_pdiag[k:] = np.nan
+                out_nis[k:] = np.nan
                 break
-        x = ekf.x[:, 0]
-        out_rows[k] = x[0:6]
-        out_bias[k] = x[6:9]
+            out_nis[k] = nis
+            noise_update(mon, a, g, min(1.0, dt / tau) if tau > 0 else 0.0)
+            kind = nis_monitor(ring, mon, nis, nis_prm)
+            if kind:
+                ne = int(mon[M_EVENTS])
+                if ne < events.shape[0]:
+                    events[ne] = (k_offset + k, kind)
+                mon[M_EVENTS] = ne + 1
+                ekf.P = P0.copy()
+        xo = ekf.x[:, 0]
+        if nx == 7:
+            out_rows[k] = (xo[0], r2[1], r2[2], xo[1], xo[2], xo[3])
+            out_bias[k] = xo[4:7]
+        else:
+            out_rows[k] = xo[0:6]
+            out_bias[k] = xo[6:9]
         out_pdiag[k] = np.diag(ekf.P)
+    x[:] = ekf.x[:, 0]
+    P[:] = ekf.P
     return diverged
+
+
+@_quiet
+def ekf7_reference(*args: Any) -> int:
+    """Same contract as :func:`.ekf_fast.ekf7_kernel` (``stats`` is ignored)."""
+    return _run(7, *args)
+
+
+@_quiet
+def ekf9_reference(*args: Any) -> int:
+    """Same contract as :func:`.ekf_fast.ekf9_kernel` (``stats`` is ignored)."""
+    return _run(9, *args)
+
+
+#: the registry looks the engines up by these names
+ekf7_kernel = ekf7_reference
+ekf9_kernel = ekf9_reference

@@ -294,10 +294,25 @@ def _run_kf1d(inp: EstimatorInputs, p: Kf1dParams, engine: Engine) -> AttitudeEs
     )
 
 
-def _ekf_notes(p: EkfParams, inp: EstimatorInputs, diverged: int) -> tuple[list[str], float | None]:
+#: alarms recorded per run in ``inconsistent_at_s``, and written out as notes (more are counted)
+EKF_MAX_ALARMS, EKF_NOTED_ALARMS = 64, 3
+
+
+def _ekf_notes(
+    p: EkfParams, inp: EstimatorInputs, diverged: int, alarms: list[tuple[float, str]], n_alarms: int
+) -> tuple[list[str], float | None]:
     notes = [MAG_YAW if inp.has_mag else NO_MAG_YAW_GYRO]
     if p.accel_gate_m_s2 > 0:
         notes.append(f"acceleration rejection: | |acc| - g | > {p.accel_gate_m_s2:g} m/s^2 not fused")
+    for t, what in alarms[:EKF_NOTED_ALARMS]:
+        notes.append(
+            f"innovations inconsistent at t = {t:.3f} s: {what} NIS above its chi-square "
+            f"{100 * p.nis_quantile:g} % bound in >= {100 * p.nis_alarm_fraction:g} % of the updates "
+            f"of {p.nis_window_s:g} s; covariance re-initialised, estimate continued"
+        )
+    if n_alarms > EKF_NOTED_ALARMS:
+        more = n_alarms - EKF_NOTED_ALARMS
+        notes.append(f"{more} further innovation alarm(s) (inconsistent_at_s lists up to {EKF_MAX_ALARMS})")
     at = None
     if diverged >= 0:
         at = float(inp.t_s[diverged])
@@ -308,30 +323,38 @@ def _ekf_notes(p: EkfParams, inp: EstimatorInputs, diverged: int) -> tuple[list[
     return notes, at
 
 
+
+
 def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> AttitudeEstimate:
+    from qtrhlog.estimate.ekf_params import initial_noise_var, nis_monitor_setup
+
     rho2, rho3, k0 = initial_rows(inp, p.init_samples)
     prm = p.vector()
     n = inp.n
-    rows, bias, pdiag = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, nx))
+    rows, bias, pdiag, nis = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, nx)), np.empty((n, 3))
     mag = inp.mag_or_nan()
-    if nx == 7:
-        x0, P0 = ekf7_initial(p, rho2, rho3)
-        if engine is Engine.REFERENCE:
-            from qtrhlog.estimate.ekf_reference import ekf7_reference as run7
-        else:
-            from qtrhlog.estimate.ekf_fast import ekf7_kernel as run7
-        div = run7(inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, mag, prm, x0, P0, rho2, k0, rows, bias, pdiag)
-        names = EKF7_STATE_NAMES
+    dt = float(np.median(np.diff(inp.t_s[: min(n, 100_001)]))) if n > 1 else 1.0
+    nis_prm, n_win = nis_monitor_setup(p, dt, 1 if nx == 7 else 3)
+    x0, P0 = (ekf7_initial if nx == 7 else ekf9_initial)(p, rho2, rho3)
+    if engine is Engine.REFERENCE:
+        from qtrhlog.estimate import ekf_reference as mod
     else:
-        x0, P0 = ekf9_initial(p, rho2, rho3)
-        if engine is Engine.REFERENCE:
-            from qtrhlog.estimate.ekf_reference import ekf9_reference as run9
-        else:
-            from qtrhlog.estimate.ekf_fast import ekf9_kernel as run9
-        div = run9(inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, mag, prm, x0, P0, k0, rows, bias, pdiag)
-        names = EKF9_STATE_NAMES
+        from qtrhlog.estimate import ekf_fast as mod
+    run = mod.ekf7_kernel if nx == 7 else mod.ekf9_kernel
+    from qtrhlog.estimate import ekf_fast as mod_fast
+    ring, mon = mod_fast.new_monitor(n_win, initial_noise_var(p, inp.accel_m_s2, dt))
+    events = np.full((EKF_MAX_ALARMS, 2), -1, dtype=np.int64)
+    div = run(
+        inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, mag, prm, nis_prm,
+        x0.copy(), P0.copy(), rho2.copy(), np.zeros(1), P0, k0,
+        ring, mon, events, 0, rows, bias, pdiag, nis, np.zeros(0),
+    )  # fmt: skip
+    names = EKF7_STATE_NAMES if nx == 7 else EKF9_STATE_NAMES
+    n_alarms = int(mon[4])
+    what = {1: "accelerometer", 2: "magnetometer"}
+    alarms = [(float(inp.t_s[k]), what[int(kind)]) for k, kind in events[: min(n_alarms, EKF_MAX_ALARMS)]]
     euler = euler_from_rows(rows[:, :3], rows[:, 3:])
-    notes, at = _ekf_notes(p, inp, int(div))
+    notes, at = _ekf_notes(p, inp, int(div), alarms, n_alarms)
     notes.insert(0, f"engine: {engine.value}")
     return _estimate(
         f"ekf{nx}",
@@ -343,6 +366,8 @@ def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> Att
         state_cov_diag=pdiag,
         state_names=names,
         diverged_at_s=at,
+        inconsistent_at_s=tuple(t for t, _ in alarms),
+        extras={"nis_accel": nis[:, 0], "nis_mag": nis[:, 1], "nis_accel_monitor": nis[:, 2]},
     )
 
 

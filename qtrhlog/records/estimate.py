@@ -21,6 +21,9 @@ class AttitudeEstimate:
     ``state_cov_diag`` is the diagonal of the state covariance (n, k) for Kalman filters, with
     ``state_names`` naming its columns. ``notes`` are honest remarks on the run (e.g. "no
     magnetometer: yaw is gyro-only"); ``diverged_at_s`` is set when divergence was detected.
+    ``inconsistent_at_s`` lists the times at which an innovation monitor raised an alarm
+    (sustained inconsistency of the measurements with the filter, e.g. the EKFs' NIS test) and
+    the estimator recovered and went on; the notes say what was seen.
     """
 
     estimator: str
@@ -32,6 +35,7 @@ class AttitudeEstimate:
     notes: tuple[str, ...] = ()
     diverged_at_s: float | None = None
     extras: Mapping[str, NDArray[np.float64]] = field(default_factory=dict)
+    inconsistent_at_s: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.attitude)
@@ -46,6 +50,7 @@ class AttitudeEstimate:
             object.__setattr__(self, name, v)
         object.__setattr__(self, "params", dict(self.params))
         object.__setattr__(self, "notes", tuple(self.notes))
+        object.__setattr__(self, "inconsistent_at_s", tuple(float(t) for t in self.inconsistent_at_s))
 
     @property
     def t_ns(self) -> NDArray[np.int64]:
