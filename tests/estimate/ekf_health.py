@@ -1,19 +1,15 @@
 """Numerical-health harness for the EKFs, shared by ``test_ekf_health.py`` (1e5 steps, CI) and
 ``bench/ekf_health.py`` (1e7 steps).
 
-:func:`health7` / :func:`health9` run the same step as :func:`qtrhlog.estimate.ekf_fast.ekf7_kernel`
-/ ``ekf9_kernel`` -- the same compiled predict, sequential Joseph update, renormalisation and
-divergence test, called in the same order -- and after every step check what the kernels only
-expose through ``diag(P)``:
+It runs the library kernels themselves (:func:`qtrhlog.estimate.ekf_fast.ekf7_kernel` /
+``ekf9_kernel``) in chunks of bounded memory -- the kernels keep their state in the arrays passed
+in -- with a statistics vector, which makes them check after every step (``ekf_fast.health_check``)
+what they only expose through ``diag(P)`` otherwise:
 
 * ``P`` symmetric: ``max |P - P^T| / max |P|``;
 * ``P`` positive definite: a Cholesky factorisation succeeds (count and first failing step);
 * the rotation rows stay orthonormal: ``| |r3| - 1 |`` and, for ekf9, ``| |r2| - 1 |``, ``|r2 . r3|``;
 * ``trace(P)`` (largest seen).
-
-State (``x``, ``P``, ``r2``, ``t_last``) is passed in and updated in place, so a long run is fed
-in chunks with bounded memory. ``test_ekf_health.py`` holds the harness equal to the kernels'
-outputs, so it cannot drift from what qtrhlog actually runs.
 
 :func:`adversarial_chunk` makes hostile input: dt jitter of ±50 %, gyro spikes at the ±2000 deg/s
 range, accelerometer segments saturated at ±16 g, vertical-nose stretches (pitch ±90°), NaN
@@ -27,190 +23,21 @@ import math
 import numba as nb
 import numpy as np
 
-from qtrhlog.estimate._rows import accel_ok, finite3
-from qtrhlog.estimate.ekf_fast import _healthy7, _healthy9, _predict7, _predict9, _update7, _update9
-from qtrhlog.estimate.ekf_model import (
-    P_G,
-    P_GATE,
-    P_MAXTR,
-    ekf7_F,
-    ekf7_f,
-    ekf7_measurement,
-    ekf7_Q,
-    ekf7_r2_source,
-    ekf7_renormalise,
-    ekf9_F,
-    ekf9_f,
-    ekf9_measurement,
-    ekf9_Q,
-    ekf9_renormalise,
+from qtrhlog.estimate.ekf_fast import (  # noqa: F401  (re-exported for the tests and the bench)
+    S_ASYM,
+    S_DIVERGED,
+    S_FIRST_NOT_PD,
+    S_NOT_PD,
+    S_R2,
+    S_R2R3,
+    S_R3,
+    S_STEPS,
+    S_TRACE,
+    ekf7_kernel,
+    ekf9_kernel,
+    new_monitor,
+    new_stats,
 )
-
-#: stats vector layout
-S_ASYM, S_NOT_PD, S_FIRST_NOT_PD, S_R3, S_R2, S_R2R3, S_TRACE, S_STEPS, S_DIVERGED = range(9)
-N_STATS = 9
-
-
-def new_stats() -> np.ndarray:
-    s = np.zeros(N_STATS)
-    s[S_FIRST_NOT_PD] = -1.0
-    s[S_DIVERGED] = -1.0
-    return s
-
-
-@nb.njit(cache=True)
-def _check(P: np.ndarray, L: np.ndarray, stats: np.ndarray, k_global: float) -> None:
-    nx = P.shape[0]
-    big = 0.0
-    asym = 0.0
-    tr = 0.0
-    for i in range(nx):
-        tr += P[i, i]
-        for j in range(nx):
-            big = max(big, abs(P[i, j]))
-            asym = max(asym, abs(P[i, j] - P[j, i]))
-    if big > 0.0:
-        stats[S_ASYM] = max(stats[S_ASYM], asym / big)
-    stats[S_TRACE] = max(stats[S_TRACE], tr)
-    # Cholesky: P = L L^T exists iff P is (numerically) positive definite
-    pd = True
-    for j in range(nx):
-        s = P[j, j]
-        for m in range(j):
-            s -= L[j, m] * L[j, m]
-        if not (s > 0.0):
-            pd = False
-            break
-        L[j, j] = math.sqrt(s)
-        for i in range(j + 1, nx):
-            s = P[i, j]
-            for m in range(j):
-                s -= L[i, m] * L[j, m]
-            L[i, j] = s / L[j, j]
-    if not pd:
-        stats[S_NOT_PD] += 1.0
-        if stats[S_FIRST_NOT_PD] < 0:
-            stats[S_FIRST_NOT_PD] = k_global
-    stats[S_STEPS] += 1.0
-
-
-@nb.njit(cache=True)
-def health7(t_s, gyro, acc, mag, prm, x, P, r2, t_last, k0, k_offset, out_rows, out_bias, out_pdiag, stats):  # noqa: ANN001, ANN201
-    """ekf7 over one chunk (the loop of ``ekf7_kernel``), checking ``P`` and the rows every step.
-
-    ``t_last`` is a 1-element array (in/out); ``k0`` the initialisation sample (-1 for a
-    continuation chunk); ``k_offset`` the chunk's first global sample index. Returns the local
-    divergence index or -1 (the caller stops feeding chunks after a divergence)."""
-    n = t_s.shape[0]
-    nx = 7
-    xn = np.empty(nx)
-    F = np.empty((nx, nx))
-    Q = np.empty((nx, nx))
-    T = np.empty((nx, nx))
-    L = np.zeros((nx, nx))
-    nz = np.empty((nx * nx, 2), dtype=np.int64)
-    kv = np.empty(nx)
-    W = np.empty((6, 3))
-    sel = np.empty(6, dtype=np.int64)
-    z = np.empty(6)
-    rd = np.empty(6)
-    r2n = np.empty(3)
-    g = prm[P_G]
-    if k0 >= 0:
-        t_last[0] = t_s[k0]
-    for k in range(n):
-        if k < k0:
-            continue
-        w = gyro[k]
-        if k > k0 and finite3(w):
-            dt = t_s[k] - t_last[0]
-            t_last[0] = t_s[k]
-            have_mag = ekf7_r2_source(x, mag[k], w, dt, r2, r2n)
-            r2[0] = r2n[0]
-            r2[1] = r2n[1]
-            r2[2] = r2n[2]
-            ekf7_F(x, w, r2[1], r2[2], dt, F)
-            ekf7_Q(x, r2[1], r2[2], dt, prm, Q, W)
-            ekf7_f(x, w, r2[1], r2[2], dt, xn)
-            x[:] = xn
-            _predict7(P, F, Q, T, nz)
-            use_acc = accel_ok(acc[k], g, prm[P_GATE])
-            m = ekf7_measurement(x, r2, have_mag, acc[k], use_acc, g, prm, sel, z, rd)
-            ok = True
-            if m > 0:
-                ok = _update7(x, P, sel, m, z, rd, kv, T)
-            ekf7_renormalise(x)
-            if not ok or not _healthy7(x, P, prm[P_MAXTR]):
-                stats[S_DIVERGED] = k_offset + k
-                return k
-            _check(P, L, stats, k_offset + k)
-            r3n = math.sqrt(x[1] * x[1] + x[2] * x[2] + x[3] * x[3])
-            stats[S_R3] = max(stats[S_R3], abs(r3n - 1.0))
-        out_rows[k, 0] = x[0]
-        out_rows[k, 1] = r2[1]
-        out_rows[k, 2] = r2[2]
-        for j in range(3):
-            out_rows[k, 3 + j] = x[1 + j]
-            out_bias[k, j] = x[4 + j]
-        for j in range(nx):
-            out_pdiag[k, j] = P[j, j]
-    return -1
-
-
-@nb.njit(cache=True)
-def health9(t_s, gyro, acc, mag, prm, x, P, t_last, k0, k_offset, out_rows, out_bias, out_pdiag, stats):  # noqa: ANN001, ANN201
-    """ekf9 over one chunk (the loop of ``ekf9_kernel``); see :func:`health7`."""
-    n = t_s.shape[0]
-    nx = 9
-    xn = np.empty(nx)
-    F = np.empty((nx, nx))
-    Q = np.empty((nx, nx))
-    T = np.empty((nx, nx))
-    L = np.zeros((nx, nx))
-    nz = np.empty((nx * nx, 2), dtype=np.int64)
-    kv = np.empty(nx)
-    W = np.empty((6, 3))
-    sel = np.empty(6, dtype=np.int64)
-    z = np.empty(6)
-    rd = np.empty(6)
-    r2 = np.empty(3)
-    g = prm[P_G]
-    if k0 >= 0:
-        t_last[0] = t_s[k0]
-    for k in range(n):
-        if k < k0:
-            continue
-        w = gyro[k]
-        if k > k0 and finite3(w):
-            dt = t_s[k] - t_last[0]
-            t_last[0] = t_s[k]
-            ekf9_F(x, w, dt, F)
-            ekf9_Q(x, dt, prm, Q, W)
-            ekf9_f(x, w, dt, xn)
-            x[:] = xn
-            _predict9(P, F, Q, T, nz)
-            use_acc = accel_ok(acc[k], g, prm[P_GATE])
-            m = ekf9_measurement(x, mag[k], acc[k], use_acc, g, prm, sel, z, rd, r2)
-            ok = True
-            if m > 0:
-                ok = _update9(x, P, sel, m, z, rd, kv, T)
-            ekf9_renormalise(x)
-            if not ok or not _healthy9(x, P, prm[P_MAXTR]):
-                stats[S_DIVERGED] = k_offset + k
-                return k
-            _check(P, L, stats, k_offset + k)
-            n2 = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-            n3 = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5])
-            stats[S_R2] = max(stats[S_R2], abs(n2 - 1.0))
-            stats[S_R3] = max(stats[S_R3], abs(n3 - 1.0))
-            stats[S_R2R3] = max(stats[S_R2R3], abs(x[0] * x[3] + x[1] * x[4] + x[2] * x[5]))
-        for j in range(6):
-            out_rows[k, j] = x[j]
-        for j in range(3):
-            out_bias[k, j] = x[6 + j]
-        for j in range(nx):
-            out_pdiag[k, j] = P[j, j]
-    return -1
 
 
 def adversarial_chunk(
@@ -296,34 +123,41 @@ def _integrate(w: np.ndarray, dt: np.ndarray, q0_xyzw: np.ndarray) -> np.ndarray
 def run_health(nx: int, n_steps: int, rng: np.random.Generator, *, chunk: int = 1_000_000, params=None):  # noqa: ANN001, ANN201
     """Run ekf7 (``nx=7``) or ekf9 over ``n_steps`` adversarial samples; returns (stats, t_end_s).
 
-    Initialised as :func:`qtrhlog.estimate.registry._run_ekf` does (``initial_rows``, ``ekf*_initial``).
+    Initialised as :func:`qtrhlog.estimate.registry._run_ekf` does (``initial_rows``,
+    ``ekf*_initial``, ``nis_monitor_setup``, ``initial_noise_var``).
     """
     from qtrhlog.conventions import ns_from_seconds
     from qtrhlog.estimate import EkfParams, inputs_from_arrays
-    from qtrhlog.estimate.ekf_params import ekf7_initial, ekf9_initial
+    from qtrhlog.estimate.ekf_params import ekf7_initial, ekf9_initial, initial_noise_var, nis_monitor_setup
     from qtrhlog.estimate.inputs import initial_rows
 
     p = params or EkfParams()
     prm = p.vector()
     stats = new_stats()
-    t_last = np.zeros(1)
-    x = P = r2 = None
+    kernel = ekf7_kernel if nx == 7 else ekf9_kernel
+    clock = np.zeros(1)
+    events = np.full((64, 2), -1, dtype=np.int64)
+    state = None
     t0 = 0.0
     done = 0
     while done < n_steps:
         m = min(chunk, n_steps - done)
         t, gyro, acc, mag = adversarial_chunk(rng, m, t0)
         k0 = -1
-        if x is None:
+        if state is None:
             inp = inputs_from_arrays(ns_from_seconds(t), gyro, acc, mag)
             rho2, rho3, k0 = initial_rows(inp, p.init_samples)
-            x, P = (ekf7_initial if nx == 7 else ekf9_initial)(p, rho2, rho3)
-            x, P, r2 = x.copy(), P.copy(), rho2.copy()
-        rows, bias, pdiag = np.empty((m, 6)), np.empty((m, 3)), np.empty((m, nx))
-        if nx == 7:
-            div = health7(t, gyro, acc, mag, prm, x, P, r2, t_last, k0, done, rows, bias, pdiag, stats)
-        else:
-            div = health9(t, gyro, acc, mag, prm, x, P, t_last, k0, done, rows, bias, pdiag, stats)
+            x, P0 = (ekf7_initial if nx == 7 else ekf9_initial)(p, rho2, rho3)
+            dt = inp.nominal_dt_s()
+            nis_prm, n_win = nis_monitor_setup(p, dt, 1 if nx == 7 else 3)
+            ring, mon = new_monitor(n_win, initial_noise_var(p, acc, dt))
+            state = (x.copy(), P0.copy(), rho2.copy(), P0, nis_prm, ring, mon)
+        x, P, r2, P0, nis_prm, ring, mon = state
+        rows, bias, pdiag, nis = np.empty((m, 6)), np.empty((m, 3)), np.empty((m, nx)), np.empty((m, 3))
+        div = kernel(
+            t, gyro, acc, mag, prm, nis_prm, x, P, r2, clock, P0, k0, ring, mon, events, done,
+            rows, bias, pdiag, nis, stats,
+        )  # fmt: skip
         done += m
         t0 = float(t[-1])
         if div >= 0:

@@ -17,16 +17,16 @@ from ekf_health import (
     S_STEPS,
     S_TRACE,
     adversarial_chunk,
-    health7,
-    health9,
+    ekf7_kernel,
+    ekf9_kernel,
+    new_monitor,
     new_stats,
     run_health,
 )
 
 from qtrhlog.conventions import G_M_S2, ns_from_seconds
 from qtrhlog.estimate import EkfParams, available_estimators, inputs_from_arrays, run_estimator
-from qtrhlog.estimate.ekf_fast import ekf7_kernel, ekf9_kernel
-from qtrhlog.estimate.ekf_params import ekf7_initial, ekf9_initial
+from qtrhlog.estimate.ekf_params import ekf7_initial, ekf9_initial, initial_noise_var, nis_monitor_setup
 from qtrhlog.estimate.inputs import initial_rows
 from qtrhlog.records import FlightLog, ImuStream
 
@@ -40,43 +40,39 @@ ORTHO_TOL = 1e-12
 
 
 @pytest.mark.parametrize("nx", [7, 9])
-def test_harness_is_the_kernel(nx: int, rng) -> None:
-    """The health harness runs exactly the fast kernel's step (outputs equal to the last bit)."""
+def test_health_checks_and_chunks_do_not_change_the_kernel(nx: int, rng) -> None:
+    """The harness is the library kernel: with the per-step health checks on and the log fed in
+    two chunks, the outputs equal those of one plain run (``run_estimator``) to the last bit."""
     t, gyro, acc, mag = adversarial_chunk(rng, 5_000, 0.0)
     p = EkfParams()
     inp = inputs_from_arrays(ns_from_seconds(t), gyro, acc, mag)
+    est = run_estimator(f"ekf{nx}", inp, p)
     rho2, rho3, k0 = initial_rows(inp, p.init_samples)
-    x0, P0 = (ekf7_initial if nx == 7 else ekf9_initial)(p, rho2, rho3)
+    x, P0 = (ekf7_initial if nx == 7 else ekf9_initial)(p, rho2, rho3)
+    dt = float(np.median(np.diff(inp.t_s)))
+    nis_prm, n_win = nis_monitor_setup(p, dt, 1 if nx == 7 else 3)
+    ring, mon = new_monitor(n_win, initial_noise_var(p, inp.accel_m_s2, dt))
+    kernel = ekf7_kernel if nx == 7 else ekf9_kernel
     n = t.size
-    ref = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, nx))
-    got = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, nx))
+    rows, bias, pdiag, nis = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, nx)), np.empty((n, 3))
     stats = new_stats()
-    if nx == 7:
-        d_ref = ekf7_kernel(inp.t_s, gyro, acc, mag, p.vector(), x0, P0, rho2, k0, *ref)
-        d_got = health7(
-            inp.t_s,
-            gyro,
-            acc,
-            mag,
-            p.vector(),
-            x0.copy(),
-            P0.copy(),
-            rho2.copy(),
-            np.zeros(1),
-            k0,
-            0,
-            *got,
-            stats,
-        )
-    else:
-        d_ref = ekf9_kernel(inp.t_s, gyro, acc, mag, p.vector(), x0, P0, k0, *ref)
-        d_got = health9(
-            inp.t_s, gyro, acc, mag, p.vector(), x0.copy(), P0.copy(), np.zeros(1), k0, 0, *got, stats
-        )
-    assert d_ref == d_got == -1
-    valid = np.isfinite(ref[0][:, 0])
-    for a, b in zip(ref, got, strict=True):
-        np.testing.assert_array_equal(a[valid], b[valid])
+    state = (x.copy(), P0.copy(), rho2.copy(), np.zeros(1), P0)
+    events = np.full((64, 2), -1, dtype=np.int64)
+    for lo, hi, kk in ((0, 2345, k0), (2345, n, -1)):
+        d = kernel(
+            inp.t_s[lo:hi], inp.gyro_rad_s[lo:hi], inp.accel_m_s2[lo:hi], inp.mag_or_nan()[lo:hi],
+            p.vector(), nis_prm, *state, kk, ring, mon, events, lo,
+            rows[lo:hi], bias[lo:hi], pdiag[lo:hi], nis[lo:hi], stats,
+        )  # fmt: skip
+        assert d == -1
+    assert stats[S_STEPS] > 4900
+    assert est.diverged_at_s is None
+    np.testing.assert_array_equal(est.gyro_bias_rad_s, bias)
+    np.testing.assert_array_equal(est.state_cov_diag, pdiag)
+    np.testing.assert_array_equal(est.extras["nis_accel"], nis[:, 0])
+    n_al = int(mon[4])
+    assert len(est.inconsistent_at_s) == n_al
+    np.testing.assert_array_equal(est.inconsistent_at_s, inp.t_s[events[:n_al, 0]])
 
 
 @pytest.mark.parametrize("nx", [7, 9])
