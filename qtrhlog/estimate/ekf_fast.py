@@ -53,7 +53,7 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from qtrhlog.estimate._rows import NJIT, accel_ok, finite3, mag_row
+from qtrhlog.estimate._rows import NJIT, accel_ok, finite3
 from qtrhlog.estimate.ekf_model import (
     P_ACC,
     P_G,
@@ -67,7 +67,17 @@ from qtrhlog.estimate.ekf_model import (
     ekf7_renormalise,
     ekf9_f,
     ekf9_renormalise,
+    mag_row_s,
 )
+
+#: LLVM fast-math flags that keep IEEE NaN/inf semantics (no ``nnan``/``ninf``: the divergence
+#: test relies on NaN propagating and ``isfinite``; tested): FMA contraction, reassociation,
+#: reciprocal division, signed zeros ignored.
+FASTMATH = {"contract", "reassoc", "arcp", "nsz"}
+KJIT = {**NJIT, "fastmath": FASTMATH}
+
+#: numba IR-level inlining of the per-step helpers into the kernel loop (see ekf_model.NJIT_IN)
+NJIT_IN = {**NJIT, "inline": "always", "fastmath": FASTMATH}
 
 #: ``nis_prm`` layout: chi-square bound of the accelerometer group, of the magnetometer group,
 #: alarm count ``c`` in the window (0 = monitor off), time constant of the accelerometer-noise
@@ -100,7 +110,7 @@ NO_STATS = np.zeros(0)
 # --- Kalman algebra on structure ------------------------------------------------------------------
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def _blk(
     a0: float, a1: float, a2: float, b0: float, b1: float, b2: float,
     wx: float, wy: float, wz: float, c0: float, c1: float, c2: float,
@@ -117,7 +127,7 @@ def _blk(
 def _make_row_update(nx: int) -> Any:
     """Scalar Joseph update specialised to ``nx`` states (constant trip counts: unrolled)."""
 
-    @nb.njit(**NJIT)
+    @nb.njit(**NJIT_IN)
     def row_update(x: np.ndarray, P: np.ndarray, s: int, z: float, r: float, ps: np.ndarray) -> float:
         """Fuse ``z = x[s] + v``, ``v ~ N(0, r)`` (see module docstring); returns the innovation
         ``y`` (its variance ``S = P[s, s] + r`` is known to the caller), or NaN when ``S`` is not
@@ -146,13 +156,13 @@ def _make_row_update(nx: int) -> Any:
 _row7, _row9 = _make_row_update(7), _make_row_update(9)
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def _addsym(P: np.ndarray, i: int, j: int, v: float) -> None:
     P[i, j] += v
     P[j, i] = P[i, j]
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def predict_cov7(
     x: np.ndarray, w0: float, w1: float, w2: float, r22: float, r23: float, dt: float,
     sw2: float, sb2: float, P: np.ndarray, U: np.ndarray,
@@ -201,7 +211,7 @@ def predict_cov7(
         P[i, i] += qb
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def predict_cov9(
     x: np.ndarray, w0: float, w1: float, w2: float, dt: float, sw2: float, sb2: float,
     P: np.ndarray, U: np.ndarray,
@@ -251,7 +261,7 @@ def predict_cov9(
         P[i, i] += qb
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def _healthy(x: np.ndarray, P: np.ndarray, max_trace: float) -> bool:
     """Finite state and covariance diagonal, ``trace(P) <= max_trace`` (a NaN anywhere in ``P``
     reaches the diagonal within a step through ``F P F^T``)."""
@@ -266,29 +276,28 @@ def _healthy(x: np.ndarray, P: np.ndarray, max_trace: float) -> bool:
 # --- one step -------------------------------------------------------------------------------------
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf7_step(
-    x: np.ndarray, P: np.ndarray, r2: np.ndarray, scr: np.ndarray, U: np.ndarray,
-    w: np.ndarray, acc: np.ndarray, mag: np.ndarray, dt: float, prm: np.ndarray, dvar: np.ndarray,
-    nis: np.ndarray,
+    x: np.ndarray, P: np.ndarray, r2: np.ndarray, r2n: np.ndarray, xn: np.ndarray, ps: np.ndarray,
+    U: np.ndarray, w: np.ndarray, acc: np.ndarray, mag: np.ndarray, dt: float, prm: np.ndarray,
+    dvar: np.ndarray, nis: np.ndarray,
 ) -> bool:  # fmt: skip
-    """One ekf7 step in place (module docstring). ``r2`` in/out ``[r21_meas, r22, r23]``; ``scr``
-    (>= 17) and ``U`` (4, 7) scratch; ``nis`` out ``[acc group (3 dof), mag row (1 dof)]``, NaN
-    where not fused. False on divergence."""
-    r2n = scr[0:3]
-    xn = scr[3:10]
-    ps = scr[10:17]
+    """One ekf7 step in place (module docstring). ``r2`` in/out ``[r21_meas, r22, r23]``; ``r2n``
+    (3), ``xn``, ``ps`` (7) and ``U`` (4, 7) scratch; ``dvar`` (3) the monitor's noise excess;
+    ``nis`` out ``[acc group (3 dof), mag row (1 dof), acc group for the monitor]``, NaN where not
+    fused. False on divergence."""
     have_mag = ekf7_r2_source(x, mag, w, dt, r2, r2n)
     r2[0] = r2n[0]
     r2[1] = r2n[1]
     r2[2] = r2n[2]
-    predict_cov7(x, w[0], w[1], w[2], r2[1], r2[2], dt, prm[P_SIGW] ** 2, prm[P_SIGB] ** 2, P, U)
+    sw2, sb2 = prm[P_SIGW] * prm[P_SIGW], prm[P_SIGB] * prm[P_SIGB]
+    predict_cov7(x, w[0], w[1], w[2], r2[1], r2[2], dt, sw2, sb2, P, U)
     ekf7_f(x, w, r2[1], r2[2], dt, xn)
     for i in range(7):
         x[i] = xn[i]
     nis[0] = nis[1] = nis[2] = np.nan
     if have_mag:
-        rm = prm[P_MAG] ** 2
+        rm = prm[P_MAG] * prm[P_MAG]
         S = P[0, 0] + rm
         y = _row7(x, P, 0, r2[0], rm, ps)
         if y != y:
@@ -296,7 +305,7 @@ def ekf7_step(
         nis[1] = y * y / S
     g = prm[P_G]
     if accel_ok(acc, g, prm[P_GATE]):
-        ra = prm[P_ACC] ** 2
+        ra = prm[P_ACC] * prm[P_ACC]
         tot = 0.0
         tot_m = 0.0
         for j in range(3):
@@ -312,24 +321,23 @@ def ekf7_step(
     return _healthy(x, P, prm[P_MAXTR])
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf9_step(
-    x: np.ndarray, P: np.ndarray, r2: np.ndarray, scr: np.ndarray, U: np.ndarray,
-    w: np.ndarray, acc: np.ndarray, mag: np.ndarray, dt: float, prm: np.ndarray, dvar: np.ndarray,
-    nis: np.ndarray,
+    x: np.ndarray, P: np.ndarray, r2: np.ndarray, r2n: np.ndarray, xn: np.ndarray, ps: np.ndarray,
+    U: np.ndarray, w: np.ndarray, acc: np.ndarray, mag: np.ndarray, dt: float, prm: np.ndarray,
+    dvar: np.ndarray, nis: np.ndarray,
 ) -> bool:  # fmt: skip
-    """One ekf9 step in place; as :func:`ekf7_step` (``r2`` scratch here, ``U`` (6, 9), ``scr``
-    >= 18; the magnetometer group has 3 dof)."""
-    xn = scr[0:9]
-    ps = scr[9:18]
-    predict_cov9(x, w[0], w[1], w[2], dt, prm[P_SIGW] ** 2, prm[P_SIGB] ** 2, P, U)
+    """One ekf9 step in place; as :func:`ekf7_step` (``r2``, ``r2n`` scratch here, ``xn``, ``ps``
+    (9), ``U`` (6, 9); the magnetometer group has 3 dof)."""
+    predict_cov9(x, w[0], w[1], w[2], dt, prm[P_SIGW] * prm[P_SIGW], prm[P_SIGB] * prm[P_SIGB], P, U)
     ekf9_f(x, w, dt, xn)
     for i in range(9):
         x[i] = xn[i]
     nis[0] = nis[1] = nis[2] = np.nan
     # magnetometer row tilt-compensated against the predicted third row (ekf_model.ekf9_measurement)
-    if mag_row(mag, x[3:6], r2):
-        rm = prm[P_MAG] ** 2
+    ok, r2[0], r2[1], r2[2] = mag_row_s(mag[0], mag[1], mag[2], x[3], x[4], x[5])
+    if ok:
+        rm = prm[P_MAG] * prm[P_MAG]
         tot = 0.0
         for j in range(3):
             S = P[j, j] + rm
@@ -340,7 +348,7 @@ def ekf9_step(
         nis[1] = tot
     g = prm[P_G]
     if accel_ok(acc, g, prm[P_GATE]):
-        ra = prm[P_ACC] ** 2
+        ra = prm[P_ACC] * prm[P_ACC]
         tot = 0.0
         tot_m = 0.0
         for j in range(3):
@@ -359,7 +367,7 @@ def ekf9_step(
 # --- innovation monitor ---------------------------------------------------------------------------
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def _push(ring: np.ndarray, g: int, mon: np.ndarray, ip: int, ic: int, exceeded: bool) -> float:
     pos = int(mon[ip])
     old = ring[g, pos]
@@ -381,7 +389,7 @@ def new_monitor(n_win: int, var0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.zeros((2, max(1, n_win)), dtype=np.uint8), mon
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def noise_excess(mon: np.ndarray, r_acc: float, dvar: np.ndarray) -> None:
     """``dvar = max(0, sigma_hat^2 - r_acc)`` per accelerometer axis: what the measured white
     noise exceeds the configured ``R`` by (added to ``S`` in the monitor's NIS only)."""
@@ -390,7 +398,7 @@ def noise_excess(mon: np.ndarray, r_acc: float, dvar: np.ndarray) -> None:
         dvar[j] = v if v > 0.0 else 0.0
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def noise_update(mon: np.ndarray, acc: np.ndarray, g: float, beta: float) -> None:
     """Running estimate of the accelerometer's white-noise variance per axis [(acc/g)^2]:
     ``sigma_hat^2 += beta (d^2 / 2 - sigma_hat^2)`` with ``d`` the first difference of ``acc/g``
@@ -408,7 +416,7 @@ def noise_update(mon: np.ndarray, acc: np.ndarray, g: float, beta: float) -> Non
         mon[M_PREV + j] = a
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def nis_monitor(ring: np.ndarray, mon: np.ndarray, nis: np.ndarray, nis_prm: np.ndarray) -> int:
     """Push this step's fused groups into their windows; 0, or the alarm kind (``ALARM_ACC``,
     ``ALARM_MAG``) when a window's exceedance count reaches ``nis_prm[N_COUNT]`` (then both
@@ -486,7 +494,7 @@ def _make_kernel(nx: int) -> Any:
     step = ekf7_step if nx == 7 else ekf9_step
     nu = 4 if nx == 7 else 6
 
-    @nb.njit(**NJIT)
+    @nb.njit(**KJIT)
     def kernel(
         t_s: np.ndarray, gyro: np.ndarray, acc: np.ndarray, mag: np.ndarray,
         prm: np.ndarray, nis_prm: np.ndarray,
@@ -496,7 +504,9 @@ def _make_kernel(nx: int) -> Any:
         stats: np.ndarray,
     ) -> int:  # fmt: skip
         n = t_s.shape[0]
-        scr = np.empty(2 * nx + 3)
+        r2n = np.empty(3)
+        xn = np.empty(nx)
+        ps = np.empty(nx)
         U = np.empty((nu, nx))
         L = np.zeros((nx, nx))
         nis = np.empty(3)
@@ -524,7 +534,7 @@ def _make_kernel(nx: int) -> Any:
                 dt = t_s[k] - clock[0]
                 clock[0] = t_s[k]
                 noise_excess(mon, r_acc, dvar)
-                if not step(x, P, r2, scr, U, w, acc[k], mag[k], dt, prm, dvar, nis):
+                if not step(x, P, r2, r2n, xn, ps, U, w, acc[k], mag[k], dt, prm, dvar, nis):
                     diverged = k
                     if check:
                         stats[S_DIVERGED] = k_offset + k

@@ -46,16 +46,40 @@ import math
 import numba as nb
 import numpy as np
 
-from qtrhlog.estimate._rows import NJIT, mag_row
+from qtrhlog.estimate._rows import NJIT
 
 # Parameter vector layout shared by kernels and the reference engine.
 P_G, P_SIGW, P_SIGB, P_ACC, P_MAG, P_GATE, P_MAXTR = range(7)
+
+#: numba IR-level inlining into the fast kernel's loop (and still callable from Python by the
+#: reference engine): numba then drops the reference counting of the array views passed per step,
+#: which measured ~200 ns/sample for the magnetometer-row helper alone when it was a call.
+NJIT_IN = {**NJIT, "inline": "always"}
+
+
+@nb.njit(**NJIT_IN)
+def mag_row_s(
+    m0: float, m1: float, m2: float, a0: float, a1: float, a2: float
+) -> tuple[bool, float, float, float]:
+    """:func:`qtrhlog.estimate._rows.mag_row` on scalars (magnetometer ``m``, gravity row ``a``):
+    ``(ok, h/|h|)`` with ``h = m - (m . a) a`` (tilt compensation, ERRATA eqs. 4.5-4.6 corrected);
+    ``ok`` False when ``m`` is not finite or has no horizontal component."""
+    if not (math.isfinite(m0) and math.isfinite(m1) and math.isfinite(m2)):
+        return False, 0.0, 0.0, 0.0
+    d = m0 * a0 + m1 * a1 + m2 * a2
+    h0 = m0 - d * a0
+    h1 = m1 - d * a1
+    h2 = m2 - d * a2
+    n = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+    if not n > 0.0:
+        return False, 0.0, 0.0, 0.0
+    return True, h0 / n, h1 / n, h2 / n
 
 
 # --- ekf7 ------------------------------------------------------------------------------------------
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf7_r2_source(
     x: np.ndarray, mag: np.ndarray, gyro: np.ndarray, dt: float, r2_prev: np.ndarray, r2_out: np.ndarray
 ) -> bool:
@@ -70,8 +94,11 @@ def ekf7_r2_source(
     stick at +-1 (measured: yaw swinging through +-90 deg went 2.2 rad wrong with "nearest to the
     previous root").
     """
-    rho3 = x[1:4]
-    if mag_row(mag, rho3, r2_out):
+    ok, h0, h1, h2 = mag_row_s(mag[0], mag[1], mag[2], x[1], x[2], x[3])
+    if ok:
+        r2_out[0] = h0
+        r2_out[1] = h1
+        r2_out[2] = h2
         return True
     wx = gyro[0] - x[4]
     wy = gyro[1] - x[5]
@@ -79,7 +106,7 @@ def ekf7_r2_source(
     q1 = r2_prev[1] + (-r2_prev[0] * wz + r2_prev[2] * wx) * dt
     q2 = r2_prev[2] + (r2_prev[0] * wy - r2_prev[1] * wx) * dt
     r21 = x[0]
-    r31, r32, r33 = rho3[0], rho3[1], rho3[2]
+    r31, r32, r33 = x[1], x[2], x[3]
     nn = r32 * r32 + r33 * r33  # = cos^2(pitch)
     r2_out[0] = r21
     r2_out[1] = q1
@@ -102,7 +129,7 @@ def ekf7_r2_source(
     return False
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf7_f(x: np.ndarray, gyro: np.ndarray, r22: float, r23: float, dt: float, out: np.ndarray) -> None:
     """Prediction, eq. 4.24 (``out`` may not alias ``x``)."""
     wx = gyro[0] - x[4]
@@ -117,7 +144,7 @@ def ekf7_f(x: np.ndarray, gyro: np.ndarray, r22: float, r23: float, dt: float, o
     out[6] = x[6]
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf7_F(x: np.ndarray, gyro: np.ndarray, r22: float, r23: float, dt: float, F: np.ndarray) -> None:
     """Jacobian of :func:`ekf7_f`, eq. 4.25 corrected (entry (3,5) = -x4 dt)."""
     wx = (gyro[0] - x[4]) * dt
@@ -142,7 +169,7 @@ def ekf7_F(x: np.ndarray, gyro: np.ndarray, r22: float, r23: float, dt: float, F
     F[3, 5] = -x[1] * dt
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def _hat(v0: float, v1: float, v2: float, M: np.ndarray, r0: int) -> None:
     """Rows ``r0..r0+2`` of ``M[:, :3]`` = ``v^`` (cross-product matrix)."""
     M[r0, 0] = 0.0
@@ -156,7 +183,7 @@ def _hat(v0: float, v1: float, v2: float, M: np.ndarray, r0: int) -> None:
     M[r0 + 2, 2] = 0.0
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf7_Q(
     x: np.ndarray, r22: float, r23: float, dt: float, prm: np.ndarray, Q: np.ndarray, W: np.ndarray
 ) -> None:
@@ -179,7 +206,7 @@ def ekf7_Q(
         Q[i, i] = qb
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf7_renormalise(x: np.ndarray) -> None:
     """Unit third row ``[x2, x3, x4]`` after each update (ERRATA)."""
     n = math.sqrt(x[1] * x[1] + x[2] * x[2] + x[3] * x[3])
@@ -189,7 +216,7 @@ def ekf7_renormalise(x: np.ndarray) -> None:
         x[3] /= n
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf7_measurement(
     x: np.ndarray,
     r2: np.ndarray,
@@ -221,7 +248,7 @@ def ekf7_measurement(
 # --- ekf9 ------------------------------------------------------------------------------------------
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf9_f(x: np.ndarray, gyro: np.ndarray, dt: float, out: np.ndarray) -> None:
     """``rho2+ = rho2 + rho2 x w dt``, ``rho3+`` likewise, ``b+ = b`` (eq. 4.22 per row)."""
     wx = gyro[0] - x[6]
@@ -236,7 +263,7 @@ def ekf9_f(x: np.ndarray, gyro: np.ndarray, dt: float, out: np.ndarray) -> None:
         out[i] = x[i]
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf9_F(x: np.ndarray, gyro: np.ndarray, dt: float, F: np.ndarray) -> None:
     """``[[I - w^ dt, 0, -rho2^ dt], [0, I - w^ dt, -rho3^ dt], [0, 0, I]]`` (ERRATA option 3)."""
     wx = (gyro[0] - x[6]) * dt
@@ -263,7 +290,7 @@ def ekf9_F(x: np.ndarray, gyro: np.ndarray, dt: float, F: np.ndarray) -> None:
         F[o + 2, 7] = -x[o] * dt
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf9_Q(x: np.ndarray, dt: float, prm: np.ndarray, Q: np.ndarray, W: np.ndarray) -> None:
     """Process noise of ekf9 (``W`` is (6, 3) scratch)."""
     _hat(x[0], x[1], x[2], W, 0)
@@ -281,7 +308,7 @@ def ekf9_Q(x: np.ndarray, dt: float, prm: np.ndarray, Q: np.ndarray, W: np.ndarr
         Q[i, i] = qb
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf9_renormalise(x: np.ndarray) -> None:
     """Unit third row, second row orthogonalised against it and unit (Gram-Schmidt)."""
     n = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5])
@@ -300,7 +327,7 @@ def ekf9_renormalise(x: np.ndarray) -> None:
         x[2] /= n
 
 
-@nb.njit(**NJIT)
+@nb.njit(**NJIT_IN)
 def ekf9_measurement(
     x: np.ndarray,
     mag: np.ndarray,
@@ -316,7 +343,11 @@ def ekf9_measurement(
     """Magnetometer row (tilt-compensated against the predicted third row; ``r2`` scratch) and
     ``acc/g``."""
     m = 0
-    if mag_row(mag, x[3:6], r2):
+    ok, h0, h1, h2 = mag_row_s(mag[0], mag[1], mag[2], x[3], x[4], x[5])
+    if ok:
+        r2[0] = h0
+        r2[1] = h1
+        r2[2] = h2
         for j in range(3):
             sel[m] = j
             z[m] = r2[j]

@@ -325,10 +325,31 @@ def _ekf_notes(
 
 
 
+def _initial_rows_head(inp: EstimatorInputs, init_samples: int) -> tuple[Any, Any, int]:
+    """:func:`initial_rows` looking only at the head of the log when that holds enough valid
+    samples (the result is then identical; scanning a 10-minute log for validity costs ~40 ns per
+    sample, a quarter of the EKF's whole budget)."""
+    m = max(4 * int(init_samples), 10_000)
+    if m < inp.n:
+        sl = slice(0, m)
+        head = dataclasses.replace(
+            inp,
+            t_ns=inp.t_ns[sl],
+            t_s=inp.t_s[sl],
+            gyro_rad_s=inp.gyro_rad_s[sl],
+            accel_m_s2=inp.accel_m_s2[sl],
+            mag_T=None if inp.mag_T is None else inp.mag_T[sl],
+            thermopile_rad=None,
+        )
+        if np.count_nonzero(head.imu_valid()) >= max(1, int(init_samples)):
+            return initial_rows(head, init_samples)
+    return initial_rows(inp, init_samples)
+
+
 def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> AttitudeEstimate:
     from qtrhlog.estimate.ekf_params import initial_noise_var, nis_monitor_setup
 
-    rho2, rho3, k0 = initial_rows(inp, p.init_samples)
+    rho2, rho3, k0 = _initial_rows_head(inp, p.init_samples)
     prm = p.vector()
     n = inp.n
     rows, bias, pdiag, nis = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, nx)), np.empty((n, 3))
