@@ -106,20 +106,31 @@ def nis_monitor_setup(
 
     Why these defaults. Under consistency each fused update exceeds its bound with probability
     ``alpha = 1 - nis_quantile = 1e-3`` (independently: the innovations of a consistent Kalman
-    filter are white), so the count in a window is Binomial(N, alpha); at the default
-    ``T = 2 s`` (N = 2000 at 1 kHz) its mean is 2 and P(count >= c = 1000) < 1e-2000 -- a
-    statistical false alarm never happens, at any log length. What does happen is model error:
-    the accelerometer measures specific force, so during a manoeuvre (linear acceleration ``a``)
-    the innovation carries ``a/g`` against a noise of ``accel_noise_g``; a multirotor holds
-    ``|a|`` above the bound's ``sqrt(16.3) * 0.1 g ~ 4 m/s^2`` only briefly (a position step,
-    a turn), and vibration is zero-mean. ``T`` must outlast such a burst and ``f`` must exceed the
-    fraction of a window it fills: ``f = 50 % of 2 s`` needs at least 1 s of inconsistency inside
-    2 s. Measured on the bundled sims (hover, rig, position-classic, -qtrh) and the PX4 logs,
-    the largest window fraction seen is recorded in ``tests/estimate/test_ekf_nis.py``. A fault
-    that makes every update exceed (an accelerometer axis flipped, a large gyro-bias jump) is
-    flagged after ``c`` updates: ``f T = 1 s`` after onset at the latest once the innovations
-    exceed (detection-time bound derived in the tests). Acceleration-rejected updates (the gate)
-    are not fused and not counted: the gate already declared them inconsistent.
+    filter are white), so the count in a window is Binomial(N, alpha); at ``T = 2 s`` (N = 500 at
+    250 Hz, 2000 at 1 kHz) its mean is 0.5-2 and P(count >= c = N/2) < 1e-600: a statistical false
+    alarm never happens, at any log length. What does happen is model error, of two kinds:
+
+    * vibration: the accelerometer's white noise in flight is often far above the configured
+      ``accel_noise_g`` (measured on the bundled sims: 0.3-1 g per axis against 0.1 g; 40-99 % of
+      the updates then exceed a bound computed with the configured ``R``). The filter's ``R`` is a
+      tuning choice; the monitor asks a different question -- are the innovations consistent with
+      the sensor's *measured* noise -- so for the accelerometer group it uses
+      ``S + max(0, sigma_hat^2 - R)`` per row, ``sigma_hat^2`` a running estimate of the white
+      noise from first differences of ``acc/g`` (time constant ``nis_noise_tau_s`` = 2 s, started
+      from the log's first 2 s; a bias or a flipped axis changes the level, not the differences,
+      so faults do not hide in it). The magnetometer group uses the configured ``R``;
+    * manoeuvres: the accelerometer measures specific force, so linear acceleration ``a`` appears
+      in the innovation as ``a/g``; a multirotor holds a large ``|a|`` only briefly (a position
+      step, a turn). ``T`` must outlast such a burst and ``f`` exceed the fraction of a window it
+      fills: ``f = 50 %`` of ``T = 2 s`` needs 1 s of inconsistency within 2 s.
+
+    Measured at the defaults on the bundled sims (hover, rig, position-classic, -qtrh) and the PX4
+    logs: the largest fraction of a window above the bound is 0.074 (sim-hover's flight), recorded
+    with a 3x margin in ``tests/estimate/test_ekf_nis.py``. A fault that makes every update exceed
+    (an accelerometer axis flipped) is flagged after at most ``c`` updates, ``f T = 1 s``; a gyro-
+    bias jump once the tilt error it drives exceeds the bound (detection time derived in the
+    test). Acceleration-rejected updates (the gate) are not fused and not counted: the gate has
+    already declared them inconsistent.
     """
     if params.nis_window_s <= 0:
         return np.array([np.inf, np.inf, 0.0, 0.0]), 1
