@@ -80,11 +80,11 @@ KJIT = {**NJIT, "fastmath": FASTMATH}
 NJIT_IN = {**NJIT, "inline": "always", "fastmath": FASTMATH}
 
 #: ``nis_prm`` layout: chi-square bound of the accelerometer group, of the magnetometer group,
-#: alarm count ``c`` in the window (0 = monitor off), time constant of the accelerometer-noise
-#: estimate [s]. The window length ``N`` is ``ring.shape[1]``.
-N_BOUND_ACC, N_BOUND_MAG, N_COUNT, N_NOISE_TAU = range(4)
+#: alarm count ``c`` in the window (0 = monitor off), time constants of the accelerometer-noise
+#: estimate and of its high-pass [s]. The window length ``N`` is ``ring.shape[1]``.
+N_BOUND_ACC, N_BOUND_MAG, N_COUNT, N_NOISE_TAU, N_HP_TAU = range(5)
 #: ``mon`` layout (float64): ring position and exceedance count per group, number of alarms,
-#: previous ``acc/g`` (3), estimated accelerometer white-noise variance per axis (3).
+#: low-passed ``acc/g`` (3), estimated accelerometer noise variance per axis (3).
 M_POS_ACC, M_CNT_ACC, M_POS_MAG, M_CNT_MAG, M_EVENTS = range(5)
 M_PREV, M_VAR = 5, 8
 N_MON = 11
@@ -399,21 +399,28 @@ def noise_excess(mon: np.ndarray, r_acc: float, dvar: np.ndarray) -> None:
 
 
 @nb.njit(**NJIT_IN)
-def noise_update(mon: np.ndarray, acc: np.ndarray, g: float, beta: float) -> None:
-    """Running estimate of the accelerometer's white-noise variance per axis [(acc/g)^2]:
-    ``sigma_hat^2 += beta (d^2 / 2 - sigma_hat^2)`` with ``d`` the first difference of ``acc/g``
-    (white noise of variance s^2 gives E[d^2] = 2 s^2; motion, whose spectrum is low-frequency,
-    contributes (jerk dt / g)^2, negligible; a step fault contributes one sample, weighted by
-    ``beta``)."""
-    if not finite3(acc):
+def noise_update(
+    mon: np.ndarray, acc: np.ndarray, g: float, dt: float, tau_s: float, hp_tau_s: float
+) -> None:
+    """Running estimate of the accelerometer's vibration/noise variance per axis [(acc/g)^2]:
+    ``e = acc/g - m`` with ``m`` a one-pole low-pass of time constant ``hp_tau_s`` (0.02 s: the
+    residual keeps what is above ~8 Hz -- rotor vibration, sensor noise -- and leaves out motion,
+    whose linear accelerations are below ~2 Hz), ``sigma_hat^2 += (dt/tau_s)(e^2 - sigma_hat^2)``.
+    A step fault (a flipped axis) passes the high-pass for ~``hp_tau_s`` only, weighted by
+    ``dt/tau_s``; a gyro fault does not reach it at all."""
+    if not finite3(acc) or tau_s <= 0.0:
         return
+    b = min(1.0, dt / tau_s)
+    bm = min(1.0, dt / hp_tau_s)
     for j in range(3):
         a = acc[j] / g
-        pv = mon[M_PREV + j]
-        if pv == pv:
-            d = a - pv
-            mon[M_VAR + j] += beta * (0.5 * d * d - mon[M_VAR + j])
-        mon[M_PREV + j] = a
+        m = mon[M_PREV + j]
+        if m == m:
+            e = a - m
+            mon[M_VAR + j] += b * (e * e - mon[M_VAR + j])
+            mon[M_PREV + j] = m + bm * e
+        else:
+            mon[M_PREV + j] = a
 
 
 @nb.njit(**NJIT_IN)
@@ -547,7 +554,7 @@ def _make_kernel(nx: int) -> Any:
                     continue
                 for j in range(out_nis.shape[1]):
                     out_nis[k, j] = nis[j]
-                noise_update(mon, acc[k], g, min(1.0, dt / tau) if tau > 0 else 0.0)
+                noise_update(mon, acc[k], g, dt, tau, nis_prm[N_HP_TAU])
                 kind = nis_monitor(ring, mon, nis, nis_prm)
                 if kind:
                     ne = int(mon[M_EVENTS])

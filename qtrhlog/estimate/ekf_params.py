@@ -115,17 +115,21 @@ def nis_monitor_setup(
       the updates then exceed a bound computed with the configured ``R``). The filter's ``R`` is a
       tuning choice; the monitor asks a different question -- are the innovations consistent with
       the sensor's *measured* noise -- so for the accelerometer group it uses
-      ``S + max(0, sigma_hat^2 - R)`` per row, ``sigma_hat^2`` a running estimate of the white
-      noise from first differences of ``acc/g`` (time constant ``nis_noise_tau_s`` = 2 s, started
-      from the log's first 2 s; a bias or a flipped axis changes the level, not the differences,
-      so faults do not hide in it). The magnetometer group uses the configured ``R``;
+      ``S + max(0, sigma_hat^2 - R)`` per row, ``sigma_hat^2`` a running mean square (time
+      constant ``nis_noise_tau_s`` = 2 s, started from the log's first 2 s) of ``acc/g`` minus
+      its 0.02 s low-pass, i.e. of the content above ~8 Hz: vibration and noise, not motion (first
+      differences were tried and under-read rotor harmonics at 1 kHz by ~5x: a sinusoid of
+      frequency f gives E[d^2]/2 = s^2 (1 - cos 2 pi f dt)). A bias or a flipped axis changes the
+      low-frequency level, not this residual, so faults do not hide in it. The magnetometer group
+      uses the configured ``R``;
     * manoeuvres: the accelerometer measures specific force, so linear acceleration ``a`` appears
       in the innovation as ``a/g``; a multirotor holds a large ``|a|`` only briefly (a position
       step, a turn). ``T`` must outlast such a burst and ``f`` exceed the fraction of a window it
       fills: ``f = 50 %`` of ``T = 2 s`` needs 1 s of inconsistency within 2 s.
 
     Measured at the defaults on the bundled sims (hover, rig, position-classic, -qtrh) and the PX4
-    logs: the largest fraction of a window above the bound is 0.074 (sim-hover's flight), recorded
+    logs: the largest fraction of a window above the bound is 0.098 (sim-hover's flight; 0.16 on a
+    1 kHz bench hover), recorded
     with a 3x margin in ``tests/estimate/test_ekf_nis.py``. A fault that makes every update exceed
     (an accelerometer axis flipped) is flagged after at most ``c`` updates, ``f T = 1 s``; a gyro-
     bias jump once the tilt error it drives exceeds the bound (detection time derived in the
@@ -133,26 +137,36 @@ def nis_monitor_setup(
     already declared them inconsistent.
     """
     if params.nis_window_s <= 0:
-        return np.array([np.inf, np.inf, 0.0, 0.0]), 1
+        return np.array([np.inf, np.inf, 0.0, 0.0, NOISE_HP_TAU_S]), 1
     from scipy.stats import chi2
 
     n_win = max(1, int(round(params.nis_window_s / nominal_dt_s)))
     c = max(1, int(np.ceil(params.nis_alarm_fraction * n_win)))
     q = params.nis_quantile
     bounds = [float(chi2.ppf(q, 3)), float(chi2.ppf(q, mag_dof))]
-    return np.array([*bounds, float(c), params.nis_noise_tau_s]), n_win
+    return np.array([*bounds, float(c), params.nis_noise_tau_s, NOISE_HP_TAU_S]), n_win
+
+
+#: time constant of the low-pass whose residual is the monitor's accelerometer noise [s]
+NOISE_HP_TAU_S = 0.02
 
 
 def initial_noise_var(
     params: EkfParams, accel_m_s2: NDArray[np.float64], nominal_dt_s: float
 ) -> NDArray[np.float64]:
-    """Start value of the monitor's accelerometer white-noise estimate [(acc/g)^2] per axis:
-    ``mean(d^2) / 2`` of the first differences ``d`` of ``acc/g`` over the first
-    ``nis_noise_tau_s`` of the log (non-finite samples left out), at least ``accel_noise_g**2``."""
+    """Start value of the monitor's accelerometer noise estimate [(acc/g)^2] per axis: the mean
+    square of ``acc/g`` minus its one-pole low-pass (``NOISE_HP_TAU_S``, as
+    :func:`.ekf_fast.noise_update` runs it) over the first ``nis_noise_tau_s`` of the log
+    (non-finite samples left out), at least ``accel_noise_g**2``."""
+    from scipy.signal import lfilter
+
     r = params.accel_noise_g**2
     m = int(max(2, round(params.nis_noise_tau_s / nominal_dt_s) + 1))
-    d = np.diff(accel_m_s2[:m], axis=0) / params.g_m_s2
-    d = d[np.all(np.isfinite(d), axis=1)]
-    if d.shape[0] == 0:
+    a = accel_m_s2[:m] / params.g_m_s2
+    a = a[np.all(np.isfinite(a), axis=1)]
+    if a.shape[0] < 2:
         return np.full(3, r)
-    return np.maximum(0.5 * np.mean(d * d, axis=0), r)
+    bm = min(1.0, nominal_dt_s / NOISE_HP_TAU_S)
+    low = lfilter([bm], [1.0, bm - 1.0], a - a[0], axis=0) + a[0]
+    e = a[1:] - low[:-1]
+    return np.maximum(np.mean(e * e, axis=0), r)

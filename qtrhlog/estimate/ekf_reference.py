@@ -231,7 +231,7 @@ def _run(
                 out_nis[k:] = np.nan
                 break
             out_nis[k] = nis
-            noise_update(mon, a, g, min(1.0, dt / tau) if tau > 0 else 0.0)
+            noise_update(mon, a, g, dt, tau, nis_prm[4])
             kind = nis_monitor(ring, mon, nis, nis_prm)
             if kind:
                 ne = int(mon[M_EVENTS])

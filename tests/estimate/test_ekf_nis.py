@@ -115,9 +115,10 @@ def _max_window_fraction(nis: np.ndarray, bound: float, n_win: int) -> float:
 
 
 #: Margin on normal flight: the largest fraction of a monitor window's updates above the bound
-#: must stay below a third of the alarm fraction. Measured (defaults, both EKFs): sim-hover 0.074
+#: must stay below a third of the alarm fraction. Measured (defaults, both EKFs): sim-hover 0.098
 #: (the vibrating flight phase), sim-rig 0, sim-position-* 0, PX4 sample 0.002, quadrotor_local
-#: 0.043 (accelerometer); magnetometer <= 0.02.
+#: 0.040 (accelerometer); magnetometer <= 0.02; also (not in CI) the 1- and 10-minute 1 kHz
+#: bench hovers: 0.159 and 0.119.
 MARGIN = 3.0
 
 
