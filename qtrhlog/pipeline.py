@@ -385,8 +385,6 @@ def _evaluate(
     if not estimates:
         return {}, {}, "no estimator produced an estimate"
     ev = _stage("qtrhlog.evaluate")
-    from qtrhlog.evaluate.associate import estimate_on_reference
-
     static_window = getattr(calibration, "static_window", None)
     evaluations: dict[str, Any] = {}
     series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -396,26 +394,30 @@ def _evaluate(
     # array copies) and the truth evaluation carries bias error and NEES.
     ref_log = log.replace(truth=None) if len(targets) == 2 else log
     for target in targets:
-        ref = ev.reference_of(log, target)
+        on = ref_log if target == "reference" else log
+        # Per-phase errors against the reference only (against truth when it is the only target):
+        # the phase masks cost as much as the scoring and say nothing new twice.
+        primary = target == targets[0]
+        try:
+            # What depends on the target alone (its stream, phase masks, the reference side of the
+            # latency correlation) once for every estimate.
+            prepared = ev.prepare_reference(on, target, static_window=static_window, phases=primary)
+        except QtrhlogError as exc:
+            warnings.append(f"evaluation against the {target} failed: {exc.one_line()}")
+            continue
         for name, e in estimates.items():
             try:
-                # Per-phase errors against the reference only (against truth when it is the only
-                # target): the phase masks cost as much as the scoring and say nothing new twice.
-                primary = target == targets[0]
-                on = ref_log if target == "reference" else log
-                r = ev.evaluate(e, on, against=target, static_window=static_window, phases=primary)
+                r, err = ev.evaluate_prepared(e, on, prepared, phases=primary)
             except QtrhlogError as exc:
                 warnings.append(f"evaluation of {name} against the {target} failed: {exc.one_line()}")
-                continue
-            if r is None:
                 continue
             key = f"{name}/{target}"
             evaluations[key] = r
             est_metrics[name][f"vs_{target}"] = record_scalars(r)
             est_metrics[name][f"score_vs_{target}"] = score_deg(r)
             if primary:  # the error figure is drawn against the primary target only
-                err = ev.angle_errors_rad(estimate_on_reference(e.attitude, ref), ref.euler_rad)
-                series[key] = (ref.t_ns, err)
+                series[key] = (prepared.stream.t_ns, err)
+        del prepared
     return evaluations, series, "" if evaluations else "every evaluation failed (see warnings)"
 
 

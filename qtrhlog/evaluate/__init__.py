@@ -6,20 +6,29 @@ many-alpha complementary-filter sweep. Imports only :mod:`qtrhlog.records`,
 :mod:`qtrhlog.conventions` and :mod:`qtrhlog.errors`.
 """
 
-from qtrhlog.evaluate.evaluate import evaluate, reference_of
+from qtrhlog.evaluate.evaluate import (
+    ScoringReference,
+    evaluate,
+    evaluate_prepared,
+    prepare_reference,
+    reference_of,
+)
 from qtrhlog.evaluate.latency import estimate_latency
 from qtrhlog.evaluate.metrics import angle_errors_rad, axis_metrics
 from qtrhlog.evaluate.phases import VibrationParams, phase_masks, vibration_mask, vibration_on
 from qtrhlog.evaluate.sweep import evaluate_alpha_sweep
 
 __all__ = [
+    "ScoringReference",
     "VibrationParams",
     "angle_errors_rad",
     "axis_metrics",
     "estimate_latency",
     "evaluate",
     "evaluate_alpha_sweep",
+    "evaluate_prepared",
     "phase_masks",
+    "prepare_reference",
     "reference_of",
     "vibration_mask",
     "vibration_on",

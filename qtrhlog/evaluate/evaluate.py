@@ -11,20 +11,29 @@ errors (:mod:`.phases`), and against truth the bias error and NEES (:mod:`.consi
 whose reference is NaN throughout (e.g. a potentiometer rig has no yaw) is reported absent (None).
 Without a magnetometer the initial heading offset is removed before yaw is scored (see
 :func:`evaluate`).
+
+Several estimates against one reference: :func:`prepare_reference` computes what depends on the
+reference alone once -- the stream (truth's Euler angles are derived from its quaternions), the
+phase masks on its timestamps and the reference side of the latency correlation -- and
+:func:`evaluate_prepared` scores each estimate with it. :func:`evaluate` is the one-estimate form
+(it prepares and scores); both give the same numbers.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from qtrhlog.conventions import EULER_NAMES, NS_PER_S, wrap_angle_rad
 from qtrhlog.errors import MissingStreamError, UsageError
 from qtrhlog.evaluate.associate import estimate_on_reference
 from qtrhlog.evaluate.consistency import bias_error, nees
-from qtrhlog.evaluate.latency import estimate_latency
+from qtrhlog.evaluate.latency import LatencyReference, estimate_latency
 from qtrhlog.evaluate.metrics import angle_errors_rad, axis_metrics
 from qtrhlog.evaluate.phases import phase_masks
 from qtrhlog.records.calibration import StaticWindow
@@ -50,6 +59,35 @@ def reference_of(log: FlightLog, against: Against = "auto") -> AttitudeStream | 
     return None
 
 
+@dataclass(frozen=True, eq=False)
+class ScoringReference:
+    """A reference prepared once for scoring several estimates (:func:`prepare_reference`).
+
+    ``stream`` is the attitude scored against; ``phases`` the phase masks on its timestamps with
+    how each was found (None when per-phase errors were not asked for); ``latency`` the reference
+    side of the latency cross-correlation.
+    """
+
+    stream: AttitudeStream
+    phases: Mapping[str, tuple[NDArray[np.bool_], str]] | None
+    latency: LatencyReference
+
+
+def prepare_reference(
+    log: FlightLog,
+    against: Against = "auto",
+    *,
+    static_window: StaticWindow | None = None,
+    phases: bool = True,
+) -> ScoringReference | None:
+    """What scoring against ``log``'s reference (or truth) needs once; None when it has neither."""
+    ref = reference_of(log, against)
+    if ref is None:
+        return None
+    masks = phase_masks(log, ref.t_ns, static_window=static_window) if phases else None
+    return ScoringReference(stream=ref, phases=masks, latency=LatencyReference(ref))
+
+
 def evaluate(
     estimate: AttitudeEstimate,
     log: FlightLog,
@@ -70,11 +108,41 @@ def evaluate(
     the first ``yaw_align_s`` seconds of overlap is removed before scoring yaw -- what remains is
     drift -- and the offset is reported (``yaw_offset_removed_rad``).
     """
-    ref = reference_of(log, against)
-    if ref is None:
+    reference = prepare_reference(log, against, static_window=static_window, phases=phases)
+    if reference is None:
         return None
+    return evaluate_prepared(
+        estimate,
+        log,
+        reference,
+        compensate_latency=compensate_latency,
+        max_lag_s=max_lag_s,
+        phases=phases,
+        align_yaw=align_yaw,
+        yaw_align_s=yaw_align_s,
+    )[0]
+
+
+def evaluate_prepared(
+    estimate: AttitudeEstimate,
+    log: FlightLog,
+    reference: ScoringReference,
+    *,
+    compensate_latency: bool = False,
+    max_lag_s: float = 0.5,
+    phases: bool = True,
+    align_yaw: bool | None = None,
+    yaw_align_s: float = 1.0,
+) -> tuple[AttitudeEvaluation, NDArray[np.float64]]:
+    """Score ``estimate`` against a prepared reference (see :func:`evaluate` for the options).
+
+    Returns the evaluation and the wrapped errors ``wrap(estimate - reference)`` (n_ref, 3) on the
+    reference's timestamps as associated (after latency compensation when asked, before the yaw
+    offset is removed). Per-phase errors need ``reference.phases`` (and ``phases``).
+    """
+    ref = reference.stream
     notes: list[str] = list(estimate.notes)
-    latency = estimate_latency(estimate.attitude, ref, max_lag_s=max_lag_s)
+    latency = estimate_latency(estimate.attitude, ref, max_lag_s=max_lag_s, prepared=reference.latency)
     shift_ns = 0
     if compensate_latency and latency.latency_s is not None:
         shift_ns = int(round(latency.latency_s * NS_PER_S))
@@ -83,11 +151,13 @@ def evaluate(
     est = estimate_on_reference(estimate.attitude, ref, shift_ns=shift_ns)
     err = angle_errors_rad(est, ref.euler_rad)
     yaw_offset = None
+    yaw_raw = None
     if (log.mag is None if align_yaw is None else align_yaw) and np.any(np.isfinite(err[:, 2])):
         ok = np.flatnonzero(np.isfinite(err[:, 2]))
         t_first = ref.t_ns[ok[0]]
         head = ok[ref.t_ns[ok] <= t_first + int(yaw_align_s * NS_PER_S)]
         yaw_offset = float(np.angle(np.mean(np.exp(1j * err[head, 2]))))
+        yaw_raw = err[:, 2].copy()
         err[:, 2] = wrap_angle_rad(err[:, 2] - yaw_offset)
         notes.append(
             f"yaw: no magnetometer, so no absolute heading; the initial offset {yaw_offset:+.4f} rad "
@@ -99,8 +169,8 @@ def evaluate(
             notes.append(f"{name}: no reference (not measured) - reported absent")
     used = np.any(np.isfinite(err), axis=1)
     phase_list: list[PhaseMetrics] = []
-    if phases:
-        for pname, (mask, how) in phase_masks(log, ref.t_ns, static_window=static_window).items():
+    if phases and reference.phases is not None:
+        for pname, (mask, how) in reference.phases.items():
             sel = mask & used
             if not np.any(sel):
                 continue
@@ -113,7 +183,7 @@ def evaluate(
                 )
             )
     t_used = ref.t_ns[used]
-    return AttitudeEvaluation(
+    evaluation = AttitudeEvaluation(
         estimator=estimate.estimator,
         params=dict(estimate.params),
         reference_source=ref.source,
@@ -128,3 +198,6 @@ def evaluate(
         notes=tuple(notes),
         yaw_offset_removed_rad=yaw_offset,
     )
+    if yaw_raw is not None:
+        err[:, 2] = yaw_raw
+    return evaluation, err

@@ -432,27 +432,60 @@ class FlightLog:
         return pd.DataFrame(cols)
 
 
+def unwrap_angle_rad(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``numpy.unwrap(v)`` of a 1-D angle series, bit for bit, without its full-length modulo.
+
+    ``numpy.unwrap`` corrects only the steps with ``|dv| >= pi`` (and NaN steps); every other step
+    contributes an exact ``0.0`` to its cumulative sum. Computing the corrections at those steps
+    alone and spreading their running sum over the following samples gives the same floats (the
+    zeros do not change a sequential sum) at a fraction of the cost on long, smooth series.
+    """
+    p = np.asarray(v, dtype=np.float64)
+    n = p.size
+    out = p.copy()
+    if n < 2:
+        return out
+    dd = np.diff(p)
+    j = np.flatnonzero(~(np.abs(dd) < np.pi))  # the steps numpy.unwrap corrects (NaN included)
+    if j.size == 0:
+        out[1:] += 0.0  # numpy adds a zero correction: -0.0 becomes +0.0 there too
+        return out
+    d = dd[j]
+    m = np.mod(d + np.pi, 2.0 * np.pi) - np.pi
+    m[(m == -np.pi) & (d > 0)] = np.pi
+    steps = np.repeat(np.concatenate([[0.0], np.cumsum(m - d)]), np.diff(np.concatenate([[0], j, [n - 1]])))
+    out[1:] = p[1:] + steps
+    return out
+
+
 def interpolate_onto(
     t_target_ns: NDArray[np.int64], t_ns: NDArray[np.int64], v: NDArray[np.float64], *, angular: bool = False
 ) -> NDArray[np.float64]:
     """Linear interpolation of one column onto ``t_target_ns``; NaN outside ``[t_ns[0], t_ns[-1]]``.
 
     Non-finite source samples are left out of the interpolation. With ``angular`` the column is
-    unwrapped first and the result wrapped to [-pi, pi).
+    unwrapped first (:func:`unwrap_angle_rad`, = ``numpy.unwrap``) and the result wrapped to
+    [-pi, pi). All-finite sources and targets wholly inside the source span skip the masking copies.
     """
-    out = np.full(t_target_ns.shape, np.nan)
+    v = np.asarray(v)
     ok = np.isfinite(v)
-    if np.count_nonzero(ok) == 0:
-        return out
-    ts, vs = t_ns[ok], np.asarray(v)[ok]
+    if ok.all():
+        ts, vs = t_ns, v
+    elif not ok.any():
+        return np.full(t_target_ns.shape, np.nan)
+    else:
+        ts, vs = t_ns[ok], v[ok]
     if angular:
-        vs = np.unwrap(vs)
-    inside = (t_target_ns >= ts[0]) & (t_target_ns <= ts[-1])
+        vs = unwrap_angle_rad(vs)
     # Interpolate on offsets from the first sample so that float64 keeps nanosecond resolution.
     base = ts[0]
-    out[inside] = np.interp(
-        (t_target_ns[inside] - base).astype(np.float64), (ts - base).astype(np.float64), vs
-    )
+    xp = (ts - base).astype(np.float64)
+    inside = (t_target_ns >= ts[0]) & (t_target_ns <= ts[-1])
+    if inside.all():
+        out = np.interp((t_target_ns - base).astype(np.float64), xp, vs)
+        return wrap_angle_rad(out) if angular else out
+    out = np.full(t_target_ns.shape, np.nan)
+    out[inside] = np.interp((t_target_ns[inside] - base).astype(np.float64), xp, vs)
     if angular:
         out[inside] = wrap_angle_rad(out[inside])
     return out
