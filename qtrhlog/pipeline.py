@@ -16,6 +16,8 @@ Choices written down here:
   recorded as given. Seeds come from the log's metadata (the simulator writes them).
 * **Memory.** Streams are read-only arrays shared by every stage; the only whole-log copy is the
   calibrated IMU stream (the calibration's output). Estimators return their own (n, 3) outputs.
+  The products keep what the report draws: once scored, an estimate loses its covariance and
+  extras (:func:`for_report`); the derived series are float32.
 * **Honest sections.** A step whose input the log lacks (no reference, no motors, no truth) is
   listed as skipped with the reason; a stage that raises a :class:`~qtrhlog.errors.QtrhlogError`
   is skipped with the error's message and a warning, so one bad estimator does not lose the
@@ -150,6 +152,7 @@ def analyse_log(
     )
     metrics["estimators"] = est_metrics
     metrics["best_estimator"] = best_estimator(est_metrics)
+    estimates = {name: for_report(e) for name, e in estimates.items()}
 
     # 5. vibration and absorber ---------------------------------------------------------------------
     tick("vibration")
@@ -360,6 +363,19 @@ def _estimate(
     }
 
 
+def for_report(estimate: AttitudeEstimate) -> AttitudeEstimate:
+    """The estimate as the products keep it once it is scored: without covariances and extras.
+
+    The report draws an estimate's attitude and bias series (decimated at drawing time) and
+    ``--write-estimates`` writes its attitude; the state covariance and the extras (Kalman gains)
+    served only the scoring (NEES) and would cost most of an estimate's memory (9 columns for ekf9,
+    ~0.26 GB at 60 minutes of 1 kHz), so they are released here.
+    """
+    if estimate.state_cov_diag is None and not estimate.extras:
+        return estimate
+    return dataclasses.replace(estimate, state_cov_diag=None, extras={})
+
+
 def canonical_params(params: Mapping[str, Any]) -> dict[str, Any]:
     return {
         str(k): (v if isinstance(v, str | bool | int | float) else str(v)) for k, v in sorted(params.items())
@@ -514,13 +530,23 @@ def _derived(
     a = FIG79_LPF_ALPHA
     b_coef, a_coef = np.array([1.0 - a]), np.array([1.0, -a])  # H_lpf, eq. 4.13
     zi = lfilter_zi(b_coef, a_coef)
-    acc_lpf = np.empty_like(acc)
-    for k in range(3):
-        acc_lpf[:, k], _ = lfilter(b_coef, a_coef, acc[:, k], zi=zi * acc[0, k])
-    g = G_M_S2
-    pitch = np.arcsin(np.clip(-acc_lpf[:, 0] / g, -1.0, 1.0))  # eq. 4.3 (eq. 4.21 corrected)
-    roll = np.arctan2(acc_lpf[:, 1], acc_lpf[:, 2])  # eq. 4.2
-    derived = {"accel_lpf_m_s2": acc_lpf, "accel_tilt_rad": np.column_stack([roll, pitch])}
+    # Kept as float32 (the figures draw them decimated; float32's 7 digits are far below a pixel),
+    # computed in float64 one axis at a time so the full-rate transient is a few columns.
+    n = acc.shape[0]
+    acc_lpf = np.empty((n, 3), dtype=np.float32)
+    tilt = np.empty((n, 2), dtype=np.float32)
+
+    def lpf(k: int) -> np.ndarray:
+        return lfilter(b_coef, a_coef, acc[:, k], zi=zi * acc[0, k])[0]
+
+    x = lpf(0)
+    acc_lpf[:, 0] = x
+    tilt[:, 1] = np.arcsin(np.clip(-x / G_M_S2, -1.0, 1.0))  # pitch, eq. 4.3 (eq. 4.21 corrected)
+    del x
+    y, z = lpf(1), lpf(2)
+    acc_lpf[:, 1], acc_lpf[:, 2] = y, z
+    tilt[:, 0] = np.arctan2(y, z)  # roll, eq. 4.2
+    derived = {"accel_lpf_m_s2": acc_lpf, "accel_tilt_rad": tilt}
     flight = {"motors_on_s": motors_on_s(log), "fig79_lpf_alpha": a}
     return derived, calibrated.imu.t_ns, flight
 

@@ -44,13 +44,47 @@ def subtracted_bias_rad_s(log: FlightLog) -> NDArray[np.float64]:
     return np.asarray(json.loads(s), dtype=np.float64) if s else np.zeros(3)
 
 
+def _truth_bias_known(log: FlightLog) -> bool:
+    tr = log.truth
+    return tr is not None and tr.gyro_bias_rad_s is not None and bool(np.any(np.isfinite(tr.gyro_bias_rad_s)))
+
+
 def truth_bias_on(log: FlightLog, t_ns: NDArray[np.int64]) -> NDArray[np.float64] | None:
     """Truth gyro bias minus the calibration-subtracted bias at ``t_ns``; None when unknown."""
-    tr = log.truth
-    if tr is None or tr.gyro_bias_rad_s is None or not np.any(np.isfinite(tr.gyro_bias_rad_s)):
+    if not _truth_bias_known(log):
         return None
+    tr = log.truth
+    assert tr is not None and tr.gyro_bias_rad_s is not None
     b = np.column_stack([interpolate_onto(t_ns, tr.t_ns, tr.gyro_bias_rad_s[:, i]) for i in range(3)])
     return b - subtracted_bias_rad_s(log)[None, :]
+
+
+class _TruthRotations:
+    """Truth ``R_WB`` at given times by SLERP, the interpolator built once (on first need)."""
+
+    def __init__(self, truth: TruthStream) -> None:
+        self.truth = truth
+        self._slerp: Slerp | None = None
+
+    def on(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        """``R_WB`` (n, 3, 3) at ``t_ns``; NaN outside the truth's span (see :func:`truth_R_on`)."""
+        truth = self.truth
+        out = np.full((t_ns.size, 3, 3), np.nan)
+        inside = (t_ns >= truth.t_ns[0]) & (t_ns <= truth.t_ns[-1])
+        if not np.any(inside):
+            return out
+        idx = np.minimum(np.searchsorted(truth.t_ns, t_ns), len(truth.t_ns) - 1)
+        exact = inside & (truth.t_ns[idx] == t_ns)
+        if np.any(exact):
+            out[exact] = Rotation.from_quat(truth.quat_WB_xyzw[idx[exact]]).as_matrix()
+        rest = inside & ~exact
+        if np.any(rest):
+            base = truth.t_ns[0]
+            if self._slerp is None:
+                times = (truth.t_ns - base).astype(np.float64)
+                self._slerp = Slerp(times, Rotation.from_quat(truth.quat_WB_xyzw))
+            out[rest] = self._slerp((t_ns[rest] - base).astype(np.float64)).as_matrix()
+        return out
 
 
 def truth_R_on(truth: TruthStream, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -60,20 +94,7 @@ def truth_R_on(truth: TruthStream, t_ns: NDArray[np.int64]) -> NDArray[np.float6
     estimate time does) take that sample's matrix directly: SLERP there returns the key rotation,
     and skipping it saves building the interpolator (~1 s per 600 k samples).
     """
-    out = np.full((t_ns.size, 3, 3), np.nan)
-    inside = (t_ns >= truth.t_ns[0]) & (t_ns <= truth.t_ns[-1])
-    if not np.any(inside):
-        return out
-    idx = np.minimum(np.searchsorted(truth.t_ns, t_ns), len(truth.t_ns) - 1)
-    exact = inside & (truth.t_ns[idx] == t_ns)
-    if np.any(exact):
-        out[exact] = Rotation.from_quat(truth.quat_WB_xyzw[idx[exact]]).as_matrix()
-    rest = inside & ~exact
-    if np.any(rest):
-        base = truth.t_ns[0]
-        slerp = Slerp((truth.t_ns - base).astype(np.float64), Rotation.from_quat(truth.quat_WB_xyzw))
-        out[rest] = slerp((t_ns[rest] - base).astype(np.float64)).as_matrix()
-    return out
+    return _TruthRotations(truth).on(t_ns)
 
 
 def bias_error(estimate: AttitudeEstimate, log: FlightLog, final_fraction: float = 0.2) -> BiasError | None:
@@ -84,6 +105,7 @@ def bias_error(estimate: AttitudeEstimate, log: FlightLog, final_fraction: float
     if b_true is None:
         return None
     err = estimate.gyro_bias_rad_s - b_true
+    del b_true
     k0 = int(round((1.0 - final_fraction) * err.shape[0]))
     overall = {a: axis_metrics(err[:, i], unit="rad_s") for i, a in enumerate(BIAS_AXES)}
     final = {a: axis_metrics(err[k0:, i], unit="rad_s") for i, a in enumerate(BIAS_AXES)}
@@ -94,53 +116,72 @@ def bias_error(estimate: AttitudeEstimate, log: FlightLog, final_fraction: float
     return BiasError(overall=overall, final=final, final_fraction=final_fraction, note=note)
 
 
-def nees(estimate: AttitudeEstimate, log: FlightLog, confidence: float = 0.95) -> NeesResult | None:
-    """NEES of a Kalman filter's states against truth (None without covariance or truth)."""
+#: NEES is computed over blocks of this many steps, so its transient memory (truth rotations,
+#: state and truth columns, ~0.3 kB per step) stays bounded whatever the log's length.
+NEES_CHUNK = 65_536
+
+
+def nees(
+    estimate: AttitudeEstimate, log: FlightLog, confidence: float = 0.95, *, chunk: int = NEES_CHUNK
+) -> NeesResult | None:
+    """NEES of a Kalman filter's states against truth (None without covariance or truth).
+
+    Computed in blocks of ``chunk`` steps (every step's NEES is elementwise, so the numbers do not
+    depend on ``chunk``); only the per-step NEES (8 bytes per step) is kept for the statistics.
+    """
     if estimate.state_cov_diag is None or log.truth is None or not estimate.state_names:
         return None
     from scipy.stats import chi2
 
-    t = estimate.t_ns
-    R = None
-    b_true = None
-    cols: list[int] = []
-    truth_cols: list[NDArray[np.float64]] = []
-    names: list[str] = []
-    angular: list[bool] = []
+    # Each used state: its column, the truth it is compared with ("euler" axis, "R" entry or "bias" axis).
+    specs: list[tuple[int, str, str, int | tuple[int, int]]] = []
+    bias_known = _truth_bias_known(log)
     for j, name in enumerate(estimate.state_names):
         key = name.lower()
         if key in EULER_NAMES:  # per-axis filters (kf1d) carry the angle itself as a state
-            if R is None:
-                R = truth_R_on(log.truth, t)
-            truth_cols.append(euler_from_R_WB(R)[:, EULER_NAMES.index(key)])
+            specs.append((j, name, "euler", EULER_NAMES.index(key)))
         elif (m := _R_NAME.match(key)) is not None:
-            if R is None:
-                R = truth_R_on(log.truth, t)
-            truth_cols.append(R[:, int(m.group(1)) - 1, int(m.group(2)) - 1])
-        elif (m := _B_NAME.match(key)) is not None:
-            if b_true is None:
-                b_true = truth_bias_on(log, t)
-                if b_true is None:
-                    continue
-            truth_cols.append(b_true[:, "xyz".index(m.group(1))])
-        else:
-            continue
-        cols.append(j)
-        names.append(name)
-        angular.append(key in EULER_NAMES)
-    if not cols:
+            specs.append((j, name, "R", (int(m.group(1)) - 1, int(m.group(2)) - 1)))
+        elif (m := _B_NAME.match(key)) is not None and bias_known:
+            specs.append((j, name, "bias", "xyz".index(m.group(1))))
+    if not specs:
         return None
-    x_hat = _state_values(estimate, cols)
-    if x_hat is None:
+    cols = [sp[0] for sp in specs]
+    st = _state_array(estimate)
+    if st is None and estimate.gyro_bias_rad_s is None and any(sp[2] == "bias" for sp in specs):
+        return None  # the estimate names bias states but returns no bias
+    angular = [sp[2] == "euler" for sp in specs]
+    need_R = any(sp[2] in ("euler", "R") for sp in specs)
+    need_euler = any(angular)
+    rotations = _TruthRotations(log.truth)
+    t = estimate.t_ns
+    pieces: list[NDArray[np.float64]] = []
+    for a in range(0, t.size, max(1, chunk)):
+        b = min(a + max(1, chunk), t.size)
+        tc = t[a:b]
+        R = rotations.on(tc) if need_R else None
+        E = euler_from_R_WB(R) if need_euler else None
+        b_true = truth_bias_on(log, tc) if any(sp[2] == "bias" for sp in specs) else None
+        truth_cols = []
+        for _, _, kind, where in specs:
+            if kind == "euler":
+                truth_cols.append(E[:, where])  # type: ignore[index]
+            elif kind == "R":
+                truth_cols.append(R[:, where[0], where[1]])  # type: ignore[index]
+            else:
+                truth_cols.append(b_true[:, where])  # type: ignore[index]
+        x_true = np.column_stack(truth_cols)
+        del R, E, b_true, truth_cols
+        x_hat = st[a:b, cols] if st is not None else _state_values(estimate, cols, a, b)
+        P = estimate.state_cov_diag[a:b, cols]
+        ok = np.all(np.isfinite(x_hat), axis=1) & np.all(np.isfinite(x_true), axis=1) & np.all(P > 0, axis=1)
+        e = x_hat[ok] - x_true[ok]
+        e[:, angular] = wrap_angle_rad(e[:, angular])
+        pieces.append(np.sum(e * e / P[ok], axis=1))
+    nees_k = np.concatenate(pieces) if pieces else np.empty(0)
+    if nees_k.size == 0:
         return None
-    x_true = np.column_stack(truth_cols)
-    P = estimate.state_cov_diag[:, cols]
-    ok = np.all(np.isfinite(x_hat), axis=1) & np.all(np.isfinite(x_true), axis=1) & np.all(P > 0, axis=1)
-    if not np.any(ok):
-        return None
-    e = x_hat[ok] - x_true[ok]
-    e[:, angular] = wrap_angle_rad(e[:, angular])
-    nees_k = np.sum(e * e / P[ok], axis=1)
+    names = [sp[1] for sp in specs]
     d = len(cols)
     k = int(nees_k.size)
     lo_q, hi_q = (1 - confidence) / 2, 1 - (1 - confidence) / 2
@@ -161,13 +202,18 @@ def nees(estimate: AttitudeEstimate, log: FlightLog, confidence: float = 0.95) -
     )
 
 
-def _state_values(estimate: AttitudeEstimate, cols: list[int]) -> NDArray[np.float64] | None:
-    """The estimated state columns: from ``extras['state']`` when the estimator gives it, else
-    rebuilt from the Euler angles and the bias estimate."""
+def _state_array(estimate: AttitudeEstimate) -> NDArray[np.float64] | None:
+    """``extras['state']`` (n, k) when the estimator gives it (same shape as the covariance), else None."""
     st = estimate.extras.get("state") if estimate.extras else None
     if st is not None and np.asarray(st).shape == estimate.state_cov_diag.shape:  # type: ignore[union-attr]
-        return np.asarray(st, dtype=np.float64)[:, cols]
-    e = estimate.euler_rad
+        return np.asarray(st, dtype=np.float64)
+    return None
+
+
+def _state_values(estimate: AttitudeEstimate, cols: list[int], a: int, b: int) -> NDArray[np.float64]:
+    """The estimated state columns of steps ``a:b`` rebuilt from the Euler angles and the bias
+    estimate (when the estimator gives no ``extras['state']``)."""
+    e = estimate.euler_rad[a:b]
     R = _R_WB_from_euler_closed_form(e)
     out = []
     for j in cols:
@@ -177,9 +223,7 @@ def _state_values(estimate: AttitudeEstimate, cols: list[int]) -> NDArray[np.flo
         elif (m := _R_NAME.match(key)) is not None:
             out.append(R[:, int(m.group(1)) - 1, int(m.group(2)) - 1])
         elif (m := _B_NAME.match(key)) is not None:
-            if estimate.gyro_bias_rad_s is None:
-                return None
-            out.append(estimate.gyro_bias_rad_s[:, "xyz".index(m.group(1))])
+            out.append(estimate.gyro_bias_rad_s[a:b, "xyz".index(m.group(1))])  # type: ignore[index]
     return np.column_stack(out)
 
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import signal
 
 from qtrhlog.conventions import NS_PER_S
 from qtrhlog.records.calibration import StaticWindow, motor_activity
@@ -45,17 +46,24 @@ class VibrationParams:
 
 
 def _centred_mean(x: NDArray[np.float64], w: int) -> NDArray[np.float64]:
+    """Mean over the ``w`` samples centred on each sample (windows shifted inside at the ends).
+
+    Window ``i`` starts at ``clip(i - w // 2, 0, n - w)``: a running-sum difference, written as
+    slices (the middle) and two constant ends rather than a gather.
+    """
     n = x.shape[0]
     w = max(1, min(w, n))
+    h = w // 2
     c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
-    start = np.clip(np.arange(n) - w // 2, 0, n - w)
-    return (c[start + w] - c[start]) / w
+    out = np.empty_like(c[1:])
+    out[h : n - w + h + 1] = (c[w:] - c[: n - w + 1]) / w
+    out[:h] = (c[w] - c[0]) / w
+    out[n - w + h + 1 :] = (c[n] - c[n - w]) / w
+    return out
 
 
 def vibration_mask(imu: ImuStream, params: VibrationParams | None = None) -> NDArray[np.bool_]:
     """Per IMU sample: is the accelerometer vibrating (see the module docstring)?"""
-    from scipy import signal
-
     p = params or VibrationParams()
     dt = float(np.median(np.diff(imu.t_ns))) / NS_PER_S
     fs = 1.0 / dt
