@@ -31,7 +31,7 @@ from qtrhlog.evaluate.metrics import axis_metrics
 from qtrhlog.records.calibration import CALIBRATION_METADATA_KEY
 from qtrhlog.records.estimate import AttitudeEstimate
 from qtrhlog.records.evaluation import BIAS_AXES, BiasError, NeesResult
-from qtrhlog.records.flightlog import FlightLog, TruthStream, interpolate_onto
+from qtrhlog.records.flightlog import FlightLog, TruthStream
 
 _R_NAME = re.compile(r"^r([123])([123])$")
 _B_NAME = re.compile(r"^(?:b|bias|gyro_bias|b_g)_?([xyz])(?:_rad_s)?$")
@@ -53,10 +53,44 @@ def truth_bias_on(log: FlightLog, t_ns: NDArray[np.int64]) -> NDArray[np.float64
     """Truth gyro bias minus the calibration-subtracted bias at ``t_ns``; None when unknown."""
     if not _truth_bias_known(log):
         return None
-    tr = log.truth
-    assert tr is not None and tr.gyro_bias_rad_s is not None
-    b = np.column_stack([interpolate_onto(t_ns, tr.t_ns, tr.gyro_bias_rad_s[:, i]) for i in range(3)])
-    return b - subtracted_bias_rad_s(log)[None, :]
+    return _TruthBias(log).on(t_ns)
+
+
+class _TruthBias:
+    """:func:`truth_bias_on` for many blocks of times: the truth columns prepared once.
+
+    The same floats as :func:`~qtrhlog.records.interpolate_onto` per column (linear interpolation
+    on offsets from the first finite sample, NaN outside the finite span), minus the
+    calibration-subtracted bias.
+    """
+
+    def __init__(self, log: FlightLog) -> None:
+        tr = log.truth
+        assert tr is not None and tr.gyro_bias_rad_s is not None
+        self.sub = subtracted_bias_rad_s(log)
+        self.cols: list[tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]] | None] = []
+        for i in range(3):
+            v = tr.gyro_bias_rad_s[:, i]
+            ok = np.isfinite(v)
+            if not ok.any():
+                self.cols.append(None)
+                continue
+            # contiguous: np.interp would copy a strided column on every call
+            ts, vs = (tr.t_ns, np.ascontiguousarray(v)) if ok.all() else (tr.t_ns[ok], v[ok])
+            self.cols.append((ts, (ts - ts[0]).astype(np.float64), vs))
+
+    def on(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        b = np.full((t_ns.size, 3), np.nan)
+        for i, col in enumerate(self.cols):
+            if col is None:
+                continue
+            ts, xp, vs = col
+            inside = (t_ns >= ts[0]) & (t_ns <= ts[-1])
+            if inside.all():
+                b[:, i] = np.interp((t_ns - ts[0]).astype(np.float64), xp, vs)
+            else:
+                b[inside, i] = np.interp((t_ns[inside] - ts[0]).astype(np.float64), xp, vs)
+        return b - self.sub[None, :]
 
 
 class _TruthRotations:
@@ -150,34 +184,45 @@ def nees(
     st = _state_array(estimate)
     if st is None and estimate.gyro_bias_rad_s is None and any(sp[2] == "bias" for sp in specs):
         return None  # the estimate names bias states but returns no bias
-    angular = [sp[2] == "euler" for sp in specs]
     need_R = any(sp[2] in ("euler", "R") for sp in specs)
-    need_euler = any(angular)
+    need_euler = any(sp[2] == "euler" for sp in specs)
+    r_entries = [sp[3] for sp in specs if sp[2] == "R"]
     rotations = _TruthRotations(log.truth)
+    bias = _TruthBias(log) if any(sp[2] == "bias" for sp in specs) else None
     t = estimate.t_ns
+    cov = estimate.state_cov_diag
+    step_n = max(1, chunk)
     pieces: list[NDArray[np.float64]] = []
-    for a in range(0, t.size, max(1, chunk)):
-        b = min(a + max(1, chunk), t.size)
+    for a in range(0, t.size, step_n):
+        b = min(a + step_n, t.size)
         tc = t[a:b]
         R = rotations.on(tc) if need_R else None
         E = euler_from_R_WB(R) if need_euler else None
-        b_true = truth_bias_on(log, tc) if any(sp[2] == "bias" for sp in specs) else None
-        truth_cols = []
-        for _, _, kind, where in specs:
+        b_true = bias.on(tc) if bias is not None else None
+        e_hat = estimate.euler_rad[a:b]
+        R_hat = _R_WB_entries_from_euler(e_hat, r_entries) if st is None and r_entries else {}
+        # Column by column into a C-ordered (m, d) block: the same elementwise values and the same
+        # row sums as stacking the state and truth columns first, without the strided copies.
+        q = np.empty((b - a, len(specs)))
+        ok = np.ones(b - a, dtype=bool)
+        for c, (j, _, kind, where) in enumerate(specs):
             if kind == "euler":
-                truth_cols.append(E[:, where])  # type: ignore[index]
+                x_true = E[:, where]  # type: ignore[index]
+                x_hat = e_hat[:, where] if st is None else st[a:b, j]
             elif kind == "R":
-                truth_cols.append(R[:, where[0], where[1]])  # type: ignore[index]
+                x_true = R[:, where[0], where[1]]  # type: ignore[index]
+                x_hat = R_hat[where] if st is None else st[a:b, j]  # type: ignore[index]
             else:
-                truth_cols.append(b_true[:, where])  # type: ignore[index]
-        x_true = np.column_stack(truth_cols)
-        del R, E, b_true, truth_cols
-        x_hat = st[a:b, cols] if st is not None else _state_values(estimate, cols, a, b)
-        P = estimate.state_cov_diag[a:b, cols]
-        ok = np.all(np.isfinite(x_hat), axis=1) & np.all(np.isfinite(x_true), axis=1) & np.all(P > 0, axis=1)
-        e = x_hat[ok] - x_true[ok]
-        e[:, angular] = wrap_angle_rad(e[:, angular])
-        pieces.append(np.sum(e * e / P[ok], axis=1))
+                x_true = b_true[:, where]  # type: ignore[index]
+                x_hat = estimate.gyro_bias_rad_s[a:b, where] if st is None else st[a:b, j]  # type: ignore[index]
+            p = cov[a:b, j]
+            ok &= np.isfinite(x_hat) & np.isfinite(x_true) & (p > 0)
+            with np.errstate(invalid="ignore", divide="ignore"):  # rows not ok are dropped below
+                e = x_hat - x_true
+                if kind == "euler":
+                    e = wrap_angle_rad(e)
+                q[:, c] = e * e / p
+        pieces.append(np.sum(q if ok.all() else q[ok], axis=1))
     nees_k = np.concatenate(pieces) if pieces else np.empty(0)
     if nees_k.size == 0:
         return None
@@ -210,41 +255,33 @@ def _state_array(estimate: AttitudeEstimate) -> NDArray[np.float64] | None:
     return None
 
 
-def _state_values(estimate: AttitudeEstimate, cols: list[int], a: int, b: int) -> NDArray[np.float64]:
-    """The estimated state columns of steps ``a:b`` rebuilt from the Euler angles and the bias
-    estimate (when the estimator gives no ``extras['state']``)."""
-    e = estimate.euler_rad[a:b]
-    R = _R_WB_from_euler_closed_form(e)
-    out = []
-    for j in cols:
-        key = estimate.state_names[j].lower()
-        if key in EULER_NAMES:
-            out.append(e[:, EULER_NAMES.index(key)])
-        elif (m := _R_NAME.match(key)) is not None:
-            out.append(R[:, int(m.group(1)) - 1, int(m.group(2)) - 1])
-        elif (m := _B_NAME.match(key)) is not None:
-            out.append(estimate.gyro_bias_rad_s[a:b, "xyz".index(m.group(1))])  # type: ignore[index]
-    return np.column_stack(out)
+def _R_WB_entries_from_euler(
+    euler_rad: NDArray[np.float64], entries: list[tuple[int, int]]
+) -> dict[tuple[int, int], NDArray[np.float64]]:
+    """Entries ``(row, col)`` (0-based) of ``R_WB = Rz(yaw) Ry(pitch) Rx(roll)`` (eq. 2.8, corrected
+    per ERRATA) for (n, 3) angles, each (n,).
 
-
-def _R_WB_from_euler_closed_form(euler_rad: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``R_WB = Rz(yaw) Ry(pitch) Rx(roll)`` (eq. 2.8, corrected per ERRATA) for (n, 3) angles.
-
-    The same matrices as :func:`qtrhlog.conventions.R_WB_from_euler` (to rounding; a whole row is
-    NaN where any angle is, as there) written out element by element: scipy's ``from_euler`` costs
-    ~1 us per sample, this ~30 ns.
+    The same matrices as :func:`qtrhlog.conventions.R_WB_from_euler` (to rounding; NaN on a row
+    where any angle is NaN, as there) written out element by element and only for the entries asked
+    for: scipy's ``from_euler`` costs ~1 us per sample, this ~30 ns for all nine.
     """
     r, p, y = euler_rad[:, 0], euler_rad[:, 1], euler_rad[:, 2]
     sr, cr, sp, cp, sy, cy = np.sin(r), np.cos(r), np.sin(p), np.cos(p), np.sin(y), np.cos(y)
-    R = np.empty((euler_rad.shape[0], 3, 3))
-    R[:, 0, 0] = cy * cp
-    R[:, 0, 1] = cy * sp * sr - sy * cr
-    R[:, 0, 2] = cy * sp * cr + sy * sr
-    R[:, 1, 0] = sy * cp
-    R[:, 1, 1] = sy * sp * sr + cy * cr
-    R[:, 1, 2] = sy * sp * cr - cy * sr
-    R[:, 2, 0] = -sp
-    R[:, 2, 1] = cp * sr
-    R[:, 2, 2] = cp * cr
-    R[~np.all(np.isfinite(euler_rad), axis=1)] = np.nan
-    return R
+    formulas = {
+        (0, 0): lambda: cy * cp,
+        (0, 1): lambda: cy * sp * sr - sy * cr,
+        (0, 2): lambda: cy * sp * cr + sy * sr,
+        (1, 0): lambda: sy * cp,
+        (1, 1): lambda: sy * sp * sr + cy * cr,
+        (1, 2): lambda: sy * sp * cr - cy * sr,
+        (2, 0): lambda: -sp,
+        (2, 1): lambda: cp * sr,
+        (2, 2): lambda: cp * cr,
+    }
+    bad = ~np.all(np.isfinite(euler_rad), axis=1)
+    out = {}
+    for ij in entries:
+        v = np.array(formulas[ij](), dtype=np.float64)
+        v[bad] = np.nan
+        out[ij] = v
+    return out
