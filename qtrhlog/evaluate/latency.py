@@ -55,14 +55,27 @@ class _Grid:
         return np.arange(self.n, dtype=np.float64) * self.dt_s  # seconds from t0
 
 
-def _rate_on_grid(s: AttitudeStream, i: int, g: _Grid) -> np.ndarray | None:
-    """Axis ``i`` of ``s`` unwrapped, interpolated onto the grid, differentiated, mean removed."""
+def _rate_on_grid(
+    s: AttitudeStream, i: int, g: _Grid, times: dict[str, np.ndarray] | None = None
+) -> np.ndarray | None:
+    """Axis ``i`` of ``s`` unwrapped, interpolated onto the grid, differentiated, mean removed.
+
+    ``times`` keeps the stream's sample times on the grid's clock between the axes of one call
+    (used when an axis is finite throughout).
+    """
     v = s.euler_rad[:, i]
     ok = np.isfinite(v)
-    if np.count_nonzero(ok) < 2:
+    if v.size >= 2 and ok.all():
+        ts = None if times is None else times.get("all")
+        if ts is None:
+            ts = (s.t_ns - g.t0_ns).astype(np.float64) / NS_PER_S
+            if times is not None:
+                times["all"] = ts
+    elif np.count_nonzero(ok) < 2:
         return None
-    ts = (s.t_ns[ok] - g.t0_ns).astype(np.float64) / NS_PER_S
-    r = np.gradient(np.interp(g.t_s, ts, unwrap_angle_rad(v[ok])), g.dt_s)
+    else:
+        ts, v = (s.t_ns[ok] - g.t0_ns).astype(np.float64) / NS_PER_S, v[ok]
+    r = np.gradient(np.interp(g.t_s, ts, unwrap_angle_rad(v)), g.dt_s)
     return r - r.mean()
 
 
@@ -86,8 +99,9 @@ class LatencyReference:
         key = (g.t0_ns, g.n, g.nfft)
         if key not in self._cache:
             out: list[tuple[np.ndarray, float] | None] = []
+            times: dict[str, np.ndarray] = {}
             for i in range(len(EULER_NAMES)):
-                r_ref = _rate_on_grid(self.reference, i, g)
+                r_ref = _rate_on_grid(self.reference, i, g, times)
                 if r_ref is None or np.sqrt(np.mean(r_ref * r_ref)) < self.min_rate_rms_rad_s:
                     out.append(None)
                     continue
@@ -134,10 +148,11 @@ def estimate_latency(
     total = None
     e_est = e_ref = 0.0
     axes: list[str] = []
+    times: dict[str, np.ndarray] = {}
     for i, (name, ref_side) in enumerate(zip(EULER_NAMES, prepared.axes(g), strict=True)):
         if ref_side is None:  # no reference on this axis, or it does not move (rate RMS < min_rms)
             continue
-        r_est = _rate_on_grid(estimate, i, g)
+        r_est = _rate_on_grid(estimate, i, g, times)
         if r_est is None:
             continue
         c = sp_fft.rfft(r_est, g.nfft) * ref_side[0]
