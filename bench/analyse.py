@@ -13,15 +13,21 @@ Logs are simulated once into ``bench/_data/`` (git-ignored) and reused. Each com
 one warm-up run (numba's on-disk cache filled), so the numbers are steady-state. Run:
 
     python bench/analyse.py [--runs N]
+
+``--steps LOG`` instead runs ``analyse`` on LOG in this process (no figures, report folder written to
+a temporary directory) and prints every step's CPU seconds, the process's peak RSS during the step
+(VmHWM, reset before each step) and its RSS at the step's end: where time and memory go.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import resource
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -57,10 +63,47 @@ def best_of(cmd: list[str], runs: int) -> tuple[float, float, float]:
     return min(r[0] for r in res), min(r[1] for r in res), max(r[2] for r in res)
 
 
+def _status_mb(key: str) -> float:
+    with open("/proc/self/status") as f:
+        m = re.search(rf"^{key}:\s+(\d+) kB", f.read(), re.M)
+    return int(m.group(1)) / 1024 if m else float("nan")
+
+
+def _reset_peak_rss() -> None:
+    with open("/proc/self/clear_refs", "w") as f:  # Linux: VmHWM := VmRSS
+        f.write("5")
+
+
+def steps(log_path: Path) -> None:
+    """Per-step CPU time and memory of ``analyse`` on ``log_path`` in this process (Linux)."""
+    from qtrhlog.pipeline import analyse_path, write_report
+
+    marks: list[tuple[str, float, float, float]] = []
+
+    def mark(step: str, *_: object) -> None:
+        marks.append((step, time.process_time(), _status_mb("VmHWM"), _status_mb("VmRSS")))
+        _reset_peak_rss()
+
+    c0 = time.process_time()
+    analysis = analyse_path(log_path, progress=mark)
+    mark("write report (no figures)")
+    with tempfile.TemporaryDirectory() as tmp:
+        write_report(analysis, Path(tmp) / "r", figures=False)
+    mark("end")
+    for (name, c_a, _, _), (_, c_b, hwm, rss) in zip(marks, marks[1:], strict=False):
+        if name != "done":
+            print(f"{name:28s} cpu {c_b - c_a:7.3f} s   peak RSS {hwm:6.0f} MB   RSS after {rss:6.0f} MB")
+    print(f"{'total (after start-up)':28s} cpu {time.process_time() - c0:7.3f} s")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=1, help="timed runs per command (best is printed)")
+    ap.add_argument("--steps", type=Path, metavar="LOG", help="per-step CPU and memory of analyse on LOG")
     args = ap.parse_args()
+    if args.steps is not None:
+        steps(args.steps)
+        return
     exe = [sys.executable, "-m", "qtrhlog"]
 
     long_log = DATA / "hover-600s-1khz.mcap"
