@@ -1,7 +1,9 @@
 """Benchmark of the calibrate and evaluate stages on a synthetic 10-minute 1 kHz log.
 
 Prints CPU and wall time of: static-window calibration, applying it, scoring one estimate
-(interpolation, latency by cross-correlation, per-axis and per-phase errors), and scoring a
+(interpolation, latency by cross-correlation, per-axis and per-phase errors), scoring six estimates
+against one prepared reference (what ``analyse`` does: phase masks and the reference side of the
+latency correlation computed once), and scoring a
 100-alpha complementary-filter sweep recorded on a 1 kHz reference (the evaluate part of
 ``qtrhlog compare-alpha``; the sweep itself is the estimate stage's, see bench/estimators.py).
 
@@ -17,7 +19,7 @@ import numpy as np
 
 from qtrhlog.calibrate import apply_calibration, calibrate
 from qtrhlog.conventions import G_M_S2, ns_from_seconds
-from qtrhlog.evaluate import evaluate, evaluate_alpha_sweep, phase_masks
+from qtrhlog.evaluate import evaluate, evaluate_alpha_sweep, evaluate_prepared, phase_masks, prepare_reference
 from qtrhlog.records import AttitudeEstimate, AttitudeStream, FlightLog, ImuStream
 
 
@@ -60,6 +62,21 @@ def main() -> None:
         "evaluate one estimate (latency, errors, phases)",
         lambda: evaluate(est, cl, static_window=cal.static_window),
     )
+    ests = [
+        AttitudeEstimate(
+            estimator=f"synthetic{k}",
+            params={},
+            attitude=AttitudeStream(t_ns=t_ns + 1_000_000 * k, euler_rad=est_euler + 0.001 * k),
+        )
+        for k in range(6)
+    ]
+
+    def six() -> None:
+        prepared = prepare_reference(cl, static_window=cal.static_window)
+        for e in ests:
+            evaluate_prepared(e, cl, prepared)
+
+    _timed("evaluate six estimates, one prepared reference", six)
     m = args.alphas
     roll = angle[None, :] + 0.01 * rng.normal(size=(m, n))
     pitch = 0.01 * rng.normal(size=(m, n))
