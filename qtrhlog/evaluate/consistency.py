@@ -15,6 +15,9 @@ approximation, and the rows of R obey a unit-norm constraint that makes the full
 near-singular in one direction anyway. Bounds: two-sided 95 % interval of ``chi2(dof)`` per step,
 and for the time average the interval of ``chi2(K dof)/K`` that would hold for independent steps
 (optimistic: consecutive steps are correlated).
+
+Memory: NEES is computed over blocks of :data:`NEES_CHUNK` steps (truth rotations, state and truth
+columns per block), keeping only the per-step NEES; the numbers do not depend on the block size.
 """
 
 from __future__ import annotations
