@@ -15,6 +15,9 @@ approximation, and the rows of R obey a unit-norm constraint that makes the full
 near-singular in one direction anyway. Bounds: two-sided 95 % interval of ``chi2(dof)`` per step,
 and for the time average the interval of ``chi2(K dof)/K`` that would hold for independent steps
 (optimistic: consecutive steps are correlated).
+
+Memory: NEES is computed over blocks of :data:`NEES_CHUNK` steps (truth rotations, state and truth
+columns per block), keeping only the per-step NEES; the numbers do not depend on the block size.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from qtrhlog.evaluate.metrics import axis_metrics
 from qtrhlog.records.calibration import CALIBRATION_METADATA_KEY
 from qtrhlog.records.estimate import AttitudeEstimate
 from qtrhlog.records.evaluation import BIAS_AXES, BiasError, NeesResult
-from qtrhlog.records.flightlog import FlightLog, TruthStream, interpolate_onto
+from qtrhlog.records.flightlog import FlightLog, TruthStream
 
 _R_NAME = re.compile(r"^r([123])([123])$")
 _B_NAME = re.compile(r"^(?:b|bias|gyro_bias|b_g)_?([xyz])(?:_rad_s)?$")
@@ -44,13 +47,81 @@ def subtracted_bias_rad_s(log: FlightLog) -> NDArray[np.float64]:
     return np.asarray(json.loads(s), dtype=np.float64) if s else np.zeros(3)
 
 
+def _truth_bias_known(log: FlightLog) -> bool:
+    tr = log.truth
+    return tr is not None and tr.gyro_bias_rad_s is not None and bool(np.any(np.isfinite(tr.gyro_bias_rad_s)))
+
+
 def truth_bias_on(log: FlightLog, t_ns: NDArray[np.int64]) -> NDArray[np.float64] | None:
     """Truth gyro bias minus the calibration-subtracted bias at ``t_ns``; None when unknown."""
-    tr = log.truth
-    if tr is None or tr.gyro_bias_rad_s is None or not np.any(np.isfinite(tr.gyro_bias_rad_s)):
+    if not _truth_bias_known(log):
         return None
-    b = np.column_stack([interpolate_onto(t_ns, tr.t_ns, tr.gyro_bias_rad_s[:, i]) for i in range(3)])
-    return b - subtracted_bias_rad_s(log)[None, :]
+    return _TruthBias(log).on(t_ns)
+
+
+class _TruthBias:
+    """:func:`truth_bias_on` for many blocks of times: the truth columns prepared once.
+
+    The same floats as :func:`~qtrhlog.records.interpolate_onto` per column (linear interpolation
+    on offsets from the first finite sample, NaN outside the finite span), minus the
+    calibration-subtracted bias.
+    """
+
+    def __init__(self, log: FlightLog) -> None:
+        tr = log.truth
+        assert tr is not None and tr.gyro_bias_rad_s is not None
+        self.sub = subtracted_bias_rad_s(log)
+        self.cols: list[tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]] | None] = []
+        for i in range(3):
+            v = tr.gyro_bias_rad_s[:, i]
+            ok = np.isfinite(v)
+            if not ok.any():
+                self.cols.append(None)
+                continue
+            # contiguous: np.interp would copy a strided column on every call
+            ts, vs = (tr.t_ns, np.ascontiguousarray(v)) if ok.all() else (tr.t_ns[ok], v[ok])
+            self.cols.append((ts, (ts - ts[0]).astype(np.float64), vs))
+
+    def on(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        b = np.full((t_ns.size, 3), np.nan)
+        for i, col in enumerate(self.cols):
+            if col is None:
+                continue
+            ts, xp, vs = col
+            inside = (t_ns >= ts[0]) & (t_ns <= ts[-1])
+            if inside.all():
+                b[:, i] = np.interp((t_ns - ts[0]).astype(np.float64), xp, vs)
+            else:
+                b[inside, i] = np.interp((t_ns[inside] - ts[0]).astype(np.float64), xp, vs)
+        return b - self.sub[None, :]
+
+
+class _TruthRotations:
+    """Truth ``R_WB`` at given times by SLERP, the interpolator built once (on first need)."""
+
+    def __init__(self, truth: TruthStream) -> None:
+        self.truth = truth
+        self._slerp: Slerp | None = None
+
+    def on(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        """``R_WB`` (n, 3, 3) at ``t_ns``; NaN outside the truth's span (see :func:`truth_R_on`)."""
+        truth = self.truth
+        out = np.full((t_ns.size, 3, 3), np.nan)
+        inside = (t_ns >= truth.t_ns[0]) & (t_ns <= truth.t_ns[-1])
+        if not np.any(inside):
+            return out
+        idx = np.minimum(np.searchsorted(truth.t_ns, t_ns), len(truth.t_ns) - 1)
+        exact = inside & (truth.t_ns[idx] == t_ns)
+        if np.any(exact):
+            out[exact] = Rotation.from_quat(truth.quat_WB_xyzw[idx[exact]]).as_matrix()
+        rest = inside & ~exact
+        if np.any(rest):
+            base = truth.t_ns[0]
+            if self._slerp is None:
+                times = (truth.t_ns - base).astype(np.float64)
+                self._slerp = Slerp(times, Rotation.from_quat(truth.quat_WB_xyzw))
+            out[rest] = self._slerp((t_ns[rest] - base).astype(np.float64)).as_matrix()
+        return out
 
 
 def truth_R_on(truth: TruthStream, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -60,20 +131,7 @@ def truth_R_on(truth: TruthStream, t_ns: NDArray[np.int64]) -> NDArray[np.float6
     estimate time does) take that sample's matrix directly: SLERP there returns the key rotation,
     and skipping it saves building the interpolator (~1 s per 600 k samples).
     """
-    out = np.full((t_ns.size, 3, 3), np.nan)
-    inside = (t_ns >= truth.t_ns[0]) & (t_ns <= truth.t_ns[-1])
-    if not np.any(inside):
-        return out
-    idx = np.minimum(np.searchsorted(truth.t_ns, t_ns), len(truth.t_ns) - 1)
-    exact = inside & (truth.t_ns[idx] == t_ns)
-    if np.any(exact):
-        out[exact] = Rotation.from_quat(truth.quat_WB_xyzw[idx[exact]]).as_matrix()
-    rest = inside & ~exact
-    if np.any(rest):
-        base = truth.t_ns[0]
-        slerp = Slerp((truth.t_ns - base).astype(np.float64), Rotation.from_quat(truth.quat_WB_xyzw))
-        out[rest] = slerp((t_ns[rest] - base).astype(np.float64)).as_matrix()
-    return out
+    return _TruthRotations(truth).on(t_ns)
 
 
 def bias_error(estimate: AttitudeEstimate, log: FlightLog, final_fraction: float = 0.2) -> BiasError | None:
@@ -84,6 +142,7 @@ def bias_error(estimate: AttitudeEstimate, log: FlightLog, final_fraction: float
     if b_true is None:
         return None
     err = estimate.gyro_bias_rad_s - b_true
+    del b_true
     k0 = int(round((1.0 - final_fraction) * err.shape[0]))
     overall = {a: axis_metrics(err[:, i], unit="rad_s") for i, a in enumerate(BIAS_AXES)}
     final = {a: axis_metrics(err[k0:, i], unit="rad_s") for i, a in enumerate(BIAS_AXES)}
@@ -94,53 +153,83 @@ def bias_error(estimate: AttitudeEstimate, log: FlightLog, final_fraction: float
     return BiasError(overall=overall, final=final, final_fraction=final_fraction, note=note)
 
 
-def nees(estimate: AttitudeEstimate, log: FlightLog, confidence: float = 0.95) -> NeesResult | None:
-    """NEES of a Kalman filter's states against truth (None without covariance or truth)."""
+#: NEES is computed over blocks of this many steps, so its transient memory (truth rotations,
+#: state and truth columns, ~0.3 kB per step) stays bounded whatever the log's length.
+NEES_CHUNK = 65_536
+
+
+def nees(
+    estimate: AttitudeEstimate, log: FlightLog, confidence: float = 0.95, *, chunk: int = NEES_CHUNK
+) -> NeesResult | None:
+    """NEES of a Kalman filter's states against truth (None without covariance or truth).
+
+    Computed in blocks of ``chunk`` steps (every step's NEES is elementwise, so the numbers do not
+    depend on ``chunk``); only the per-step NEES (8 bytes per step) is kept for the statistics.
+    """
     if estimate.state_cov_diag is None or log.truth is None or not estimate.state_names:
         return None
     from scipy.stats import chi2
 
-    t = estimate.t_ns
-    R = None
-    b_true = None
-    cols: list[int] = []
-    truth_cols: list[NDArray[np.float64]] = []
-    names: list[str] = []
-    angular: list[bool] = []
+    # Each used state: its column, the truth it is compared with ("euler" axis, "R" entry or "bias" axis).
+    specs: list[tuple[int, str, str, int | tuple[int, int]]] = []
+    bias_known = _truth_bias_known(log)
     for j, name in enumerate(estimate.state_names):
         key = name.lower()
         if key in EULER_NAMES:  # per-axis filters (kf1d) carry the angle itself as a state
-            if R is None:
-                R = truth_R_on(log.truth, t)
-            truth_cols.append(euler_from_R_WB(R)[:, EULER_NAMES.index(key)])
+            specs.append((j, name, "euler", EULER_NAMES.index(key)))
         elif (m := _R_NAME.match(key)) is not None:
-            if R is None:
-                R = truth_R_on(log.truth, t)
-            truth_cols.append(R[:, int(m.group(1)) - 1, int(m.group(2)) - 1])
-        elif (m := _B_NAME.match(key)) is not None:
-            if b_true is None:
-                b_true = truth_bias_on(log, t)
-                if b_true is None:
-                    continue
-            truth_cols.append(b_true[:, "xyz".index(m.group(1))])
-        else:
-            continue
-        cols.append(j)
-        names.append(name)
-        angular.append(key in EULER_NAMES)
-    if not cols:
+            specs.append((j, name, "R", (int(m.group(1)) - 1, int(m.group(2)) - 1)))
+        elif (m := _B_NAME.match(key)) is not None and bias_known:
+            specs.append((j, name, "bias", "xyz".index(m.group(1))))
+    if not specs:
         return None
-    x_hat = _state_values(estimate, cols)
-    if x_hat is None:
+    cols = [sp[0] for sp in specs]
+    st = _state_array(estimate)
+    if st is None and estimate.gyro_bias_rad_s is None and any(sp[2] == "bias" for sp in specs):
+        return None  # the estimate names bias states but returns no bias
+    need_R = any(sp[2] in ("euler", "R") for sp in specs)
+    need_euler = any(sp[2] == "euler" for sp in specs)
+    r_entries = [sp[3] for sp in specs if sp[2] == "R"]
+    rotations = _TruthRotations(log.truth)
+    bias = _TruthBias(log) if any(sp[2] == "bias" for sp in specs) else None
+    t = estimate.t_ns
+    cov = estimate.state_cov_diag
+    step_n = max(1, chunk)
+    pieces: list[NDArray[np.float64]] = []
+    for a in range(0, t.size, step_n):
+        b = min(a + step_n, t.size)
+        tc = t[a:b]
+        R = rotations.on(tc) if need_R else None
+        E = euler_from_R_WB(R) if need_euler else None
+        b_true = bias.on(tc) if bias is not None else None
+        e_hat = estimate.euler_rad[a:b]
+        R_hat = _R_WB_entries_from_euler(e_hat, r_entries) if st is None and r_entries else {}
+        # Column by column into a C-ordered (m, d) block: the same elementwise values and the same
+        # row sums as stacking the state and truth columns first, without the strided copies.
+        q = np.empty((b - a, len(specs)))
+        ok = np.ones(b - a, dtype=bool)
+        for c, (j, _, kind, where) in enumerate(specs):
+            if kind == "euler":
+                x_true = E[:, where]  # type: ignore[index]
+                x_hat = e_hat[:, where] if st is None else st[a:b, j]
+            elif kind == "R":
+                x_true = R[:, where[0], where[1]]  # type: ignore[index]
+                x_hat = R_hat[where] if st is None else st[a:b, j]  # type: ignore[index]
+            else:
+                x_true = b_true[:, where]  # type: ignore[index]
+                x_hat = estimate.gyro_bias_rad_s[a:b, where] if st is None else st[a:b, j]  # type: ignore[index]
+            p = cov[a:b, j]
+            ok &= np.isfinite(x_hat) & np.isfinite(x_true) & (p > 0)
+            with np.errstate(invalid="ignore", divide="ignore"):  # rows not ok are dropped below
+                e = x_hat - x_true
+                if kind == "euler":
+                    e = wrap_angle_rad(e)
+                q[:, c] = e * e / p
+        pieces.append(np.sum(q if ok.all() else q[ok], axis=1))
+    nees_k = np.concatenate(pieces) if pieces else np.empty(0)
+    if nees_k.size == 0:
         return None
-    x_true = np.column_stack(truth_cols)
-    P = estimate.state_cov_diag[:, cols]
-    ok = np.all(np.isfinite(x_hat), axis=1) & np.all(np.isfinite(x_true), axis=1) & np.all(P > 0, axis=1)
-    if not np.any(ok):
-        return None
-    e = x_hat[ok] - x_true[ok]
-    e[:, angular] = wrap_angle_rad(e[:, angular])
-    nees_k = np.sum(e * e / P[ok], axis=1)
+    names = [sp[1] for sp in specs]
     d = len(cols)
     k = int(nees_k.size)
     lo_q, hi_q = (1 - confidence) / 2, 1 - (1 - confidence) / 2
@@ -161,46 +250,41 @@ def nees(estimate: AttitudeEstimate, log: FlightLog, confidence: float = 0.95) -
     )
 
 
-def _state_values(estimate: AttitudeEstimate, cols: list[int]) -> NDArray[np.float64] | None:
-    """The estimated state columns: from ``extras['state']`` when the estimator gives it, else
-    rebuilt from the Euler angles and the bias estimate."""
+def _state_array(estimate: AttitudeEstimate) -> NDArray[np.float64] | None:
+    """``extras['state']`` (n, k) when the estimator gives it (same shape as the covariance), else None."""
     st = estimate.extras.get("state") if estimate.extras else None
     if st is not None and np.asarray(st).shape == estimate.state_cov_diag.shape:  # type: ignore[union-attr]
-        return np.asarray(st, dtype=np.float64)[:, cols]
-    e = estimate.euler_rad
-    R = _R_WB_from_euler_closed_form(e)
-    out = []
-    for j in cols:
-        key = estimate.state_names[j].lower()
-        if key in EULER_NAMES:
-            out.append(e[:, EULER_NAMES.index(key)])
-        elif (m := _R_NAME.match(key)) is not None:
-            out.append(R[:, int(m.group(1)) - 1, int(m.group(2)) - 1])
-        elif (m := _B_NAME.match(key)) is not None:
-            if estimate.gyro_bias_rad_s is None:
-                return None
-            out.append(estimate.gyro_bias_rad_s[:, "xyz".index(m.group(1))])
-    return np.column_stack(out)
+        return np.asarray(st, dtype=np.float64)
+    return None
 
 
-def _R_WB_from_euler_closed_form(euler_rad: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``R_WB = Rz(yaw) Ry(pitch) Rx(roll)`` (eq. 2.8, corrected per ERRATA) for (n, 3) angles.
+def _R_WB_entries_from_euler(
+    euler_rad: NDArray[np.float64], entries: list[tuple[int, int]]
+) -> dict[tuple[int, int], NDArray[np.float64]]:
+    """Entries ``(row, col)`` (0-based) of ``R_WB = Rz(yaw) Ry(pitch) Rx(roll)`` (eq. 2.8, corrected
+    per ERRATA) for (n, 3) angles, each (n,).
 
-    The same matrices as :func:`qtrhlog.conventions.R_WB_from_euler` (to rounding; a whole row is
-    NaN where any angle is, as there) written out element by element: scipy's ``from_euler`` costs
-    ~1 us per sample, this ~30 ns.
+    The same matrices as :func:`qtrhlog.conventions.R_WB_from_euler` (to rounding; NaN on a row
+    where any angle is NaN, as there) written out element by element and only for the entries asked
+    for: scipy's ``from_euler`` costs ~1 us per sample, this ~30 ns for all nine.
     """
     r, p, y = euler_rad[:, 0], euler_rad[:, 1], euler_rad[:, 2]
     sr, cr, sp, cp, sy, cy = np.sin(r), np.cos(r), np.sin(p), np.cos(p), np.sin(y), np.cos(y)
-    R = np.empty((euler_rad.shape[0], 3, 3))
-    R[:, 0, 0] = cy * cp
-    R[:, 0, 1] = cy * sp * sr - sy * cr
-    R[:, 0, 2] = cy * sp * cr + sy * sr
-    R[:, 1, 0] = sy * cp
-    R[:, 1, 1] = sy * sp * sr + cy * cr
-    R[:, 1, 2] = sy * sp * cr - cy * sr
-    R[:, 2, 0] = -sp
-    R[:, 2, 1] = cp * sr
-    R[:, 2, 2] = cp * cr
-    R[~np.all(np.isfinite(euler_rad), axis=1)] = np.nan
-    return R
+    formulas = {
+        (0, 0): lambda: cy * cp,
+        (0, 1): lambda: cy * sp * sr - sy * cr,
+        (0, 2): lambda: cy * sp * cr + sy * sr,
+        (1, 0): lambda: sy * cp,
+        (1, 1): lambda: sy * sp * sr + cy * cr,
+        (1, 2): lambda: sy * sp * cr - cy * sr,
+        (2, 0): lambda: -sp,
+        (2, 1): lambda: cp * sr,
+        (2, 2): lambda: cp * cr,
+    }
+    bad = ~np.all(np.isfinite(euler_rad), axis=1)
+    out = {}
+    for ij in entries:
+        v = np.array(formulas[ij](), dtype=np.float64)
+        v[bad] = np.nan
+        out[ij] = v
+    return out
