@@ -116,9 +116,21 @@ def quat_xyzw_from_euler(roll_rad: ArrayLike, pitch_rad: ArrayLike, yaw_rad: Arr
 
 
 def wrap_angle_rad(angle_rad: ArrayLike) -> NDArray[np.float64]:
-    """Wrap angles to the half-open interval [-pi, pi)."""
+    """Wrap angles to the half-open interval [-pi, pi): ``(a + pi) mod 2 pi - pi``.
+
+    The same floats as that formula, computed faster on the usual input (angles already in range):
+    ``x mod 2 pi`` is ``x`` exactly for ``0 <= x < 2 pi``, so the remainder is taken only for the
+    samples outside (NaN stays NaN).
+    """
     a = np.asarray(angle_rad, dtype=np.float64)
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
+    if a.ndim == 0:
+        return (a + np.pi) % (2.0 * np.pi) - np.pi
+    b = a + np.pi
+    outside = ~((b >= 0.0) & (b < 2.0 * np.pi))
+    if outside.any():
+        b[outside] %= 2.0 * np.pi
+    b -= np.pi
+    return b
 
 
 def skew(v: ArrayLike) -> NDArray[np.float64]:

@@ -99,3 +99,18 @@ def test_wrap_angle_interval() -> None:
     w = cv.wrap_angle_rad(np.array([np.pi, -np.pi, 3 * np.pi, 0.1]))
     assert np.all((w >= -np.pi) & (w < np.pi))
     assert w[0] == pytest.approx(-np.pi) and w[3] == pytest.approx(0.1)
+
+
+def test_wrap_angle_equals_the_remainder_formula_bit_for_bit(rng) -> None:
+    # The fast path skips the remainder for angles already in range; it must give the formula's floats
+    # everywhere: in range, on the interval's edges, far outside, negative zero, NaN and infinities.
+    two_pi = 2.0 * np.pi
+    edges = np.array([np.pi, -np.pi, np.nextafter(np.pi, 0), np.nextafter(-np.pi, 0), 0.0, -0.0,
+                      two_pi, -two_pi, 1e300, -1e300, np.nan, np.inf, -np.inf])  # fmt: skip
+    a = np.concatenate([rng.uniform(-np.pi, np.pi, 5000), rng.uniform(-50.0, 50.0, 5000), edges])
+    with np.errstate(invalid="ignore"):
+        formula = (a + np.pi) % two_pi - np.pi
+        fast = cv.wrap_angle_rad(a)
+    np.testing.assert_array_equal(fast, formula)
+    assert np.array_equal(np.signbit(fast), np.signbit(formula))
+    assert cv.wrap_angle_rad(3 * np.pi) == pytest.approx(-np.pi)  # scalars too
