@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import os
 import struct
-import zlib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from io import BytesIO
@@ -61,6 +60,11 @@ from mcap.records import (
 from numpy.typing import NDArray
 
 from qtrhlog.io.cdr import gather
+
+try:  # ISA-L's CRC-32 (PCLMULQDQ / PMULL): ~4x zlib's on x86-64; the same polynomial and values
+    from isal.isal_zlib import crc32 as _crc32
+except ImportError:  # pragma: no cover - isal is a dependency; zlib is the fallback
+    from zlib import crc32 as _crc32
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEAD = 9  # opcode u8 + length u64
@@ -104,12 +108,35 @@ class LinearScan:
     ``validate_crcs`` (default on) checks each chunk's CRC-32 of its uncompressed bytes and drops a
     chunk that fails it, with a warning: a flipped byte inside zstd-compressed data can decompress
     to wrong values without any other sign, and qtrhlog must not hand out silently wrong numbers.
-    It costs ~15-30 % of the read time of a large log (zlib.crc32 at ~1 GB/s).
+    It costs ~5 % of the read time of a large log with ISA-L's CRC-32 (~4 GB/s; zlib's, the
+    fallback, runs at ~1 GB/s and costs ~15-30 %).
+
+    ``reuse_buffers`` (default off) decompresses every zstd chunk into the same reusable buffer
+    instead of a fresh one: a batch's ``buf`` is then valid only until the next batch is
+    requested, so the caller must copy what it keeps (as :mod:`qtrhlog.io.mcap_reader` does). It
+    saves the page faults of a fresh multi-megabyte buffer per chunk (zstd then decompresses ~1.7x
+    faster) and keeps freed chunks from fragmenting the heap.
+
+    ``hash_file`` (default off) feeds every byte the scan reads to SHA-256; when the iteration runs
+    to its end, the rest of the file is hashed too and :attr:`sha256` holds the file's digest,
+    which saves a second read of a large file. It stays None when the iteration is abandoned.
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, validate_crcs: bool = True) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        validate_crcs: bool = True,
+        reuse_buffers: bool = False,
+        hash_file: bool = False,
+    ) -> None:
         self.path = os.fspath(path)
         self.validate_crcs = validate_crcs
+        self.reuse_buffers = reuse_buffers
+        self.hash_file = hash_file
+        self.sha256: str | None = None
+        self._buffer: NDArray[np.uint8] | None = None
+        self._dctx: Any = None
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.metadata: list[tuple[str, dict[str, str]]] = []
@@ -225,15 +252,15 @@ class LinearScan:
             compression = body[_CHUNK_FIXED.size : _CHUNK_FIXED.size + clen].decode()
             p = _CHUNK_FIXED.size + clen
             (dlen,) = _Q.unpack_from(body, p)
-            raw = body[p + 8 : p + 8 + dlen]
-            data = _decompress(compression, raw, usize)
+            raw = memoryview(body)[p + 8 : p + 8 + dlen]
+            data = self._decompress(compression, raw, usize)
         except Exception as exc:  # noqa: BLE001 - any codec failure is damage in this chunk
             self.warnings.append(
                 f"chunk at byte {chunk_offset} cannot be decompressed ({compression}: {exc}); "
                 f"its messages (log time {start_t / 1e9:.3f}-{end_t / 1e9:.3f} s) are lost"
             )
             return None
-        if self.validate_crcs and crc and zlib.crc32(data) != crc:
+        if self.validate_crcs and crc and _crc32(data) != crc:
             self.warnings.append(
                 f"chunk at byte {chunk_offset} fails its CRC; its messages "
                 f"(log time {start_t / 1e9:.3f}-{end_t / 1e9:.3f} s) are skipped"
@@ -244,7 +271,7 @@ class LinearScan:
         if batch is None:
             w = self._walk(data, 0, len(data))
             if w.end != len(data):
-                if crc and zlib.crc32(data) != crc:
+                if crc and _crc32(data) != crc:
                     # the bytes differ from what was written, and not only where the walk broke
                     # (a flipped byte in a zstd literal decompresses to wrong values silently)
                     self.warnings.append(
@@ -259,6 +286,36 @@ class LinearScan:
                 )
             batch = self._batch(data, w.offsets)
         return batch
+
+    def _decompress(self, compression: str, raw: memoryview, usize: int) -> bytes | memoryview:
+        """The chunk's ``usize`` uncompressed bytes; raises on a codec error or a size mismatch.
+
+        zstd streams into a preallocated buffer (the reused one with ``reuse_buffers``); the frame
+        must fill it exactly and end there.
+        """
+        if compression != "zstd":
+            return _decompress(compression, bytes(raw), usize)
+        if self._dctx is None:
+            import zstandard
+
+            self._dctx = zstandard.ZstdDecompressor()
+        if not self.reuse_buffers:
+            out = np.empty(usize, dtype=np.uint8)
+        else:
+            if self._buffer is None or self._buffer.size < usize:
+                self._buffer = np.empty(max(usize, 1), dtype=np.uint8)
+            out = self._buffer
+        view = memoryview(out)[:usize]
+        reader = self._dctx.stream_reader(raw, read_size=max(len(raw), 1))
+        n = reader.readinto(view) if usize else 0
+        while 0 < n < usize:  # readinto may stop at a block boundary: go on until full
+            k = reader.readinto(view[n:])
+            if k == 0:
+                break
+            n += k
+        if n != usize or reader.read(1):
+            raise ValueError(f"the frame decompresses to {'more' if n == usize else n} bytes, not {usize}")
+        return view
 
     def _partial_chunk(self, body: bytes, chunk_offset: int) -> tuple[MessageBatch | None, str]:
         """Recover the complete messages at the start of a chunk record cut short by truncation."""
@@ -295,87 +352,93 @@ class LinearScan:
 
     def batches(self) -> Iterator[MessageBatch]:
         """Every message of the file, one batch per chunk, in file order."""
-        with open(self.path, "rb") as f:
-            magic = f.read(len(MAGIC))
-            if magic != MAGIC:
-                raise ValueError("bad magic")
-            pos = len(MAGIC)
-            pending: tuple[bytes, int] | None = None  # a chunk waiting for its message indexes
-            pending_index: list[bytes] = []
-            loose = bytearray()  # unchunked message records
-            data_end = False
-            while True:
-                head = f.read(_RECORD_HEAD)
-                if len(head) < _RECORD_HEAD:
-                    if head or not data_end:
-                        self._lost(pos, "the file ends inside a record header" if head else "the file ends")
-                    break
-                op = head[0]
-                (length,) = _Q.unpack_from(head, 1)
-                if op not in _KNOWN_OPCODES and op < 0x80:
-                    self._lost(pos, f"invalid record opcode 0x{op:02x}")
-                    break
-                if length > self.size - pos - _RECORD_HEAD:
-                    # Cut short: keep what precedes; try to salvage the start of a cut chunk.
-                    note = ""
-                    if op == Opcode.CHUNK:
-                        if pending is not None:
-                            b = self._chunk_batch(pending[0], pending_index, pending[1])
-                            pending = None
-                            if b is not None:
-                                yield b
-                        batch, note = self._partial_chunk(f.read(), pos)
-                        if batch is not None and len(batch):
-                            yield batch
-                    self._lost(pos, f"a record of {length} bytes is cut short", note)
-                    break
-                body = f.read(length)
-                if op != Opcode.MESSAGE_INDEX and pending is not None:
-                    b = self._chunk_batch(pending[0], pending_index, pending[1])
-                    pending, pending_index = None, []
-                    if b is not None:
-                        yield b
+        with open(self.path, "rb") as raw_file:
+            f: Any = _HashingReader(raw_file) if self.hash_file else raw_file
+            yield from self._records(f)
+            if self.hash_file:
+                self.sha256 = f.finish()
+
+    def _records(self, f: BinaryIO) -> Iterator[MessageBatch]:
+        magic = f.read(len(MAGIC))
+        if magic != MAGIC:
+            raise ValueError("bad magic")
+        pos = len(MAGIC)
+        pending: tuple[bytes, int] | None = None  # a chunk waiting for its message indexes
+        pending_index: list[bytes] = []
+        loose = bytearray()  # unchunked message records
+        data_end = False
+        while True:
+            head = f.read(_RECORD_HEAD)
+            if len(head) < _RECORD_HEAD:
+                if head or not data_end:
+                    self._lost(pos, "the file ends inside a record header" if head else "the file ends")
+                break
+            op = head[0]
+            (length,) = _Q.unpack_from(head, 1)
+            if op not in _KNOWN_OPCODES and op < 0x80:
+                self._lost(pos, f"invalid record opcode 0x{op:02x}")
+                break
+            if length > self.size - pos - _RECORD_HEAD:
+                # Cut short: keep what precedes; try to salvage the start of a cut chunk.
+                note = ""
                 if op == Opcode.CHUNK:
-                    if loose:
-                        yield self._loose_batch(loose)
-                        loose = bytearray()
-                    pending = (body, pos)
-                elif op == Opcode.MESSAGE_INDEX:
                     if pending is not None:
-                        pending_index.append(body)
-                elif op == Opcode.MESSAGE:
-                    loose += head + body
-                    if len(loose) > (4 << 20):
-                        yield self._loose_batch(loose)
-                        loose = bytearray()
-                elif op == Opcode.SCHEMA:
-                    if (s := self._parse_or_warn(Schema, body, pos)) is not None:
-                        self.schemas[s.id] = s  # type: ignore[attr-defined]
-                elif op == Opcode.CHANNEL:
-                    if (c := self._parse_or_warn(Channel, body, pos)) is not None:
-                        self.channels[c.id] = c  # type: ignore[attr-defined]
-                elif op == Opcode.METADATA:
-                    if (m := self._parse_or_warn(Metadata, body, pos)) is not None:
-                        self.metadata.append((m.name, dict(m.metadata)))  # type: ignore[attr-defined]
-                elif op == Opcode.HEADER:
-                    self.header = self._parse_or_warn(Header, body, pos)  # type: ignore[assignment]
-                elif op == Opcode.DATA_END:
-                    data_end = True
-                    pos += _RECORD_HEAD + length
-                    if loose:
-                        yield self._loose_batch(loose)
-                        loose = bytearray()
-                    self._check_summary(f, pos)
-                    break
-                elif op == Opcode.FOOTER:
-                    break
-                pos += _RECORD_HEAD + length
-            if pending is not None:
+                        b = self._chunk_batch(pending[0], pending_index, pending[1])
+                        pending = None
+                        if b is not None:
+                            yield b
+                    batch, note = self._partial_chunk(f.read(), pos)
+                    if batch is not None and len(batch):
+                        yield batch
+                self._lost(pos, f"a record of {length} bytes is cut short", note)
+                break
+            body = f.read(length)
+            if op != Opcode.MESSAGE_INDEX and pending is not None:
                 b = self._chunk_batch(pending[0], pending_index, pending[1])
+                pending, pending_index = None, []
                 if b is not None:
                     yield b
-            if loose:
-                yield self._loose_batch(loose)
+            if op == Opcode.CHUNK:
+                if loose:
+                    yield self._loose_batch(loose)
+                    loose = bytearray()
+                pending = (body, pos)
+            elif op == Opcode.MESSAGE_INDEX:
+                if pending is not None:
+                    pending_index.append(body)
+            elif op == Opcode.MESSAGE:
+                loose += head + body
+                if len(loose) > (4 << 20):
+                    yield self._loose_batch(loose)
+                    loose = bytearray()
+            elif op == Opcode.SCHEMA:
+                if (s := self._parse_or_warn(Schema, body, pos)) is not None:
+                    self.schemas[s.id] = s  # type: ignore[attr-defined]
+            elif op == Opcode.CHANNEL:
+                if (c := self._parse_or_warn(Channel, body, pos)) is not None:
+                    self.channels[c.id] = c  # type: ignore[attr-defined]
+            elif op == Opcode.METADATA:
+                if (m := self._parse_or_warn(Metadata, body, pos)) is not None:
+                    self.metadata.append((m.name, dict(m.metadata)))  # type: ignore[attr-defined]
+            elif op == Opcode.HEADER:
+                self.header = self._parse_or_warn(Header, body, pos)  # type: ignore[assignment]
+            elif op == Opcode.DATA_END:
+                data_end = True
+                pos += _RECORD_HEAD + length
+                if loose:
+                    yield self._loose_batch(loose)
+                    loose = bytearray()
+                self._check_summary(f, pos)
+                break
+            elif op == Opcode.FOOTER:
+                break
+            pos += _RECORD_HEAD + length
+        if pending is not None:
+            b = self._chunk_batch(pending[0], pending_index, pending[1])
+            if b is not None:
+                yield b
+        if loose:
+            yield self._loose_batch(loose)
 
     def _parse_or_warn(self, record_cls: type, body: bytes, pos: int) -> Any:
         """A Schema/Channel/Metadata/Header record, or None (with a warning) when its bytes are damaged."""
@@ -423,7 +486,7 @@ class LinearScan:
             (length,) = _Q.unpack_from(head, 1)
             if length > self.size - pos - _RECORD_HEAD:
                 break
-            f.seek(length, os.SEEK_CUR)
+            f.read(length)  # read, not seek: a hashing reader must see every byte
             pos += _RECORD_HEAD + length
             if head[0] == Opcode.FOOTER:
                 if f.read(len(MAGIC)) == MAGIC:
@@ -433,6 +496,81 @@ class LinearScan:
             f"MCAP summary or footer is incomplete (file ends at byte {self.size}); every message "
             "was read, but other tools may need the summary: rewrite with `qtrhlog convert`"
         )
+
+
+@dataclass(frozen=True)
+class SummaryCounts:
+    """What a file's summary declares: messages per channel id and the chunks' uncompressed bytes."""
+
+    channel_message_counts: dict[int, int]
+    uncompressed_bytes: int
+
+
+def summary_counts(path: str | os.PathLike[str]) -> SummaryCounts | None:
+    """The Statistics record's per-channel message counts, read from the summary via the footer.
+
+    Two small reads at the end of the file (no linear pass). None when the file has no footer, no
+    summary or no Statistics record, or when any of it is malformed: the counts are a hint for
+    sizing arrays and are never trusted further (a writer can get them wrong).
+    """
+    try:
+        size = os.path.getsize(path)
+        with open(path, "rb") as f:
+            tail_len = _RECORD_HEAD + 20 + len(MAGIC)
+            if size < len(MAGIC) + tail_len:
+                return None
+            f.seek(size - tail_len)
+            tail = f.read(tail_len)
+            if tail[-len(MAGIC) :] != MAGIC or tail[0] != Opcode.FOOTER:
+                return None
+            summary_start, offset_start = struct.unpack_from("<QQ", tail, _RECORD_HEAD)
+            footer_pos = size - tail_len
+            end = offset_start or footer_pos
+            if not len(MAGIC) <= summary_start < end <= footer_pos:
+                return None
+            f.seek(summary_start)
+            data = f.read(end - summary_start)
+        counts: dict[int, int] | None = None
+        uncompressed = 0
+        p = 0
+        while p + _RECORD_HEAD <= len(data):
+            op = data[p]
+            (length,) = _Q.unpack_from(data, p + 1)
+            q = p + _RECORD_HEAD + length
+            if q > len(data):
+                return None
+            if op == Opcode.STATISTICS:
+                stats = _parse(Statistics, data[p + _RECORD_HEAD : q])
+                counts = {int(k): int(v) for k, v in stats.channel_message_counts.items()}  # type: ignore[attr-defined]
+            elif op == Opcode.CHUNK_INDEX:
+                uncompressed += int(_parse(ChunkIndex, data[p + _RECORD_HEAD : q]).uncompressed_size)  # type: ignore[attr-defined]
+            p = q
+    except Exception:  # noqa: BLE001 - a malformed summary is no summary
+        return None
+    if counts is None:
+        return None
+    return SummaryCounts(counts, uncompressed)
+
+
+class _HashingReader:
+    """A read-only file wrapper that feeds every byte read to SHA-256 (no seeking)."""
+
+    def __init__(self, f: BinaryIO) -> None:
+        import hashlib
+
+        self._f = f
+        self._h = hashlib.sha256()
+
+    def read(self, n: int = -1) -> bytes:
+        data = self._f.read(n)
+        self._h.update(data)
+        return data
+
+    def finish(self) -> str:
+        """Hash the rest of the file; the digest of the whole file."""
+        while block := self._f.read(1 << 20):
+            self._h.update(block)
+        return self._h.hexdigest()
 
 
 def _decompress(compression: str, raw: bytes, usize: int) -> bytes:
@@ -552,7 +690,7 @@ class ChunkedMcapWriter:
         t_end = int(max(int(t.max()) for t in times))
         raw = memoryview(np.ascontiguousarray(data)).cast("B")
         compressed = self._compressor.compress(raw)
-        crc = zlib.crc32(raw) if self._crcs else 0
+        crc = _crc32(raw) if self._crcs else 0
         compression = b"zstd"
         chunk_start = self._pos
         body_len = _CHUNK_FIXED.size + len(compression) + 8 + len(compressed)
@@ -634,10 +772,8 @@ class ChunkedMcapWriter:
         summary = rb.end()
         crc = 0
         if self._crcs:
-            crc = zlib.crc32(summary)
-            crc = zlib.crc32(
-                struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc
-            )
+            crc = _crc32(summary)
+            crc = _crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
         self._write(summary)
         self._write_record(
             Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc)

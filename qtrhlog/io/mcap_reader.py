@@ -79,7 +79,7 @@ from qtrhlog.io import cdr
 from qtrhlog.io import ros2_msgs as m
 from qtrhlog.io import ros_mapping as rm
 from qtrhlog.io.atomic import sha256_file
-from qtrhlog.io.mcap_chunks import MAGIC, LinearScan, MessageBatch
+from qtrhlog.io.mcap_chunks import MAGIC, LinearScan, MessageBatch, summary_counts
 from qtrhlog.records import (
     AttitudeStream,
     FlightLog,
@@ -136,36 +136,105 @@ class ChannelData:
         return int(self.stamp_ns.size)
 
 
+#: Rows allocated at least when a column grows without a summary count (then 1.5x each time).
+_MIN_ROWS = 1 << 16
+
+
+def _resize_rows(a: NDArray[Any], rows: int) -> NDArray[Any]:
+    """``a`` with ``rows`` rows, in place where numpy can (realloc, mremap for large blocks: no
+    copy and no second array at the peak); new rows are zero."""
+    try:
+        a.resize((rows, *a.shape[1:]), refcheck=False)
+        return a
+    except ValueError:  # does not own its data (never for arrays made here)
+        b = np.zeros((rows, *a.shape[1:]), dtype=a.dtype)
+        k = min(rows, a.shape[0])
+        b[:k] = a[:k]
+        return b
+
+
 @dataclass(eq=False)
 class _Acc:
+    """One channel's decoded columns, written chunk by chunk straight into their final arrays.
+
+    The arrays are allocated once, from the summary's message count for the channel when the file
+    has one (``expected``), and trimmed to the rows read at the end; without a count (or once the
+    count proves too small) they grow by 1.5x in place. So the peak memory of a read is about the
+    decoded arrays plus a few chunks, not twice the arrays (collecting blocks, then concatenating).
+    Rows ``[0, n)`` are filled; ``cap`` rows are allocated.
+    """
+
     topic: str
     type_name: str
     metadata: dict[str, str]
     schema: Any
+    expected: int | None = None
     layouts: list[cdr.Layout] = field(default_factory=list)
     plans: list[Any] = field(default_factory=list)
-    #: decoded blocks, one list per column (stamp, log_time, string id, each field)
-    columns: dict[str, list[NDArray[Any]]] = field(default_factory=dict)
+    #: columns: stamp, log_time, string id (int64, 1-D) and each field (float64, (rows, width))
+    columns: dict[str, NDArray[Any]] = field(default_factory=dict)
+    n: int = 0
+    cap: int = 0
     strings: list[dict[str, Any]] = field(default_factory=list)
     layout_string_id: list[int] = field(default_factory=list)
     decoder: Any = None
     generic_count: int = 0
     failed: int = 0
 
-    def add(
-        self,
-        stamp: NDArray[np.int64],
-        log_time: NDArray[np.int64],
-        fields: Mapping[str, NDArray[np.float64]],
-        string_id: NDArray[np.int64],
-    ) -> None:
-        for name, block in {"stamp": stamp, "log_time": log_time, "string_id": string_id, **fields}.items():
-            self.columns.setdefault(name, []).append(block)
+    def reserve(self, m: int) -> None:
+        """Room for ``m`` more rows after row ``n``."""
+        need = self.n + m
+        if need <= self.cap:
+            return
+        if self.cap == 0 and self.expected is not None and self.expected >= need:
+            cap = self.expected
+        else:
+            cap = max(need, self.cap + self.cap // 2, _MIN_ROWS)
+        for name, a in self.columns.items():
+            self.columns[name] = _resize_rows(a, cap)
+        self.cap = cap
 
-    def join(self, name: str) -> NDArray[Any]:
-        """One column, concatenated; its blocks are released (keeps the peak memory down)."""
-        blocks = self.columns.pop(name)
-        return _stack(blocks) if blocks[0].ndim == 2 else np.concatenate(blocks)
+    def column(self, name: str, width: int | None) -> NDArray[Any]:
+        """The ``cap``-row array of column ``name``, at least ``width`` wide (None: 1-D int64).
+
+        A field seen wider than before (a longer sequence) widens the array; the columns the
+        earlier rows lack are NaN, as for shorter rows (:meth:`put`).
+        """
+        a = self.columns.get(name)
+        if width is None:
+            if a is None:
+                a = self.columns[name] = np.empty(self.cap, dtype=np.int64)
+            return a
+        if a is None:
+            a = self.columns[name] = np.empty((self.cap, width), dtype=np.float64)
+        elif a.shape[1] < width:
+            wide = np.full((self.cap, width), np.nan)
+            wide[:, : a.shape[1]] = a
+            a = self.columns[name] = wide
+        return a
+
+    def put(self, rows: slice | NDArray[np.intp], name: str, values: NDArray[Any]) -> None:
+        """Write ``values`` into ``rows`` of column ``name`` (float rows narrower than the column
+        are padded with NaN)."""
+        if values.ndim == 1:
+            self.column(name, None)[rows] = values
+            return
+        k = values.shape[1]
+        dest = self.column(name, k)
+        dest[rows, :k] = values
+        if dest.shape[1] > k:
+            dest[rows, k:] = np.nan
+
+    def compact(self, base: int, keep: NDArray[np.intp]) -> None:
+        """Keep only rows ``base + keep`` of the rows from ``base`` on (messages no decoder read)."""
+        for a in self.columns.values():
+            a[base : base + keep.size] = a[base + keep]
+
+    def finish(self) -> dict[str, NDArray[Any]]:
+        """The columns trimmed to the rows read (in place: the unused tail is given back)."""
+        out = {name: _resize_rows(a, self.n) for name, a in self.columns.items()}
+        self.columns = {}
+        return out
 
     def string_index(self, s: dict[str, Any]) -> int:
         for i, known in enumerate(self.strings):
@@ -224,17 +293,20 @@ def _gather_plan(fields: Mapping[str, tuple[int, int]], size: int) -> list[tuple
     return plan
 
 
-def _read_fields(
-    buf: NDArray[np.uint8], starts: NDArray[np.int64], plan: list[tuple[int, np.dtype[Any]]]
-) -> dict[str, NDArray[np.float64]]:
-    out: dict[str, NDArray[np.float64]] = {}
+def _read_fields_into(
+    acc: _Acc,
+    rows: slice | NDArray[np.intp],
+    buf: NDArray[np.uint8],
+    starts: NDArray[np.int64],
+    plan: list[tuple[int, np.dtype[Any]]],
+) -> None:
+    """Read the fields of the payloads at ``starts`` into ``rows`` of ``acc``'s columns."""
     for w0, dt in plan:
         # Gather opaque items (a plain copy per item; a structured-dtype gather is ~4x slower),
-        # then view the packed copy with the field layout.
-        rows = cdr.gather(buf, starts + w0, dt.itemsize).view(dt)[:, 0]
+        # then view the packed copy with the field layout and copy each field to its column.
+        window = cdr.gather(buf, starts + w0, dt.itemsize).view(dt)[:, 0]
         for name in dt.names or ():
-            out[name] = np.ascontiguousarray(rows[name])  # keep 8 B per value, not the window
-    return out
+            acc.put(rows, name, window[name])
 
 
 def _attr(obj: Any, path: str) -> Any:
@@ -274,32 +346,48 @@ def _generic_decoder(acc: _Acc) -> Any:
 
 
 def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None:
-    """Decode the messages ``idx`` of ``batch`` (all on ``acc``'s channel) and append them."""
+    """Decode the messages ``idx`` of ``batch`` (all on ``acc``'s channel) and append them.
+
+    Message ``i`` of the batch goes to row ``base + i`` of the channel's columns (file order),
+    written there by each layout that matches it (or by the generic decoder); rows of messages no
+    decoder reads are squeezed out at the end.
+    """
     buf = batch.buf
     starts = batch.payload_start[idx]
     lens = batch.payload_len[idx]
-    log_t = batch.log_time[idx]
     n = idx.size
     spec = EXTRACT[acc.type_name]
     semantic = STRINGS.get(acc.type_name, ())
+    acc.reserve(n)
+    base = acc.n
     todo = np.ones(n, dtype=bool)
-    groups: list[tuple[NDArray[np.intp], NDArray[np.int64], dict[str, NDArray[np.float64]], int]] = []
+    remaining = n
 
     def take(li: int) -> None:
+        nonlocal remaining
         lay = acc.layouts[li]
-        ok, stamps = cdr.match_heads(lay, buf, starts, np.where(todo, lens, -1))
-        if not ok.any():
+        ok, stamps = cdr.match_heads(lay, buf, starts, lens if remaining == n else np.where(todo, lens, -1))
+        k = int(np.count_nonzero(ok))
+        if k == 0:
             return
-        sel = np.flatnonzero(ok)
-        groups.append((sel, stamps, _read_fields(buf, starts[sel], acc.plans[li]), acc.layout_string_id[li]))
+        if k == n:  # the common case: one shape for the whole chunk, rows written as one block
+            rows: slice | NDArray[np.intp] = slice(base, base + n)
+            sel: slice | NDArray[np.intp] = slice(None)
+        else:
+            sel = np.flatnonzero(ok)
+            rows = base + sel
+        acc.put(rows, "stamp", stamps)
+        acc.put(rows, "string_id", np.full(k, acc.layout_string_id[li], dtype=np.int64))
+        _read_fields_into(acc, rows, buf, starts[sel], acc.plans[li])
         todo[sel] = False
+        remaining -= k
 
     for li in range(len(acc.layouts)):
-        if not todo.any():
+        if remaining == 0:
             break
         take(li)
     generic: list[int] = []
-    while todo.any():
+    while remaining:
         i = int(np.argmax(todo))
         if len(acc.layouts) >= MAX_LAYOUTS:
             generic.extend(np.flatnonzero(todo).tolist())
@@ -310,6 +398,7 @@ def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None
         except (cdr.CdrLayoutError, KeyError):
             generic.append(i)
             todo[i] = False
+            remaining -= 1
             continue
         acc.layouts.append(lay)
         acc.plans.append(plan)
@@ -317,9 +406,9 @@ def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None
             acc.string_index({k: lay.strings[k] for k in STRINGS.get(acc.type_name, ())})
         )
         take(len(acc.layouts) - 1)
+    failed: list[int] = []
     if generic:
         dec = _generic_decoder(acc)
-        ok_rows, stamps, rows, sids = [], [], [], []
         for i in generic:
             try:
                 if dec is False:
@@ -328,34 +417,21 @@ def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None
                     acc.type_name, dec(buf[starts[i] : starts[i] + lens[i]].tobytes())
                 )
             except Exception:  # noqa: BLE001 - a message that no decoder reads is counted and skipped
-                acc.failed += 1
+                failed.append(i)
                 continue
-            ok_rows.append(i)
-            stamps.append(stamp)
-            rows.append(vals)
-            sids.append(acc.string_index(strs))
-        acc.generic_count += len(ok_rows)
-        for i, stamp, vals, sid in zip(ok_rows, stamps, rows, sids, strict=True):
-            groups.append(
-                (
-                    np.array([i]),
-                    np.array([stamp], dtype=np.int64),
-                    {k: v[None, :] for k, v in vals.items()},
-                    sid,
-                )
-            )
-    if not groups:
-        return
-    if len(groups) == 1 and groups[0][0].size == n:  # the common case: one shape, nothing generic
-        sel, stamps, vals, sid = groups[0]
-        acc.add(stamps, log_t, vals, np.full(n, sid, dtype=np.int64))
-        return
-    pos = np.concatenate([g[0] for g in groups])
-    order = np.argsort(pos, kind="stable")
-    stamp_all = np.concatenate([g[1] for g in groups])[order]
-    sid_all = np.concatenate([np.full(g[0].size, g[3], dtype=np.int64) for g in groups])[order]
-    fields_all = {name: _stack([g[2][name] for g in groups])[order] for name in spec}
-    acc.add(stamp_all, log_t[pos[order]], fields_all, sid_all)
+            row = np.array([base + i])
+            acc.put(row, "stamp", np.array([stamp], dtype=np.int64))
+            acc.put(row, "string_id", np.array([acc.string_index(strs)], dtype=np.int64))
+            for name, v in vals.items():
+                acc.put(row, name, v[None, :])
+            acc.generic_count += 1
+    acc.put(slice(base, base + n), "log_time", batch.log_time[idx])
+    if failed:
+        acc.failed += len(failed)
+        keep = np.setdiff1d(np.arange(n), np.asarray(failed, dtype=np.intp))
+        acc.compact(base, keep)
+        n = keep.size
+    acc.n = base + n
 
 
 def _stack(parts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
@@ -382,46 +458,88 @@ def _check_file(path: Path) -> None:
         )
 
 
+def _plausible_counts(path: Path, size: int) -> dict[int, int]:
+    """The summary's per-channel message counts, if the file has them and they could be true.
+
+    They only size the output arrays (a wrong count costs a regrowth or a trim, never data). A
+    message record takes at least 31 bytes (record head and message header) of the chunks'
+    uncompressed bytes or of the file, so counts beyond that are a broken summary and ignored
+    (they must not allocate absurd arrays).
+    """
+    found = summary_counts(path)
+    if found is None:
+        return {}
+    counts = {cid: k for cid, k in found.channel_message_counts.items() if k > 0}
+    if sum(counts.values()) * _MIN_RECORD_BYTES > found.uncompressed_bytes + size:
+        return {}
+    return counts
+
+
+#: Bytes of the smallest Message record: opcode, length, channel, sequence, log and publish time.
+_MIN_RECORD_BYTES = 31
+
+
 def scan_channels(path: str | os.PathLike[str]) -> tuple[LinearScan, list[ChannelData]]:
-    """Read every channel of a known type; returns the scan (metadata, warnings) and the channels."""
+    """Read every channel of a known type; returns the scan (metadata, warnings) and the channels.
+
+    The scan reuses one decompression buffer and hashes the file as it reads it
+    (``scan.sha256``); each chunk is decoded straight into the channels' output arrays, sized
+    from the summary's message counts when there are any (see :class:`_Acc`).
+    """
     p = Path(path)
     _check_file(p)
-    scan = LinearScan(p)
+    scan = LinearScan(p, reuse_buffers=True, hash_file=True)
+    expected = _plausible_counts(p, scan.size)
     accs: dict[int, _Acc | None] = {}
     for batch in scan.batches():
         if not len(batch):
             continue
-        ids = np.unique(batch.channel_id)
-        for cid in ids.tolist():
+        ch_ids = batch.channel_id
+        lo, hi = int(ch_ids.min()), int(ch_ids.max())
+        if lo == hi:
+            groups = [(lo, np.arange(ch_ids.size))]
+        else:
+            order = np.argsort(ch_ids, kind="stable")  # per channel, in file order
+            ids, first = np.unique(ch_ids[order], return_index=True)
+            bounds = [*first.tolist(), order.size]
+            groups = [(cid, order[a:b]) for cid, a, b in zip(ids.tolist(), bounds, bounds[1:], strict=False)]
+        for cid, idx in groups:
             if cid not in accs:
-                accs[cid] = _new_acc(scan, cid)
+                accs[cid] = _new_acc(scan, cid, expected.get(cid))
             acc = accs[cid]
             if acc is None:
                 continue
-            _decode_batch(acc, batch, np.flatnonzero(batch.channel_id == cid))
+            _decode_batch(acc, batch, idx)
     out = []
-    for _cid, acc in sorted(accs.items()):
-        if acc is None or not acc.columns:
+    for cid, acc in sorted(accs.items()):
+        if acc is None or acc.n == 0:
             continue
         if acc.failed:
             scan.warnings.append(
                 f"{acc.topic}: {acc.failed} message(s) could not be decoded and were skipped"
             )
-        fields = {name: acc.join(name) for name in EXTRACT[acc.type_name]}
-        stamp, log_time, sid = acc.join("stamp"), acc.join("log_time"), acc.join("string_id")
+        if acc.expected is not None and acc.n > acc.expected:
+            scan.warnings.append(
+                f"{acc.topic}: the summary's statistics count {acc.expected} messages on channel {cid}, "
+                f"but the file holds at least {acc.n}; all were read (the summary is wrong)"
+            )
+        n = acc.n
+        cols = acc.finish()
+        fields = {name: cols[name] for name in EXTRACT[acc.type_name]}
         out.append(
             ChannelData(
                 acc.topic,
                 acc.type_name,
                 acc.metadata,
-                stamp,
-                log_time,
+                cols["stamp"],
+                cols["log_time"],
                 fields,
                 acc.strings,
-                sid,
+                cols["string_id"],
                 acc.generic_count,
             )
         )
+        assert len(out[-1]) == n
     return scan, _merge_same_topic(out)
 
 
@@ -454,7 +572,7 @@ def _merge_same_topic(chans: list[ChannelData]) -> list[ChannelData]:
     return list(out.values())
 
 
-def _new_acc(scan: LinearScan, cid: int) -> _Acc | None:
+def _new_acc(scan: LinearScan, cid: int, expected: int | None = None) -> _Acc | None:
     ch = scan.channels.get(cid)
     if ch is None or ch.message_encoding != "cdr":
         return None
@@ -464,7 +582,7 @@ def _new_acc(scan: LinearScan, cid: int) -> _Acc | None:
     type_name = m.canonical_name(schema.name)
     if type_name not in EXTRACT:
         return None
-    return _Acc(ch.topic, type_name, dict(ch.metadata), schema)
+    return _Acc(ch.topic, type_name, dict(ch.metadata), schema, expected)
 
 
 # -- streams ----------------------------------------------------------------------------------------
@@ -698,7 +816,7 @@ def read_mcap(
         thermopile=thermopile,  # type: ignore[arg-type]
         truth=truth,
         metadata=metadata,
-        source=LogSource(str(p), "mcap", sha256_file(p)),
+        source=LogSource(str(p), "mcap", scan.sha256 or sha256_file(p)),
         warnings=tuple(warnings),
     )
 
