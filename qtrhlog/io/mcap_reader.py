@@ -469,7 +469,7 @@ def _plausible_counts(path: Path, size: int) -> dict[int, int]:
     found = summary_counts(path)
     if found is None:
         return {}
-    counts = {cid: k for cid, k in found.channel_message_counts.items() if k > 0}
+    counts = found.channel_message_counts
     if sum(counts.values()) * _MIN_RECORD_BYTES > found.uncompressed_bytes + size:
         return {}
     return counts
@@ -696,7 +696,8 @@ def _motors(ch: ChannelData, warnings: list[str]) -> MotorStream:
 def _truth(ch: ChannelData, bias: ChannelData | None, warnings: list[str]) -> TruthStream:
     t, order = _ordered("truth", ch, warnings)
     q = ch.fields["quat"][order]
-    v_W = rm.rotate_by_quat(q, ch.fields["linear"][order])
+    linear = ch.fields["linear"][order]  # the channel's own array (or a copy): rotated in place
+    v_W = rm.rotate_by_quat(q, linear, out=linear)
     gyro_bias = None
     if bias is not None:
         tb, ob = _ordered("truth gyro bias", bias, warnings)

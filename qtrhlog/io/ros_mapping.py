@@ -91,20 +91,37 @@ ATTITUDE_FIELDS: dict[str, tuple[str, tuple[str, ...]]] = {
 }
 
 
+#: Rows rotated at a time by :func:`rotate_by_quat` (bounds its temporaries to a few MB).
+_ROTATE_BLOCK = 1 << 15
+
+
 def rotate_by_quat(
-    q_xyzw: NDArray[np.float64], v: NDArray[np.float64], *, inverse: bool = False
+    q_xyzw: NDArray[np.float64],
+    v: NDArray[np.float64],
+    *,
+    inverse: bool = False,
+    out: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """``R(q) v`` (or ``R(q)^T v``) row by row, for quaternions normalised here; NaN stays NaN.
 
     ``v' = v + 2 w (u x v) + 2 u x (u x v)`` with ``q = (u, w)`` unit (``u -> -u`` for the inverse).
-    Used for the odometry twist: body-frame ``twist.linear`` = ``R_WB^T v_W``.
+    Used for the odometry twist: body-frame ``twist.linear`` = ``R_WB^T v_W``. Computed in blocks
+    of rows so that the temporaries stay small for long logs; ``out`` (may be ``v`` itself) receives
+    the result instead of a new array.
     """
     q = np.asarray(q_xyzw, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
+    if out is None:
+        out = np.empty(np.broadcast_shapes(v.shape, q[..., :3].shape), dtype=np.float64)
+    sign = -1.0 if inverse else 1.0
     # Degenerate input (zero or non-finite quaternion, huge vectors) gives NaN/inf, not a warning.
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        q = q / np.linalg.norm(q, axis=1, keepdims=True)
-        u = q[:, :3] * (-1.0 if inverse else 1.0)
-        w = q[:, 3:4]
-        t = 2.0 * np.cross(u, v)
-        return v + w * t + np.cross(u, t)
+        for a in range(0, max(len(out), 1), _ROTATE_BLOCK):
+            b = slice(a, a + _ROTATE_BLOCK)
+            qb = q[b] / np.linalg.norm(q[b], axis=1, keepdims=True)
+            u = qb[:, :3] * sign
+            w = qb[:, 3:4]
+            vb = v[b]
+            t = 2.0 * np.cross(u, vb)
+            out[b] = vb + w * t + np.cross(u, t)
+    return out
