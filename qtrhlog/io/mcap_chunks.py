@@ -38,6 +38,7 @@ from __future__ import annotations
 import os
 import struct
 from collections.abc import Iterator, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from io import BytesIO
 from typing import Any, BinaryIO
@@ -93,6 +94,19 @@ class MessageBatch:
 
 
 @dataclass
+class _Inflated:
+    """A chunk after decompression and CRC check (``data`` None: it could not be decompressed)."""
+
+    start_t: int
+    end_t: int
+    compression: str
+    crc: int
+    data: bytes | memoryview | None
+    error: Exception | None
+    crc_ok: bool
+
+
+@dataclass
 class _ChunkWalk:
     offsets: list[int] = field(default_factory=list)
     end: int = 0  # where the walk stopped (== region end when every record was complete)
@@ -120,6 +134,12 @@ class LinearScan:
     ``hash_file`` (default off) feeds every byte the scan reads to SHA-256; when the iteration runs
     to its end, the rest of the file is hashed too and :attr:`sha256` holds the file's digest,
     which saves a second read of a large file. It stays None when the iteration is abandoned.
+
+    ``prefetch`` (default off) moves the GIL-free work (zstd decompression, CRC-32, SHA-256) to one
+    worker thread, which inflates chunk k+1 while the caller decodes chunk k: with two cores the
+    read takes ~the longer of the two instead of their sum (the CPU time stays the same). One
+    worker, first in first out, so the hash sees the bytes in file order; the two reused buffers
+    alternate, so a batch's ``buf`` stays valid until the next batch is requested.
     """
 
     def __init__(
@@ -129,13 +149,17 @@ class LinearScan:
         validate_crcs: bool = True,
         reuse_buffers: bool = False,
         hash_file: bool = False,
+        prefetch: bool = False,
     ) -> None:
         self.path = os.fspath(path)
         self.validate_crcs = validate_crcs
         self.reuse_buffers = reuse_buffers
         self.hash_file = hash_file
         self.sha256: str | None = None
-        self._buffer: NDArray[np.uint8] | None = None
+        self.prefetch = prefetch
+        self._buffers: list[NDArray[np.uint8] | None] = [None, None]
+        self._slot = 0
+        self._pool: ThreadPoolExecutor | None = None
         self._dctx: Any = None
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
@@ -244,8 +268,10 @@ class LinearScan:
         off.sort()
         return off
 
-    def _chunk_batch(self, body: bytes, index: list[bytes], chunk_offset: int) -> MessageBatch | None:
-        start_t = end_t = 0
+    def _inflate(self, body: bytes, slot: int) -> _Inflated:
+        """Decompress a Chunk record's body and check its CRC (GIL-free work: runs on the prefetch
+        thread when there is one). Codec errors are returned, not raised."""
+        start_t = end_t = crc = 0
         compression = "?"
         try:
             start_t, end_t, usize, crc, clen = _CHUNK_FIXED.unpack_from(body, 0)
@@ -253,14 +279,32 @@ class LinearScan:
             p = _CHUNK_FIXED.size + clen
             (dlen,) = _Q.unpack_from(body, p)
             raw = memoryview(body)[p + 8 : p + 8 + dlen]
-            data = self._decompress(compression, raw, usize)
+            data = self._decompress(compression, raw, usize, slot)
         except Exception as exc:  # noqa: BLE001 - any codec failure is damage in this chunk
+            return _Inflated(start_t, end_t, compression, crc, None, exc, False)
+        crc_ok = not (self.validate_crcs and crc) or _crc32(data) == crc
+        return _Inflated(start_t, end_t, compression, crc, data, None, crc_ok)
+
+    def _submit(self, body: bytes) -> _Inflated | Future[_Inflated]:
+        """Start inflating a chunk: on the prefetch thread if there is one, else now."""
+        slot = self._slot
+        self._slot ^= 1  # two buffers: this chunk's, and the previous one's (still being decoded)
+        if self._pool is not None:
+            return self._pool.submit(self._inflate, body, slot)
+        return self._inflate(body, slot)
+
+    def _chunk_batch(
+        self, job: _Inflated | Future[_Inflated], index: list[bytes], chunk_offset: int
+    ) -> MessageBatch | None:
+        inf = job.result() if isinstance(job, Future) else job
+        start_t, end_t, crc, data = inf.start_t, inf.end_t, inf.crc, inf.data
+        if data is None:
             self.warnings.append(
-                f"chunk at byte {chunk_offset} cannot be decompressed ({compression}: {exc}); "
+                f"chunk at byte {chunk_offset} cannot be decompressed ({inf.compression}: {inf.error}); "
                 f"its messages (log time {start_t / 1e9:.3f}-{end_t / 1e9:.3f} s) are lost"
             )
             return None
-        if self.validate_crcs and crc and _crc32(data) != crc:
+        if not inf.crc_ok:
             self.warnings.append(
                 f"chunk at byte {chunk_offset} fails its CRC; its messages "
                 f"(log time {start_t / 1e9:.3f}-{end_t / 1e9:.3f} s) are skipped"
@@ -287,7 +331,7 @@ class LinearScan:
             batch = self._batch(data, w.offsets)
         return batch
 
-    def _decompress(self, compression: str, raw: memoryview, usize: int) -> bytes | memoryview:
+    def _decompress(self, compression: str, raw: memoryview, usize: int, slot: int) -> bytes | memoryview:
         """The chunk's ``usize`` uncompressed bytes; raises on a codec error or a size mismatch.
 
         zstd streams into a preallocated buffer (the reused one with ``reuse_buffers``); the frame
@@ -302,9 +346,10 @@ class LinearScan:
         if not self.reuse_buffers:
             out = np.empty(usize, dtype=np.uint8)
         else:
-            if self._buffer is None or self._buffer.size < usize:
-                self._buffer = np.empty(max(usize, 1), dtype=np.uint8)
-            out = self._buffer
+            buffer = self._buffers[slot]
+            if buffer is None or buffer.size < usize:
+                buffer = self._buffers[slot] = np.empty(max(usize, 1), dtype=np.uint8)
+            out = buffer
         view = memoryview(out)[:usize]
         reader = self._dctx.stream_reader(raw, read_size=max(len(raw), 1))
         n = reader.readinto(view) if usize else 0
@@ -352,18 +397,25 @@ class LinearScan:
 
     def batches(self) -> Iterator[MessageBatch]:
         """Every message of the file, one batch per chunk, in file order."""
-        with open(self.path, "rb") as raw_file:
-            f: Any = _HashingReader(raw_file) if self.hash_file else raw_file
-            yield from self._records(f)
-            if self.hash_file:
-                self.sha256 = f.finish()
+        if self.prefetch:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="qtrhlog-mcap")
+        try:
+            with open(self.path, "rb") as raw_file:
+                f: Any = _HashingReader(raw_file, self._pool) if self.hash_file else raw_file
+                yield from self._records(f)
+                if self.hash_file:
+                    self.sha256 = f.finish()
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown(wait=True, cancel_futures=True)
+                self._pool = None
 
     def _records(self, f: BinaryIO) -> Iterator[MessageBatch]:
         magic = f.read(len(MAGIC))
         if magic != MAGIC:
             raise ValueError("bad magic")
         pos = len(MAGIC)
-        pending: tuple[bytes, int] | None = None  # a chunk waiting for its message indexes
+        pending: tuple[Any, int] | None = None  # a chunk (its inflate job) waiting for its indexes
         pending_index: list[bytes] = []
         loose = bytearray()  # unchunked message records
         data_end = False
@@ -393,16 +445,19 @@ class LinearScan:
                 self._lost(pos, f"a record of {length} bytes is cut short", note)
                 break
             body = f.read(length)
+            # A chunk starts inflating at once (on the prefetch thread, while the previous chunk
+            # is decoded by the caller), before the previous one is handed out.
+            job = self._submit(body) if op == Opcode.CHUNK else None
             if op != Opcode.MESSAGE_INDEX and pending is not None:
                 b = self._chunk_batch(pending[0], pending_index, pending[1])
                 pending, pending_index = None, []
                 if b is not None:
                     yield b
-            if op == Opcode.CHUNK:
+            if job is not None:
                 if loose:
                     yield self._loose_batch(loose)
                     loose = bytearray()
-                pending = (body, pos)
+                pending = (job, pos)
             elif op == Opcode.MESSAGE_INDEX:
                 if pending is not None:
                     pending_index.append(body)
@@ -555,21 +610,44 @@ def summary_counts(path: str | os.PathLike[str]) -> SummaryCounts | None:
 class _HashingReader:
     """A read-only file wrapper that feeds every byte read to SHA-256 (no seeking)."""
 
-    def __init__(self, f: BinaryIO) -> None:
+    def __init__(self, f: BinaryIO, pool: ThreadPoolExecutor | None = None) -> None:
         import hashlib
 
         self._f = f
         self._h = hashlib.sha256()
+        self._pool = pool  # hash there (in order: one worker) when given
+        self._small = bytearray()  # small reads (record heads) batched into one task
+
+    def _update(self, data: bytes) -> None:
+        if self._pool is None:
+            self._h.update(data)
+            return
+        if len(data) < 1 << 16:
+            self._small += data
+            if len(self._small) < 1 << 16:
+                return
+            data, self._small = bytes(self._small), bytearray()
+        else:
+            self._flush()
+        self._pool.submit(self._h.update, data)
+
+    def _flush(self) -> None:
+        if self._small and self._pool is not None:
+            self._pool.submit(self._h.update, bytes(self._small))
+            self._small = bytearray()
 
     def read(self, n: int = -1) -> bytes:
         data = self._f.read(n)
-        self._h.update(data)
+        self._update(data)
         return data
 
     def finish(self) -> str:
         """Hash the rest of the file; the digest of the whole file."""
         while block := self._f.read(1 << 20):
-            self._h.update(block)
+            self._update(block)
+        if self._pool is not None:
+            self._flush()
+            return self._pool.submit(self._h.hexdigest).result()
         return self._h.hexdigest()
 
 

@@ -175,6 +175,8 @@ class _Acc:
     columns: dict[str, NDArray[Any]] = field(default_factory=dict)
     n: int = 0
     cap: int = 0
+    #: the string set of every row so far: no ``string_id`` column while there is only one
+    sid: int | None = None
     strings: list[dict[str, Any]] = field(default_factory=list)
     layout_string_id: list[int] = field(default_factory=list)
     decoder: Any = None
@@ -225,14 +227,28 @@ class _Acc:
         if dest.shape[1] > k:
             dest[rows, k:] = np.nan
 
+    def put_sid(self, rows: slice | NDArray[np.intp], sid: int) -> None:
+        """Set the string-set index of ``rows``; the column exists only once two values occur."""
+        col = self.columns.get("string_id")
+        if col is None:
+            if self.sid is None or self.sid == sid:
+                self.sid = sid
+                return
+            col = self.columns["string_id"] = np.full(self.cap, self.sid, dtype=np.int64)
+        col[rows] = sid
+
     def compact(self, base: int, keep: NDArray[np.intp]) -> None:
         """Keep only rows ``base + keep`` of the rows from ``base`` on (messages no decoder read)."""
         for a in self.columns.values():
             a[base : base + keep.size] = a[base + keep]
 
     def finish(self) -> dict[str, NDArray[Any]]:
-        """The columns trimmed to the rows read (in place: the unused tail is given back)."""
+        """The columns trimmed to the rows read (in place: the unused tail is given back).
+
+        A channel with one string set gets a read-only zero-stride ``string_id`` (no memory)."""
         out = {name: _resize_rows(a, self.n) for name, a in self.columns.items()}
+        if "string_id" not in out:
+            out["string_id"] = np.broadcast_to(np.int64(self.sid or 0), (self.n,))
         self.columns = {}
         return out
 
@@ -377,7 +393,7 @@ def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None
             sel = np.flatnonzero(ok)
             rows = base + sel
         acc.put(rows, "stamp", stamps)
-        acc.put(rows, "string_id", np.full(k, acc.layout_string_id[li], dtype=np.int64))
+        acc.put_sid(rows, acc.layout_string_id[li])
         _read_fields_into(acc, rows, buf, starts[sel], acc.plans[li])
         todo[sel] = False
         remaining -= k
@@ -421,7 +437,7 @@ def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None
                 continue
             row = np.array([base + i])
             acc.put(row, "stamp", np.array([stamp], dtype=np.int64))
-            acc.put(row, "string_id", np.array([acc.string_index(strs)], dtype=np.int64))
+            acc.put_sid(row, acc.string_index(strs))
             for name, v in vals.items():
                 acc.put(row, name, v[None, :])
             acc.generic_count += 1
@@ -488,7 +504,7 @@ def scan_channels(path: str | os.PathLike[str]) -> tuple[LinearScan, list[Channe
     """
     p = Path(path)
     _check_file(p)
-    scan = LinearScan(p, reuse_buffers=True, hash_file=True)
+    scan = LinearScan(p, reuse_buffers=True, hash_file=True, prefetch=True)
     expected = _plausible_counts(p, scan.size)
     accs: dict[int, _Acc | None] = {}
     for batch in scan.batches():

@@ -92,9 +92,8 @@ def test_presized_read_equals_the_generic_decoder(tmp_path: Path) -> None:
     np.testing.assert_array_equal(
         back.imu.t_ns, [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in oracle]
     )
-    np.testing.assert_array_equal(
-        back.imu.gyro_rad_s, [[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z] for m in oracle]
-    )
+    gyro = [[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z] for m in oracle]
+    np.testing.assert_array_equal(back.imu.gyro_rad_s, gyro)
     mag = generic_decode(path, "/sensors/mag")
     np.testing.assert_array_equal(
         back.mag.mag_T, [[m.magnetic_field.x, m.magnetic_field.y, m.magnetic_field.z] for m in mag]
@@ -115,7 +114,7 @@ def test_acc_sizes_from_the_count_then_grows_and_trims(monkeypatch) -> None:
     acc.n = 12
     acc.put(slice(12, 13), "gyro", np.full((1, 5), 3.0))  # a wider one widens the column
     acc.n = 13
-    (gyro,) = acc.finish().values()
+    gyro = acc.finish()["gyro"]
     assert gyro.shape == (13, 5)
     np.testing.assert_array_equal(gyro[:3], [[1, 1, 1, np.nan, np.nan]] * 3)
     np.testing.assert_array_equal(gyro[3:12], [[2, 2, np.nan, np.nan, np.nan]] * 9)
@@ -176,18 +175,50 @@ def test_scan_channels_arrays_are_exactly_sized(written) -> None:
     _, path = written
     _, chans = scan_channels(path)
     for c in chans:
-        for v in (c.stamp_ns, c.log_time_ns, c.string_id, *c.fields.values()):
+        for v in (c.stamp_ns, c.log_time_ns, *c.fields.values()):
             assert v.shape[0] == len(c) and v.flags.owndata and v.flags.c_contiguous
+        # one string set per channel here: a zero-stride index, no memory
+        assert c.string_id.shape == (len(c),) and c.string_id.strides == (0,) and not c.string_id.any()
 
 
-def test_reused_buffers_give_the_same_batches(written) -> None:
-    """With ``reuse_buffers`` every batch's bytes are the same as with a fresh buffer per chunk
-    (copied before the next batch is requested, as the contract says)."""
+def test_string_ids_follow_a_change_of_strings(tmp_path: Path) -> None:
+    """The string-set column appears when a second set does (here in a later chunk, and within a
+    chunk) and keeps every row's own set; file order is kept."""
+    from mcap_ros2.writer import Writer
+
+    from qtrhlog.io import ros2_msgs as m
+
+    path = tmp_path / "sources.mcap"
+    sources = ["pots"] * 150 + ["vicon"] * 50 + ["pots", "vicon"] * 50
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=4096)
+        schema = w.register_msgdef(m.EULER_ATTITUDE, m.schema_text(m.EULER_ATTITUDE))
+        for i, src in enumerate(sources):
+            t = 1_000_000 * (i + 1)
+            msg = {
+                "header": {"stamp": {"sec": 0, "nanosec": t}, "frame_id": "world"},
+                "roll": 0.1 * i,
+                "pitch": 0.0,
+                "yaw": 0.0,
+                "source": src,
+            }
+            w.write_message("/reference/attitude", schema, msg, log_time=t)
+        w.finish()
+    _, (ch,) = scan_channels(path)
+    assert [ch.strings[i]["source"] for i in ch.string_id.tolist()] == sources
+    np.testing.assert_array_equal(ch.fields["euler"][:, 0], 0.1 * np.arange(len(sources)))
+
+
+@pytest.mark.parametrize("prefetch", [False, True])
+def test_reused_buffers_give_the_same_batches(written, prefetch: bool) -> None:
+    """With ``reuse_buffers`` (and the prefetch thread inflating the next chunk meanwhile) every
+    batch's bytes are the same as with a fresh buffer per chunk (copied before the next batch is
+    requested, as the contract says)."""
     _, path = written
 
     def copies(reuse: bool) -> list[tuple[bytes, ...]]:
         out = []
-        for b in LinearScan(path, reuse_buffers=reuse).batches():
+        for b in LinearScan(path, reuse_buffers=reuse, prefetch=reuse and prefetch).batches():
             payload = b"".join(
                 b.buf[s : s + n].tobytes() for s, n in zip(b.payload_start, b.payload_len, strict=True)
             )
@@ -198,9 +229,10 @@ def test_reused_buffers_give_the_same_batches(written) -> None:
     assert len(fresh) > 10 and fresh == reused
 
 
-def test_scan_hashes_the_whole_file(written) -> None:
+@pytest.mark.parametrize("prefetch", [False, True])
+def test_scan_hashes_the_whole_file(written, prefetch: bool) -> None:
     _, path = written
-    scan = LinearScan(path, hash_file=True)
+    scan = LinearScan(path, hash_file=True, prefetch=prefetch)
     for _ in scan.batches():
         assert scan.sha256 is None  # only once every byte was seen
     assert scan.sha256 == sha256_file(path)
