@@ -73,7 +73,12 @@ def timed(fn, repeat: int) -> tuple[float, float]:  # noqa: ANN001
 
 
 def rate(label: str, n: int, wall: float, cpu: float, note: str) -> None:
-    print(f"{label:8s} {wall:7.3f} s wall ({cpu:6.3f} s CPU)  {n / wall:12,.0f} samples/s  {note}")
+    """Samples/s by wall clock and by CPU time (all threads of the process: the reader's prefetch
+    thread counts; on a shared machine the CPU figure is the steadier one)."""
+    print(
+        f"{label:8s} {wall:7.3f} s wall ({cpu:6.3f} s CPU)  {n / wall:12,.0f} samples/s "
+        f"({n / cpu:,.0f}/s CPU)  {note}"
+    )
 
 
 def run(minutes: float, generic: bool, folder: Path, repeat: int) -> None:
