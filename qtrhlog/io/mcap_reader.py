@@ -126,7 +126,9 @@ class ChannelData:
     type_name: str
     metadata: dict[str, str]
     stamp_ns: NDArray[np.int64]
-    log_time_ns: NDArray[np.int64]
+    #: MCAP log times; None when some header stamp is set (they are then never used, so the
+    #: reader stops keeping them at the first set stamp: 8 bytes a message less at the peak)
+    log_time_ns: NDArray[np.int64] | None
     fields: dict[str, NDArray[np.float64]]
     strings: list[dict[str, Any]]  # distinct string sets
     string_id: NDArray[np.int64]  # per message, index into ``strings``
@@ -177,6 +179,8 @@ class _Acc:
     cap: int = 0
     #: the string set of every row so far: no ``string_id`` column while there is only one
     sid: int | None = None
+    #: a header stamp was set: log times are no longer kept (see ChannelData.log_time_ns)
+    stamped: bool = False
     strings: list[dict[str, Any]] = field(default_factory=list)
     layout_string_id: list[int] = field(default_factory=list)
     decoder: Any = None
@@ -441,13 +445,17 @@ def _decode_batch(acc: _Acc, batch: MessageBatch, idx: NDArray[np.intp]) -> None
             for name, v in vals.items():
                 acc.put(row, name, v[None, :])
             acc.generic_count += 1
-    acc.put(slice(base, base + n), "log_time", batch.log_time[idx])
+    if not acc.stamped:
+        acc.put(slice(base, base + n), "log_time", batch.log_time[idx])
     if failed:
         acc.failed += len(failed)
         keep = np.setdiff1d(np.arange(n), np.asarray(failed, dtype=np.intp))
         acc.compact(base, keep)
         n = keep.size
     acc.n = base + n
+    if not acc.stamped and n and np.any(acc.columns["stamp"][base : base + n]):
+        acc.stamped = True  # log_time is only a fallback for channels whose stamps are all zero
+        del acc.columns["log_time"]
 
 
 def _stack(parts: list[NDArray[np.float64]]) -> NDArray[np.float64]:
@@ -548,7 +556,7 @@ def scan_channels(path: str | os.PathLike[str]) -> tuple[LinearScan, list[Channe
                 acc.type_name,
                 acc.metadata,
                 cols["stamp"],
-                cols["log_time"],
+                cols.get("log_time"),
                 fields,
                 acc.strings,
                 cols["string_id"],
@@ -579,7 +587,9 @@ def _merge_same_topic(chans: list[ChannelData]) -> list[ChannelData]:
             a.type_name,
             {**a.metadata, **c.metadata},
             np.concatenate([a.stamp_ns, c.stamp_ns]),
-            np.concatenate([a.log_time_ns, c.log_time_ns]),
+            None
+            if a.log_time_ns is None or c.log_time_ns is None
+            else np.concatenate([a.log_time_ns, c.log_time_ns]),
             {k: _stack([a.fields[k], c.fields[k]]) for k in a.fields},
             strings,
             np.concatenate([a.string_id, np.asarray(remap, dtype=np.int64)[c.string_id]]),
@@ -605,7 +615,7 @@ def _new_acc(scan: LinearScan, cid: int, expected: int | None = None) -> _Acc | 
 
 
 def _times(ch: ChannelData, warnings: list[str]) -> NDArray[np.int64]:
-    if len(ch) and not np.any(ch.stamp_ns) and np.any(ch.log_time_ns):
+    if len(ch) and ch.log_time_ns is not None and not np.any(ch.stamp_ns) and np.any(ch.log_time_ns):
         warnings.append(f"{ch.topic}: every header.stamp is zero; using the MCAP log_time instead")
         return ch.log_time_ns
     return ch.stamp_ns

@@ -175,8 +175,9 @@ def test_scan_channels_arrays_are_exactly_sized(written) -> None:
     _, path = written
     _, chans = scan_channels(path)
     for c in chans:
-        for v in (c.stamp_ns, c.log_time_ns, *c.fields.values()):
+        for v in (c.stamp_ns, *c.fields.values()):
             assert v.shape[0] == len(c) and v.flags.owndata and v.flags.c_contiguous
+        assert c.log_time_ns is None  # stamps are set: the fallback times are not kept
         # one string set per channel here: a zero-stride index, no memory
         assert c.string_id.shape == (len(c),) and c.string_id.strides == (0,) and not c.string_id.any()
 
@@ -260,3 +261,40 @@ def test_zstd_frame_of_the_wrong_size_is_damage(written, tmp_path: Path) -> None
     assert any("cannot be decompressed" in w and "not " + str(usize - 1) in w for w in back.warnings)
     assert 0 < len(back.imu) < len(log.imu)
     assert os.path.getsize(bad) == os.path.getsize(path)
+
+
+def test_log_time_kept_only_while_every_stamp_is_zero(tmp_path: Path) -> None:
+    """Over many chunks: a channel that never sets header.stamp falls back to log_time (kept to
+    the end); one whose stamps start at zero and are set later keeps its stamps (log_time dropped
+    at the first set stamp)."""
+    from mcap_ros2.writer import Writer
+    from test_mcap_foreign import IMU, MAG, _imu_msg
+
+    path = tmp_path / "stamps.mcap"
+    n = 400
+    z = np.zeros(3)
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=2048)
+        imu = w.register_msgdef("sensor_msgs/msg/Imu", IMU)
+        mag = w.register_msgdef("sensor_msgs/msg/MagneticField", MAG)
+        for i in range(n):
+            stamp = 0 if i < 150 else 1000 * i  # zero over the first chunks, then set
+            w.write_message("/imu", imu, _imu_msg(stamp, "imu", z + i, z), log_time=7 + i)
+            field = {"x": 1e-5 * i, "y": 0.0, "z": 0.0}
+            header = {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}
+            w.write_message(
+                "/mag",
+                mag,
+                {"header": header, "magnetic_field": field, "magnetic_field_covariance": [0.0] * 9},
+                log_time=100 + 2 * i,
+            )
+        w.finish()
+    _, chans = scan_channels(path)
+    by_topic = {c.topic: c for c in chans}
+    assert by_topic["/imu"].log_time_ns is None
+    np.testing.assert_array_equal(by_topic["/mag"].log_time_ns, 100 + 2 * np.arange(n))
+    log = read_mcap(path)
+    np.testing.assert_array_equal(log.mag.t_ns, 100 + 2 * np.arange(n))
+    np.testing.assert_array_equal(log.mag.mag_T[:, 0], 1e-5 * np.arange(n))
+    # the IMU's 150 zero stamps are repeats: the first is kept, then the set stamps
+    np.testing.assert_array_equal(log.imu.t_ns, np.r_[0, 1000 * np.arange(150, n)])
