@@ -14,7 +14,9 @@ Reading (:class:`LinearScan`)
     stretches the index does not cover (schema and channel records, unindexed messages) and chunks
     without index are walked record by record. A :class:`MessageBatch` then describes every
     message of the chunk as arrays (channel id, log time, payload start and length) into the
-    decompressed buffer, ready for :mod:`qtrhlog.io.cdr`.
+    decompressed buffer, ready for :mod:`qtrhlog.io.cdr`. Options: reused decompression buffers,
+    SHA-256 of the file during the scan, and a prefetch thread for the GIL-free work (see
+    :class:`LinearScan`); :func:`summary_counts` reads the summary's message counts via the footer.
 
     Damage: the scan stops at the first record that is cut short or has an invalid opcode or
     length, keeps every complete chunk before it, recovers the complete messages at the start of a

@@ -12,6 +12,17 @@ Fast path
     payloads, more than :data:`MAX_LAYOUTS` shapes on one channel) go to mcap-ros2-support's
     generic decoder, one by one; it is also the oracle the tests hold the fast path to.
 
+Memory and speed
+    Each chunk is decoded straight into the channel's output arrays (no per-chunk blocks that are
+    concatenated at the end, which needed twice the arrays at the peak and left a fragmented
+    heap). The arrays are allocated once from the summary's per-channel message counts when the
+    file has a summary (two small reads at its end), else grown by 1.5x in place; the counts are
+    only a sizing hint: too small means a regrowth and a warning, too large a trim, counts no file
+    of this size can hold are ignored. A peak of about the arrays plus a few chunks. The scan
+    reuses two decompression buffers, hashes the file as it reads it (no second read for
+    ``source.sha256``) and inflates the next chunk (zstd, CRC-32, SHA-256, all GIL-free) on one
+    worker thread while numpy decodes the current one.
+
 Choosing streams in foreign bags (by message type, whatever the topic)
     ================ ========================================================== ==================
     stream           candidate channels                                         option
