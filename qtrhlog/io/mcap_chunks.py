@@ -411,6 +411,7 @@ class LinearScan:
             if self._pool is not None:
                 self._pool.shutdown(wait=True, cancel_futures=True)
                 self._pool = None
+            self._buffers = [None, None]  # batches handed out are done with: free the buffers
 
     def _records(self, f: BinaryIO) -> Iterator[MessageBatch]:
         magic = f.read(len(MAGIC))

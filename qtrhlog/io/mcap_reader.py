@@ -768,7 +768,36 @@ def read_mcap(
     reference_topic: str | None = None,
 ) -> FlightLog:
     """Read an MCAP file into a :class:`~qtrhlog.records.FlightLog` (see the module docstring)."""
-    p = Path(path)
+    log = _read_mcap(Path(path), imu_topic, mag_topic, reference_topic)
+    _release_free_heap()  # the scan's buffers and the channels' spare columns are garbage now
+    return log
+
+
+def _release_free_heap() -> None:
+    """Give the heap's free pages back to the OS (glibc ``malloc_trim(0)``; elsewhere nothing).
+
+    Decoding leaves freed, mid-heap blocks that glibc keeps; on the 60-minute benchmark log that is
+    ~70 MB of RSS (1145 -> 1077 MB after the read), which later stages, whose large arrays are
+    mmap'd afresh, would otherwise carry on top of their own peak. Costs a few milliseconds.
+    """
+    import ctypes
+    import ctypes.util
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        trim = libc.malloc_trim
+    except (OSError, AttributeError):  # not glibc (musl has no malloc_trim)
+        return
+    trim.argtypes = [ctypes.c_size_t]
+    trim(0)
+
+
+def _read_mcap(
+    p: Path, imu_topic: str | None, mag_topic: str | None, reference_topic: str | None
+) -> FlightLog:
     scan, chans = scan_channels(p)
     warnings = [f"{p}: {w}" for w in scan.warnings]
     by_type: dict[str, list[ChannelData]] = {}
