@@ -14,7 +14,9 @@ Reading (:class:`LinearScan`)
     stretches the index does not cover (schema and channel records, unindexed messages) and chunks
     without index are walked record by record. A :class:`MessageBatch` then describes every
     message of the chunk as arrays (channel id, log time, payload start and length) into the
-    decompressed buffer, ready for :mod:`qtrhlog.io.cdr`.
+    decompressed buffer, ready for :mod:`qtrhlog.io.cdr`. Options: reused decompression buffers,
+    SHA-256 of the file during the scan, and a prefetch thread for the GIL-free work (see
+    :class:`LinearScan`); :func:`summary_counts` reads the summary's message counts via the footer.
 
     Damage: the scan stops at the first record that is cut short or has an invalid opcode or
     length, keeps every complete chunk before it, recovers the complete messages at the start of a
@@ -37,8 +39,8 @@ from __future__ import annotations
 
 import os
 import struct
-import zlib
 from collections.abc import Iterator, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from io import BytesIO
 from typing import Any, BinaryIO
@@ -61,6 +63,11 @@ from mcap.records import (
 from numpy.typing import NDArray
 
 from qtrhlog.io.cdr import gather
+
+try:  # ISA-L's CRC-32 (PCLMULQDQ / PMULL): ~4x zlib's on x86-64; the same polynomial and values
+    from isal.isal_zlib import crc32 as _crc32
+except ImportError:  # pragma: no cover - isal is a dependency; zlib is the fallback
+    from zlib import crc32 as _crc32
 
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEAD = 9  # opcode u8 + length u64
@@ -89,6 +96,19 @@ class MessageBatch:
 
 
 @dataclass
+class _Inflated:
+    """A chunk after decompression and CRC check (``data`` None: it could not be decompressed)."""
+
+    start_t: int
+    end_t: int
+    compression: str
+    crc: int
+    data: bytes | memoryview | None
+    error: Exception | None
+    crc_ok: bool
+
+
+@dataclass
 class _ChunkWalk:
     offsets: list[int] = field(default_factory=list)
     end: int = 0  # where the walk stopped (== region end when every record was complete)
@@ -104,12 +124,45 @@ class LinearScan:
     ``validate_crcs`` (default on) checks each chunk's CRC-32 of its uncompressed bytes and drops a
     chunk that fails it, with a warning: a flipped byte inside zstd-compressed data can decompress
     to wrong values without any other sign, and qtrhlog must not hand out silently wrong numbers.
-    It costs ~15-30 % of the read time of a large log (zlib.crc32 at ~1 GB/s).
+    It costs ~5 % of the read time of a large log with ISA-L's CRC-32 (~4 GB/s; zlib's, the
+    fallback, runs at ~1 GB/s and costs ~15-30 %).
+
+    ``reuse_buffers`` (default off) decompresses every zstd chunk into the same reusable buffer
+    instead of a fresh one: a batch's ``buf`` is then valid only until the next batch is
+    requested, so the caller must copy what it keeps (as :mod:`qtrhlog.io.mcap_reader` does). It
+    saves the page faults of a fresh multi-megabyte buffer per chunk (zstd then decompresses ~1.7x
+    faster) and keeps freed chunks from fragmenting the heap.
+
+    ``hash_file`` (default off) feeds every byte the scan reads to SHA-256; when the iteration runs
+    to its end, the rest of the file is hashed too and :attr:`sha256` holds the file's digest,
+    which saves a second read of a large file. It stays None when the iteration is abandoned.
+
+    ``prefetch`` (default off) moves the GIL-free work (zstd decompression, CRC-32, SHA-256) to one
+    worker thread, which inflates chunk k+1 while the caller decodes chunk k: with two cores the
+    read takes ~the longer of the two instead of their sum (the CPU time stays the same). One
+    worker, first in first out, so the hash sees the bytes in file order; the two reused buffers
+    alternate, so a batch's ``buf`` stays valid until the next batch is requested.
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, validate_crcs: bool = True) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        validate_crcs: bool = True,
+        reuse_buffers: bool = False,
+        hash_file: bool = False,
+        prefetch: bool = False,
+    ) -> None:
         self.path = os.fspath(path)
         self.validate_crcs = validate_crcs
+        self.reuse_buffers = reuse_buffers
+        self.hash_file = hash_file
+        self.sha256: str | None = None
+        self.prefetch = prefetch
+        self._buffers: list[NDArray[np.uint8] | None] = [None, None]
+        self._slot = 0
+        self._pool: ThreadPoolExecutor | None = None
+        self._dctx: Any = None
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.metadata: list[tuple[str, dict[str, str]]] = []
@@ -217,23 +270,43 @@ class LinearScan:
         off.sort()
         return off
 
-    def _chunk_batch(self, body: bytes, index: list[bytes], chunk_offset: int) -> MessageBatch | None:
-        start_t = end_t = 0
+    def _inflate(self, body: bytes, slot: int) -> _Inflated:
+        """Decompress a Chunk record's body and check its CRC (GIL-free work: runs on the prefetch
+        thread when there is one). Codec errors are returned, not raised."""
+        start_t = end_t = crc = 0
         compression = "?"
         try:
             start_t, end_t, usize, crc, clen = _CHUNK_FIXED.unpack_from(body, 0)
             compression = body[_CHUNK_FIXED.size : _CHUNK_FIXED.size + clen].decode()
             p = _CHUNK_FIXED.size + clen
             (dlen,) = _Q.unpack_from(body, p)
-            raw = body[p + 8 : p + 8 + dlen]
-            data = _decompress(compression, raw, usize)
+            raw = memoryview(body)[p + 8 : p + 8 + dlen]
+            data = self._decompress(compression, raw, usize, slot)
         except Exception as exc:  # noqa: BLE001 - any codec failure is damage in this chunk
+            return _Inflated(start_t, end_t, compression, crc, None, exc, False)
+        crc_ok = not (self.validate_crcs and crc) or _crc32(data) == crc
+        return _Inflated(start_t, end_t, compression, crc, data, None, crc_ok)
+
+    def _submit(self, body: bytes) -> _Inflated | Future[_Inflated]:
+        """Start inflating a chunk: on the prefetch thread if there is one, else now."""
+        slot = self._slot
+        self._slot ^= 1  # two buffers: this chunk's, and the previous one's (still being decoded)
+        if self._pool is not None:
+            return self._pool.submit(self._inflate, body, slot)
+        return self._inflate(body, slot)
+
+    def _chunk_batch(
+        self, job: _Inflated | Future[_Inflated], index: list[bytes], chunk_offset: int
+    ) -> MessageBatch | None:
+        inf = job.result() if isinstance(job, Future) else job
+        start_t, end_t, crc, data = inf.start_t, inf.end_t, inf.crc, inf.data
+        if data is None:
             self.warnings.append(
-                f"chunk at byte {chunk_offset} cannot be decompressed ({compression}: {exc}); "
+                f"chunk at byte {chunk_offset} cannot be decompressed ({inf.compression}: {inf.error}); "
                 f"its messages (log time {start_t / 1e9:.3f}-{end_t / 1e9:.3f} s) are lost"
             )
             return None
-        if self.validate_crcs and crc and zlib.crc32(data) != crc:
+        if not inf.crc_ok:
             self.warnings.append(
                 f"chunk at byte {chunk_offset} fails its CRC; its messages "
                 f"(log time {start_t / 1e9:.3f}-{end_t / 1e9:.3f} s) are skipped"
@@ -244,7 +317,7 @@ class LinearScan:
         if batch is None:
             w = self._walk(data, 0, len(data))
             if w.end != len(data):
-                if crc and zlib.crc32(data) != crc:
+                if crc and _crc32(data) != crc:
                     # the bytes differ from what was written, and not only where the walk broke
                     # (a flipped byte in a zstd literal decompresses to wrong values silently)
                     self.warnings.append(
@@ -259,6 +332,37 @@ class LinearScan:
                 )
             batch = self._batch(data, w.offsets)
         return batch
+
+    def _decompress(self, compression: str, raw: memoryview, usize: int, slot: int) -> bytes | memoryview:
+        """The chunk's ``usize`` uncompressed bytes; raises on a codec error or a size mismatch.
+
+        zstd streams into a preallocated buffer (the reused one with ``reuse_buffers``); the frame
+        must fill it exactly and end there.
+        """
+        if compression != "zstd":
+            return _decompress(compression, bytes(raw), usize)
+        if self._dctx is None:
+            import zstandard
+
+            self._dctx = zstandard.ZstdDecompressor()
+        if not self.reuse_buffers:
+            out = np.empty(usize, dtype=np.uint8)
+        else:
+            buffer = self._buffers[slot]
+            if buffer is None or buffer.size < usize:
+                buffer = self._buffers[slot] = np.empty(max(usize, 1), dtype=np.uint8)
+            out = buffer
+        view = memoryview(out)[:usize]
+        reader = self._dctx.stream_reader(raw, read_size=max(len(raw), 1))
+        n = reader.readinto(view) if usize else 0
+        while 0 < n < usize:  # readinto may stop at a block boundary: go on until full
+            k = reader.readinto(view[n:])
+            if k == 0:
+                break
+            n += k
+        if n != usize or reader.read(1):
+            raise ValueError(f"the frame decompresses to {'more' if n == usize else n} bytes, not {usize}")
+        return view
 
     def _partial_chunk(self, body: bytes, chunk_offset: int) -> tuple[MessageBatch | None, str]:
         """Recover the complete messages at the start of a chunk record cut short by truncation."""
@@ -295,87 +399,104 @@ class LinearScan:
 
     def batches(self) -> Iterator[MessageBatch]:
         """Every message of the file, one batch per chunk, in file order."""
-        with open(self.path, "rb") as f:
-            magic = f.read(len(MAGIC))
-            if magic != MAGIC:
-                raise ValueError("bad magic")
-            pos = len(MAGIC)
-            pending: tuple[bytes, int] | None = None  # a chunk waiting for its message indexes
-            pending_index: list[bytes] = []
-            loose = bytearray()  # unchunked message records
-            data_end = False
-            while True:
-                head = f.read(_RECORD_HEAD)
-                if len(head) < _RECORD_HEAD:
-                    if head or not data_end:
-                        self._lost(pos, "the file ends inside a record header" if head else "the file ends")
-                    break
-                op = head[0]
-                (length,) = _Q.unpack_from(head, 1)
-                if op not in _KNOWN_OPCODES and op < 0x80:
-                    self._lost(pos, f"invalid record opcode 0x{op:02x}")
-                    break
-                if length > self.size - pos - _RECORD_HEAD:
-                    # Cut short: keep what precedes; try to salvage the start of a cut chunk.
-                    note = ""
-                    if op == Opcode.CHUNK:
-                        if pending is not None:
-                            b = self._chunk_batch(pending[0], pending_index, pending[1])
-                            pending = None
-                            if b is not None:
-                                yield b
-                        batch, note = self._partial_chunk(f.read(), pos)
-                        if batch is not None and len(batch):
-                            yield batch
-                    self._lost(pos, f"a record of {length} bytes is cut short", note)
-                    break
-                body = f.read(length)
-                if op != Opcode.MESSAGE_INDEX and pending is not None:
-                    b = self._chunk_batch(pending[0], pending_index, pending[1])
-                    pending, pending_index = None, []
-                    if b is not None:
-                        yield b
+        if self.prefetch:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="qtrhlog-mcap")
+        try:
+            with open(self.path, "rb") as raw_file:
+                f: Any = _HashingReader(raw_file, self._pool) if self.hash_file else raw_file
+                yield from self._records(f)
+                if self.hash_file:
+                    self.sha256 = f.finish()
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown(wait=True, cancel_futures=True)
+                self._pool = None
+            self._buffers = [None, None]  # batches handed out are done with: free the buffers
+
+    def _records(self, f: BinaryIO) -> Iterator[MessageBatch]:
+        magic = f.read(len(MAGIC))
+        if magic != MAGIC:
+            raise ValueError("bad magic")
+        pos = len(MAGIC)
+        pending: tuple[Any, int] | None = None  # a chunk (its inflate job) waiting for its indexes
+        pending_index: list[bytes] = []
+        loose = bytearray()  # unchunked message records
+        data_end = False
+        while True:
+            head = f.read(_RECORD_HEAD)
+            if len(head) < _RECORD_HEAD:
+                if head or not data_end:
+                    self._lost(pos, "the file ends inside a record header" if head else "the file ends")
+                break
+            op = head[0]
+            (length,) = _Q.unpack_from(head, 1)
+            if op not in _KNOWN_OPCODES and op < 0x80:
+                self._lost(pos, f"invalid record opcode 0x{op:02x}")
+                break
+            if length > self.size - pos - _RECORD_HEAD:
+                # Cut short: keep what precedes; try to salvage the start of a cut chunk.
+                note = ""
                 if op == Opcode.CHUNK:
-                    if loose:
-                        yield self._loose_batch(loose)
-                        loose = bytearray()
-                    pending = (body, pos)
-                elif op == Opcode.MESSAGE_INDEX:
                     if pending is not None:
-                        pending_index.append(body)
-                elif op == Opcode.MESSAGE:
-                    loose += head + body
-                    if len(loose) > (4 << 20):
-                        yield self._loose_batch(loose)
-                        loose = bytearray()
-                elif op == Opcode.SCHEMA:
-                    if (s := self._parse_or_warn(Schema, body, pos)) is not None:
-                        self.schemas[s.id] = s  # type: ignore[attr-defined]
-                elif op == Opcode.CHANNEL:
-                    if (c := self._parse_or_warn(Channel, body, pos)) is not None:
-                        self.channels[c.id] = c  # type: ignore[attr-defined]
-                elif op == Opcode.METADATA:
-                    if (m := self._parse_or_warn(Metadata, body, pos)) is not None:
-                        self.metadata.append((m.name, dict(m.metadata)))  # type: ignore[attr-defined]
-                elif op == Opcode.HEADER:
-                    self.header = self._parse_or_warn(Header, body, pos)  # type: ignore[assignment]
-                elif op == Opcode.DATA_END:
-                    data_end = True
-                    pos += _RECORD_HEAD + length
-                    if loose:
-                        yield self._loose_batch(loose)
-                        loose = bytearray()
-                    self._check_summary(f, pos)
-                    break
-                elif op == Opcode.FOOTER:
-                    break
-                pos += _RECORD_HEAD + length
-            if pending is not None:
+                        b = self._chunk_batch(pending[0], pending_index, pending[1])
+                        pending = None
+                        if b is not None:
+                            yield b
+                    batch, note = self._partial_chunk(f.read(), pos)
+                    if batch is not None and len(batch):
+                        yield batch
+                self._lost(pos, f"a record of {length} bytes is cut short", note)
+                break
+            body = f.read(length)
+            # A chunk starts inflating at once (on the prefetch thread, while the previous chunk
+            # is decoded by the caller), before the previous one is handed out.
+            job = self._submit(body) if op == Opcode.CHUNK else None
+            if op != Opcode.MESSAGE_INDEX and pending is not None:
                 b = self._chunk_batch(pending[0], pending_index, pending[1])
+                pending, pending_index = None, []
                 if b is not None:
                     yield b
-            if loose:
-                yield self._loose_batch(loose)
+            if job is not None:
+                if loose:
+                    yield self._loose_batch(loose)
+                    loose = bytearray()
+                pending = (job, pos)
+            elif op == Opcode.MESSAGE_INDEX:
+                if pending is not None:
+                    pending_index.append(body)
+            elif op == Opcode.MESSAGE:
+                loose += head + body
+                if len(loose) > (4 << 20):
+                    yield self._loose_batch(loose)
+                    loose = bytearray()
+            elif op == Opcode.SCHEMA:
+                if (s := self._parse_or_warn(Schema, body, pos)) is not None:
+                    self.schemas[s.id] = s  # type: ignore[attr-defined]
+            elif op == Opcode.CHANNEL:
+                if (c := self._parse_or_warn(Channel, body, pos)) is not None:
+                    self.channels[c.id] = c  # type: ignore[attr-defined]
+            elif op == Opcode.METADATA:
+                if (m := self._parse_or_warn(Metadata, body, pos)) is not None:
+                    self.metadata.append((m.name, dict(m.metadata)))  # type: ignore[attr-defined]
+            elif op == Opcode.HEADER:
+                self.header = self._parse_or_warn(Header, body, pos)  # type: ignore[assignment]
+            elif op == Opcode.DATA_END:
+                data_end = True
+                pos += _RECORD_HEAD + length
+                if loose:
+                    yield self._loose_batch(loose)
+                    loose = bytearray()
+                self._check_summary(f, pos)
+                break
+            elif op == Opcode.FOOTER:
+                break
+            pos += _RECORD_HEAD + length
+        if pending is not None:
+            b = self._chunk_batch(pending[0], pending_index, pending[1])
+            if b is not None:
+                yield b
+        if loose:
+            yield self._loose_batch(loose)
 
     def _parse_or_warn(self, record_cls: type, body: bytes, pos: int) -> Any:
         """A Schema/Channel/Metadata/Header record, or None (with a warning) when its bytes are damaged."""
@@ -423,7 +544,7 @@ class LinearScan:
             (length,) = _Q.unpack_from(head, 1)
             if length > self.size - pos - _RECORD_HEAD:
                 break
-            f.seek(length, os.SEEK_CUR)
+            f.read(length)  # read, not seek: a hashing reader must see every byte
             pos += _RECORD_HEAD + length
             if head[0] == Opcode.FOOTER:
                 if f.read(len(MAGIC)) == MAGIC:
@@ -433,6 +554,104 @@ class LinearScan:
             f"MCAP summary or footer is incomplete (file ends at byte {self.size}); every message "
             "was read, but other tools may need the summary: rewrite with `qtrhlog convert`"
         )
+
+
+@dataclass(frozen=True)
+class SummaryCounts:
+    """What a file's summary declares: messages per channel id and the chunks' uncompressed bytes."""
+
+    channel_message_counts: dict[int, int]
+    uncompressed_bytes: int
+
+
+def summary_counts(path: str | os.PathLike[str]) -> SummaryCounts | None:
+    """The Statistics record's per-channel message counts, read from the summary via the footer.
+
+    Two small reads at the end of the file (no linear pass). None when the file has no footer, no
+    summary or no Statistics record, or when any of it is malformed: the counts are a hint for
+    sizing arrays and are never trusted further (a writer can get them wrong).
+    """
+    try:
+        size = os.path.getsize(path)
+        with open(path, "rb") as f:
+            tail_len = _RECORD_HEAD + 20 + len(MAGIC)
+            if size < len(MAGIC) + tail_len:
+                return None
+            f.seek(size - tail_len)
+            tail = f.read(tail_len)
+            if tail[-len(MAGIC) :] != MAGIC or tail[0] != Opcode.FOOTER:
+                return None
+            summary_start, offset_start = struct.unpack_from("<QQ", tail, _RECORD_HEAD)
+            footer_pos = size - tail_len
+            end = offset_start or footer_pos
+            if not len(MAGIC) <= summary_start < end <= footer_pos:
+                return None
+            f.seek(summary_start)
+            data = f.read(end - summary_start)
+        counts: dict[int, int] | None = None
+        uncompressed = 0
+        p = 0
+        while p + _RECORD_HEAD <= len(data):
+            op = data[p]
+            (length,) = _Q.unpack_from(data, p + 1)
+            q = p + _RECORD_HEAD + length
+            if q > len(data):
+                return None
+            if op == Opcode.STATISTICS:
+                stats = _parse(Statistics, data[p + _RECORD_HEAD : q])
+                counts = {int(k): int(v) for k, v in stats.channel_message_counts.items()}  # type: ignore[attr-defined]
+            elif op == Opcode.CHUNK_INDEX:
+                uncompressed += int(_parse(ChunkIndex, data[p + _RECORD_HEAD : q]).uncompressed_size)  # type: ignore[attr-defined]
+            p = q
+    except Exception:  # noqa: BLE001 - a malformed summary is no summary
+        return None
+    if counts is None:
+        return None
+    return SummaryCounts(counts, uncompressed)
+
+
+class _HashingReader:
+    """A read-only file wrapper that feeds every byte read to SHA-256 (no seeking)."""
+
+    def __init__(self, f: BinaryIO, pool: ThreadPoolExecutor | None = None) -> None:
+        import hashlib
+
+        self._f = f
+        self._h = hashlib.sha256()
+        self._pool = pool  # hash there (in order: one worker) when given
+        self._small = bytearray()  # small reads (record heads) batched into one task
+
+    def _update(self, data: bytes) -> None:
+        if self._pool is None:
+            self._h.update(data)
+            return
+        if len(data) < 1 << 16:
+            self._small += data
+            if len(self._small) < 1 << 16:
+                return
+            data, self._small = bytes(self._small), bytearray()
+        else:
+            self._flush()
+        self._pool.submit(self._h.update, data)
+
+    def _flush(self) -> None:
+        if self._small and self._pool is not None:
+            self._pool.submit(self._h.update, bytes(self._small))
+            self._small = bytearray()
+
+    def read(self, n: int = -1) -> bytes:
+        data = self._f.read(n)
+        self._update(data)
+        return data
+
+    def finish(self) -> str:
+        """Hash the rest of the file; the digest of the whole file."""
+        while block := self._f.read(1 << 20):
+            self._update(block)
+        if self._pool is not None:
+            self._flush()
+            return self._pool.submit(self._h.hexdigest).result()
+        return self._h.hexdigest()
 
 
 def _decompress(compression: str, raw: bytes, usize: int) -> bytes:
@@ -552,7 +771,7 @@ class ChunkedMcapWriter:
         t_end = int(max(int(t.max()) for t in times))
         raw = memoryview(np.ascontiguousarray(data)).cast("B")
         compressed = self._compressor.compress(raw)
-        crc = zlib.crc32(raw) if self._crcs else 0
+        crc = _crc32(raw) if self._crcs else 0
         compression = b"zstd"
         chunk_start = self._pos
         body_len = _CHUNK_FIXED.size + len(compression) + 8 + len(compressed)
@@ -634,10 +853,8 @@ class ChunkedMcapWriter:
         summary = rb.end()
         crc = 0
         if self._crcs:
-            crc = zlib.crc32(summary)
-            crc = zlib.crc32(
-                struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc
-            )
+            crc = _crc32(summary)
+            crc = _crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
         self._write(summary)
         self._write_record(
             Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc)
