@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -24,6 +23,7 @@ import numpy as np
 from qtrhlog.conventions import NS_PER_S
 from qtrhlog.records import AnalysisProducts, AnalysisResult
 from qtrhlog.report.decimate import minmax_envelope
+from qtrhlog.report.figure_record import Figure, FigureSkipped
 from qtrhlog.report.style import (
     AXIS_COLOURS,
     REFERENCE_COLOUR,
@@ -37,21 +37,6 @@ from qtrhlog.report.style import (
 #: Seconds shown before and after the motors start in figs. 7.6-7.7.
 TAKEOFF_BEFORE_S = 5.0
 TAKEOFF_AFTER_S = 10.0
-
-
-@dataclass(frozen=True)
-class Figure:
-    """One rendered figure: stable file key, its section, title, caption and PNG bytes."""
-
-    key: str
-    section: str
-    title: str
-    caption: str
-    png: bytes
-
-
-class FigureSkipped(Exception):  # noqa: N818 - a control-flow signal, not an error
-    """Raised by a builder when the records lack what the figure needs (the message says what)."""
 
 
 def _rel_s(t_ns: np.ndarray, t0_ns: int) -> np.ndarray:
@@ -99,7 +84,7 @@ def _takeoff(result: AnalysisResult, products: AnalysisProducts, corrected: bool
     acc = log.imu.accel_m_s2[sel]
     ts = t[sel]
     with styled():
-        fig = new_figure(3)
+        fig = new_figure(3, fitted=True)
         for k, ax in enumerate(fig.axes):
             ax.axvspan(ts[0], on_s, color=SHADE_COLOUR, lw=0, label="motors off")
             _plot(ax, ts, acc[:, k], color=AXIS_COLOURS[k], label=f"acc_{'xyz'[k]}")
@@ -161,7 +146,7 @@ def fig_attitude(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
     t0 = products.log.t_start_ns
     ref = _reference(products)
     with styled():
-        fig = new_figure(2, height_per_row_in=2.4)
+        fig = new_figure(2, height_per_row_in=2.4, fitted=True)
         for k, (ax, name) in enumerate(zip(fig.axes, ("roll", "pitch"), strict=True)):
             if ref is not None:
                 _plot(
@@ -209,7 +194,7 @@ def fig_accel_filtered(result: AnalysisResult, products: AnalysisProducts) -> li
     t = _rel_s(products.derived_t_ns, products.log.t_start_ns)
     alpha = result.metrics["flight"]["fig79_lpf_alpha"]
     with styled():
-        fig = new_figure(3)
+        fig = new_figure(3, fitted=True)
         for k, ax in enumerate(fig.axes):
             _plot(ax, t, acc[:, k], color=AXIS_COLOURS[k])
             ax.set_ylabel(f"acc_{'xyz'[k]} LPF [m/s²]")
@@ -236,7 +221,7 @@ def fig_accel_pitch(result: AnalysisResult, products: AnalysisProducts) -> list[
     est = products.estimates[name]
     t0 = products.log.t_start_ns
     with styled():
-        fig = new_figure(1, height_per_row_in=2.8)
+        fig = new_figure(1, height_per_row_in=2.8, fitted=True)
         ax = fig.axes[0]
         _plot(
             ax,
@@ -283,7 +268,7 @@ def fig_estimator_error(result: AnalysisResult, products: AnalysisProducts) -> l
     targets = sorted({k.split("/")[1] for k in series})
     for target in targets:
         with styled():
-            fig = new_figure(3)
+            fig = new_figure(3, fitted=True)
             for i, (key, (t, e)) in enumerate(x for x in series.items() if x[0].endswith("/" + target)):
                 for k, ax in enumerate(fig.axes):
                     _plot(
@@ -320,7 +305,7 @@ def fig_bias(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]
     t0 = products.log.t_start_ns
     truth = products.log.truth
     with styled():
-        fig = new_figure(3)
+        fig = new_figure(3, fitted=True)
         for k, ax in enumerate(fig.axes):
             if truth is not None and truth.gyro_bias_rad_s is not None:
                 _plot(
@@ -371,7 +356,7 @@ def fig_position(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
     vehicle = result.metrics["log"].get("vehicle") or "vehicle"
     scenario = result.metrics["log"].get("scenario") or "simulation"
     with styled():
-        fig = new_figure(2, height_per_row_in=2.3)
+        fig = new_figure(2, height_per_row_in=2.3, fitted=True)
         for k, ax in enumerate(fig.axes):
             _plot(ax, t, truth.position_W_m[:, k], color=AXIS_COLOURS[k], label=f"{'XY'[k]} (truth)")
             ax.axhline(sp[k], color="#555", lw=0.8, ls="--", label="set-point")

@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from qtrhlog.records.analysis import flatten, lookup
-from qtrhlog.report.figures import Figure
+from qtrhlog.report.figure_record import Figure
 from qtrhlog.report.numbers import fmt, unit_of
 
 CSS = """

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from qtrhlog.io.atomic import atomic_dir
-from qtrhlog.report.figures import Figure
+from qtrhlog.report.figure_record import Figure
 from qtrhlog.report.html import CSS, esc, figure_html
 from qtrhlog.report.numbers import fmt
 

@@ -3,6 +3,15 @@
 Figures are drawn with an explicit ``Figure`` object (no pyplot state machine), so rendering is
 thread- and process-safe and leaves no global state behind. PNGs are written without the
 ``Software`` metadata so the same data give the same bytes across runs.
+
+Layout. matplotlib's constrained layout measures every tick label twice before the real draw and
+was about 40 % of the report's figure time. The report's own figures are therefore *fitted*
+(:func:`fitted_figure`, ``new_figure(..., fitted=True)``): fixed margins in inches sized for the
+usual labels, one real draw, then :func:`png_bytes` checks the drawn text against the figure edges
+and the neighbouring axes. Clipped margins are widened by the measured overshoot and drawn again;
+anything it cannot repair by margins (text of one axes running into another) falls back to
+constrained layout. A figure is never clipped or overlapping to save time; the common case costs one
+draw plus one bounding-box pass. Figures with a layout engine are saved as before.
 """
 
 from __future__ import annotations
@@ -46,16 +55,144 @@ def styled() -> Any:
     return matplotlib.rc_context(RC)
 
 
-def new_figure(n_rows: int = 1, height_per_row_in: float = 2.1, width_in: float = 8.0, **kw: Any) -> Figure:
-    """A constrained-layout figure with ``n_rows`` stacked axes sharing x (call inside :func:`styled`)."""
-    fig = Figure(figsize=(width_in, max(2.4, n_rows * height_per_row_in + 0.6)), layout="constrained")
+#: Fitted-layout margins in inches (left, right, bottom, top) and the gap between stacked axes:
+#: room for ~7-character tick labels plus the axis label, the x label, and a suptitle.
+FITTED_MARGINS_IN = (0.80, 0.16, 0.50, 0.42)
+FITTED_GAP_IN = 0.16
+#: Pixels kept free between any text and the figure edge in the fitted layout.
+_EDGE_PAD_PX = 3.0
+
+
+def new_figure(
+    n_rows: int = 1, height_per_row_in: float = 2.1, width_in: float = 8.0, *, fitted: bool = False, **kw: Any
+) -> Figure:
+    """A figure with ``n_rows`` stacked axes sharing x (call inside :func:`styled`).
+
+    Constrained layout by default; ``fitted=True`` gives the cheaper fitted layout (module
+    docstring) for figures whose legends sit inside their axes.
+    """
+    size = (width_in, max(2.4, n_rows * height_per_row_in + 0.6))
+    fig = fitted_figure(*size, n_rows=n_rows) if fitted else Figure(figsize=size, layout="constrained")
     fig.subplots(n_rows, 1, sharex=True, squeeze=False, **kw)
     return fig
 
 
+def fitted_figure(
+    width_in: float,
+    height_in: float,
+    *,
+    n_rows: int = 1,
+    n_cols: int = 1,
+    margins_in: tuple[float, float, float, float] = FITTED_MARGINS_IN,
+    hgap_in: float = FITTED_GAP_IN,
+    wgap_in: float = 0.3,
+) -> Figure:
+    """A figure without a layout engine whose subplot grid leaves ``margins_in`` (left, right,
+    bottom, top) and gaps of ``hgap_in``/``wgap_in`` between rows/columns; :func:`png_bytes` then
+    fits it (module docstring). Add the axes with ``fig.subplots(n_rows, n_cols, ...)``."""
+    left, right, bottom, top = margins_in
+    fig = Figure(figsize=(width_in, height_in), layout=None)
+    ax_h = (height_in - bottom - top - (n_rows - 1) * hgap_in) / n_rows
+    ax_w = (width_in - left - right - (n_cols - 1) * wgap_in) / n_cols
+    fig.subplots_adjust(
+        left=left / width_in,
+        right=1.0 - right / width_in,
+        bottom=bottom / height_in,
+        top=1.0 - top / height_in,
+        hspace=hgap_in / ax_h,
+        wspace=wgap_in / ax_w,
+    )
+    return fig
+
+
+def _overlap(a: Any, b: Any, tol: float = 0.5) -> bool:
+    return a.x0 < b.x1 - tol and b.x0 < a.x1 - tol and a.y0 < b.y1 - tol and b.y0 < a.y1 - tol
+
+
+def _fit_deficits(fig: Figure, renderer: Any) -> tuple[float, float, float, float] | None:
+    """Pixels missing at the (left, right, bottom, top) edges, or None when text of one axes runs
+    into another axes (margins cannot repair that)."""
+    w, h = fig.bbox.width, fig.bbox.height
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    tight = [ax.get_tightbbox(renderer) for ax in axes]
+    for i, (a, ta) in enumerate(zip(axes, tight, strict=True)):
+        for b, tb in zip(axes[i + 1 :], tight[i + 1 :], strict=True):
+            if _overlap(a.bbox, b.bbox):  # twins (twinx) share their cell
+                continue
+            if ta is not None and tb is not None and _overlap(ta, tb):
+                return None
+    boxes = [t for t in tight if t is not None]
+    axes_boxes = list(boxes)
+    # fig.texts holds the suptitle and supx/ylabels too
+    figure_texts = [t for t in fig.texts if t.get_visible() and t.get_text()] + list(fig.legends)
+    top_deficit = 0.0
+    for art in figure_texts:
+        bb = art.get_window_extent(renderer)
+        for tb in axes_boxes:
+            if _overlap(bb, tb):
+                if art is fig._suptitle and bb.y0 > tb.y0:  # the suptitle sits above: move the axes down
+                    top_deficit = max(top_deficit, tb.y1 - bb.y0 + _EDGE_PAD_PX)
+                else:
+                    return None
+        boxes.append(bb)
+    x0 = min(b.x0 for b in boxes)
+    x1 = max(b.x1 for b in boxes)
+    y0 = min(b.y0 for b in boxes)
+    y1 = max(b.y1 for b in boxes)
+    return (
+        max(0.0, _EDGE_PAD_PX - x0),
+        max(0.0, x1 - (w - _EDGE_PAD_PX)),
+        max(0.0, _EDGE_PAD_PX - y0),
+        max(top_deficit, y1 - (h - _EDGE_PAD_PX), 0.0),
+    )
+
+
+def _draw_fitted(fig: Figure) -> Any | None:
+    """Draw a layout-engine-free figure on an Agg canvas, widening margins that clip text (one
+    retry); the canvas, or None when only constrained layout can fit the figure."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    for attempt in range(2):
+        canvas.draw()
+        deficits = _fit_deficits(fig, canvas.get_renderer())
+        if deficits is None:
+            return None
+        if max(deficits) <= 0.0:
+            return canvas
+        if attempt == 1:
+            return None
+        dl, dr, db, dt = deficits
+        w, h = fig.bbox.width, fig.bbox.height
+        p = fig.subplotpars
+        fig.subplots_adjust(
+            left=p.left + dl / w, right=p.right - dr / w, bottom=p.bottom + db / h, top=p.top - dt / h
+        )
+    return None
+
+
 def png_bytes(fig: Figure) -> bytes:
-    """The figure as PNG bytes (deterministic: no Software/date metadata)."""
+    """The figure as PNG bytes (deterministic: no Software/date metadata).
+
+    A figure without a layout engine (:func:`fitted_figure`) is drawn once and fitted (module
+    docstring); one with a layout engine goes through ``savefig`` as usual."""
     buf = io.BytesIO()
     with matplotlib.rc_context(RC):
+        if fig.get_layout_engine() is None:
+            fig.set_dpi(RC["savefig.dpi"])
+            canvas = _draw_fitted(fig)
+            if canvas is not None:
+                from matplotlib.image import imsave
+
+                imsave(
+                    buf,
+                    canvas.buffer_rgba(),
+                    format="png",
+                    origin="upper",
+                    dpi=fig.dpi,
+                    metadata={"Software": None},
+                )
+                return buf.getvalue()
+            fig.set_layout_engine("constrained")
         fig.savefig(buf, format="png", metadata={"Software": None})
     return buf.getvalue()
