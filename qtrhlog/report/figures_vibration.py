@@ -6,7 +6,9 @@ and the VIBE-style level against ArduPilot's guidance. :func:`absorber_figures` 
 :class:`~qtrhlog.records.vibration.AbsorberDesign`): per axis the mount's transmissibility with
 and without the absorber over the log's PSD and the spread of the dominant frequency.
 
-Each returns ``[(key, title, caption, matplotlib Figure), ...]``; :func:`write_pngs` saves them
+Each returns ``[(key, title, caption, matplotlib Figure), ...]`` in the fitted layout of
+:func:`qtrhlog.report.style.fitted_figure` (fixed margins checked after the draw; colorbars in
+their own grid column); :func:`write_pngs` saves them
 atomically. Spectrogram frames beyond :data:`MAX_FRAMES` are averaged in blocks for display (power
 averages, never every-Nth sampling).
 """
@@ -20,7 +22,7 @@ from matplotlib.figure import Figure
 
 from qtrhlog.io.atomic import atomic_file
 from qtrhlog.records.vibration import AbsorberDesign, VibrationReport
-from qtrhlog.report.style import AXIS_COLOURS, png_bytes, styled
+from qtrhlog.report.style import AXIS_COLOURS, fitted_figure, png_bytes, styled
 
 AXES = ("x", "y", "z")
 MAX_FRAMES = 1500
@@ -43,7 +45,7 @@ def _block_mean(t: np.ndarray, s: np.ndarray, max_frames: int) -> tuple[np.ndarr
 
 
 def fig_psd(rep: VibrationReport) -> FigureItem:
-    fig = Figure(figsize=(8.0, 5.2), layout="constrained")
+    fig = fitted_figure(8.0, 5.2, n_rows=2, margins_in=(0.85, 0.15, 0.5, 0.12))
     ax_a, ax_g = fig.subplots(2, 1, sharex=True)
     f = rep.psd.f_hz
     for i, a in enumerate(AXES):
@@ -68,14 +70,19 @@ def fig_spectrogram(rep: VibrationReport) -> FigureItem:
     sp = rep.spectrogram
     t, acc = _block_mean(sp.t_s, sp.accel.sum(axis=2), MAX_FRAMES)
     _, gyr = _block_mean(sp.t_s, sp.gyro.sum(axis=2), MAX_FRAMES)
-    fig = Figure(figsize=(8.0, 5.2), layout="constrained")
-    ax_a, ax_g = fig.subplots(2, 1, sharex=True)
-    for ax, s, label in ((ax_a, acc, "accel [dB (m/s²)²/Hz]"), (ax_g, gyr, "gyro [dB (rad/s)²/Hz]")):
+    fig = fitted_figure(8.0, 5.2, n_rows=2, n_cols=2, margins_in=(0.8, 0.72, 0.5, 0.12), wgap_in=0.15)
+    gs = fig.add_gridspec(2, 2, width_ratios=(1.0, 0.025))
+    ax_a = fig.add_subplot(gs[0, 0])
+    ax_g = fig.add_subplot(gs[1, 0], sharex=ax_a)
+    ax_a.tick_params(labelbottom=False)
+    for row, (ax, s, label) in enumerate(
+        ((ax_a, acc, "accel [dB (m/s²)²/Hz]"), (ax_g, gyr, "gyro [dB (rad/s)²/Hz]"))
+    ):
         z = _db(s.T)
         lo, hi = np.percentile(z, [5.0, 99.9])
         m = ax.pcolormesh(t, sp.f_hz, z, shading="auto", vmin=lo, vmax=hi, cmap="viridis", rasterized=True)
         ax.set_ylabel("frequency [Hz]")
-        fig.colorbar(m, ax=ax, label=label)
+        fig.colorbar(m, cax=fig.add_subplot(gs[row, 1]), label=label)
     ax_g.set_xlabel("time [s]")
     caption = (
         f"Spectrogram over the whole log (sum over the three axes), {sp.nperseg}-sample Hann frames, "
@@ -88,8 +95,12 @@ def fig_rotor_indexed(rep: VibrationReport) -> FigureItem | None:
     ri = rep.rotor_indexed
     if ri is None or not np.any(ri.counts > 0):
         return None
-    fig = Figure(figsize=(9.0, 3.6), layout="constrained")
-    axs = fig.subplots(1, 3, sharey=True)
+    fig = fitted_figure(9.0, 3.6, n_cols=4, margins_in=(0.75, 0.75, 0.5, 0.3), wgap_in=0.12)
+    gs = fig.add_gridspec(1, 4, width_ratios=(1.0, 1.0, 1.0, 0.05))
+    axs = [fig.add_subplot(gs[0, 0])]
+    axs += [fig.add_subplot(gs[0, j], sharey=axs[0]) for j in (1, 2)]
+    for ax in axs[1:]:
+        ax.tick_params(labelleft=False)
     have = ri.counts > 0
     x = ri.index_centres[have]
     for i, ax in enumerate(axs):
@@ -105,7 +116,7 @@ def fig_rotor_indexed(rep: VibrationReport) -> FigureItem | None:
             "rotor frequency [Hz]" if ri.index_kind == "rotor_speed" else f"motor command [{ri.index_unit}]"
         )
     axs[0].set_ylabel("frequency [Hz]")
-    fig.colorbar(m, ax=axs, label="dB (m/s²)²/Hz")
+    fig.colorbar(m, cax=fig.add_subplot(gs[0, 3]), label="dB (m/s²)²/Hz")
     if ri.index_kind == "rotor_speed":
         caption = "Spectrum against mean rotor frequency; dashed: 1×, 2×, 3× the rotor frequency."
     else:
@@ -115,7 +126,7 @@ def fig_rotor_indexed(rep: VibrationReport) -> FigureItem | None:
 
 def fig_vibe(rep: VibrationReport) -> FigureItem:
     v = rep.vibe
-    fig = Figure(figsize=(8.0, 2.8), layout="constrained")
+    fig = fitted_figure(8.0, 2.8, margins_in=(0.75, 0.15, 0.5, 0.12))
     ax = fig.subplots()
     for i, a in enumerate(AXES):
         ax.plot(v.t_s, v.level_m_s2[:, i], color=AXIS_COLOURS[i], label=f"VIBE {a}")
@@ -145,7 +156,7 @@ def vibration_figures(rep: VibrationReport) -> list[FigureItem]:
 
 
 def fig_transmissibility(design: AbsorberDesign) -> FigureItem:
-    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
+    fig = fitted_figure(9.0, 3.8, n_cols=3, margins_in=(0.8, 0.15, 0.5, 0.3), wgap_in=0.25)
     axs = fig.subplots(1, 3, sharey=True)
     f = design.f_hz
     m = f > 0
