@@ -470,18 +470,110 @@ BUILDERS: Mapping[str, Callable[[AnalysisResult, AnalysisProducts], list[Figure]
 }
 
 
+#: Worker processes that draw figures besides this one (sections split between them); the
+#: ``QTRHLOG_FIGURE_WORKERS`` environment variable overrides the total (``1`` = draw here only).
+FIGURE_PROCESSES = 2
+#: Relative drawing cost of a section's figures, to split the sections evenly between processes.
+SECTION_COST = {"vibration": 5.0, "absorber": 2.5, "alpha_sweep": 2.0}
+
+
+def _run_sections(
+    keys: list[str], result: AnalysisResult, products: AnalysisProducts
+) -> dict[str, list[Figure] | str]:
+    """``{section: figures or the skip reason}`` for ``keys``, drawn in this process."""
+    out: dict[str, list[Figure] | str] = {}
+    for key in keys:
+        try:
+            out[key] = BUILDERS[key](result, products)
+        except FigureSkipped as exc:
+            out[key] = str(exc)
+    return out
+
+
+def _child(keys: list[str], result: AnalysisResult, products: AnalysisProducts, conn: Any) -> None:
+    try:
+        conn.send(_run_sections(keys, result, products))
+    except BaseException:  # noqa: BLE001 - the parent redraws these sections and sees the error
+        conn.send(None)
+    finally:
+        conn.close()
+
+
+def _n_processes(n_sections: int) -> int:
+    import multiprocessing
+    import os
+
+    env = os.environ.get("QTRHLOG_FIGURE_WORKERS", "").strip()
+    wanted = int(env) if env.isdigit() else FIGURE_PROCESSES
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return 1
+    return max(1, min(wanted, os.cpu_count() or 1, n_sections))
+
+
+def _split(keys: list[str], n: int) -> list[list[str]]:
+    """Greedy longest-first split of the sections into ``n`` groups of similar cost (order kept)."""
+    groups: list[list[str]] = [[] for _ in range(n)]
+    load = [0.0] * n
+    for key in sorted(keys, key=lambda k: -SECTION_COST.get(k, 1.0)):
+        i = load.index(min(load))
+        groups[i].append(key)
+        load[i] += SECTION_COST.get(key, 1.0)
+    return groups
+
+
+def _run_parallel(
+    keys: list[str], result: AnalysisResult, products: AnalysisProducts, n: int
+) -> dict[str, list[Figure] | str]:
+    """Draw the sections in ``n`` processes: this one and ``n - 1`` forked children.
+
+    Fork (not spawn) so the children share the products without pickling them; each child draws
+    its sections and sends back PNG bytes. Figures depend only on the records and the rc settings,
+    so which process draws one does not change its bytes. A child that fails has its sections
+    redrawn here, so errors surface exactly as in a serial run.
+    """
+    import multiprocessing
+    import warnings
+
+    ctx = multiprocessing.get_context("fork")
+    mine, *theirs = _split(keys, n)
+    children = []
+    for group in theirs:
+        recv, send = ctx.Pipe(duplex=False)
+        proc = ctx.Process(target=_child, args=(group, result, products, send), daemon=True)
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns on fork() in a multi-threaded process (numpy's BLAS pool); the
+            # child only draws with matplotlib and never waits on a lock held by another thread.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            proc.start()
+        send.close()
+        children.append((group, proc, recv))
+    out = _run_sections(mine, result, products)
+    for group, proc, recv in children:
+        try:
+            got = recv.recv()
+        except EOFError:
+            got = None
+        recv.close()
+        proc.join()
+        out.update(got if got is not None else _run_sections(group, result, products))
+    return out
+
+
 def build_figures(result: AnalysisResult, products: AnalysisProducts) -> tuple[list[Figure], dict[str, str]]:
-    """Every figure the done sections support, and ``{section: reason}`` for figures not drawn."""
+    """Every figure the done sections support, and ``{section: reason}`` for figures not drawn.
+
+    Sections are drawn in up to :data:`FIGURE_PROCESSES` processes (see :func:`_run_parallel`);
+    the result is the same, in report order, however many draw them.
+    """
+    keys = [s.key for s in result.sections if str(s.state) == "done" and s.key in BUILDERS]
+    n = _n_processes(len(keys))
+    drawn = _run_parallel(keys, result, products, n) if n > 1 else _run_sections(keys, result, products)
     figures: list[Figure] = []
     missing: dict[str, str] = {}
-    for section in result.sections:
-        if str(section.state) != "done":
-            continue
-        builder = BUILDERS.get(section.key)
-        if builder is None:
-            continue
-        try:
-            figures.extend(builder(result, products))
-        except FigureSkipped as exc:
-            missing[section.key] = str(exc)
+    for key in keys:
+        got = drawn[key]
+        if isinstance(got, str):
+            missing[key] = got
+        else:
+            figures.extend(got)
     return figures, missing
