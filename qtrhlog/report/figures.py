@@ -2,8 +2,8 @@
 
 Each builder takes ``(result, products)`` and returns a list of :class:`Figure` (PNG bytes and a
 caption citing the thesis figure it reproduces), or raises :class:`FigureSkipped` with the reason
-when the records lack what it needs. Long series are decimated with
-:func:`~qtrhlog.report.decimate.minmax_envelope`. Axis labels carry units.
+when the records lack what it needs. Long series are decimated by the min/max envelope
+(:func:`~qtrhlog.report.decimate.minmax_indices`), never every-Nth. Axis labels carry units.
 
 Thesis figures covered: 4.1 and 7.6 (raw accelerometer, motors off then on), 7.7 (after the
 misalignment correction, eq. 7.1), 7.8 (roll and pitch), 7.9 (filtered accelerometer, eq. 4.13),
@@ -22,7 +22,7 @@ import numpy as np
 
 from qtrhlog.conventions import NS_PER_S
 from qtrhlog.records import AnalysisProducts, AnalysisResult
-from qtrhlog.report.decimate import minmax_envelope
+from qtrhlog.report.decimate import minmax_indices
 from qtrhlog.report.figure_record import Figure, FigureSkipped
 from qtrhlog.report.style import (
     AXIS_COLOURS,
@@ -43,9 +43,14 @@ def _rel_s(t_ns: np.ndarray, t0_ns: int) -> np.ndarray:
     return (np.asarray(t_ns, dtype=np.int64) - np.int64(t0_ns)).astype(np.float64) / NS_PER_S
 
 
-def _plot(ax: Any, t: np.ndarray, y: np.ndarray, **kw: Any) -> None:
-    td, yd = minmax_envelope(t, y)
-    ax.plot(td, yd, **kw)
+def _plot(ax: Any, t_ns: np.ndarray, t0_ns: int, y: np.ndarray, *, deg: bool = False, **kw: Any) -> None:
+    """Plot ``y`` (in degrees if ``deg``) against seconds since ``t0_ns``, min/max-decimated.
+
+    The envelope indices are found on the raw series and only the kept samples are converted
+    (degrees and time), so the cost per full-rate sample is one comparison pass."""
+    idx = minmax_indices(np.asarray(y, dtype=np.float64))
+    yd = np.asarray(y)[idx]
+    ax.plot(_rel_s(np.asarray(t_ns)[idx], t0_ns), np.degrees(yd) if deg else yd, **kw)
 
 
 #: Estimators left out of the multi-estimator time plots: the accelerometer-only baseline is
@@ -83,11 +88,12 @@ def _takeoff(result: AnalysisResult, products: AnalysisProducts, corrected: bool
     sel = (t >= on_s - TAKEOFF_BEFORE_S) & (t <= on_s + TAKEOFF_AFTER_S)
     acc = log.imu.accel_m_s2[sel]
     ts = t[sel]
+    ts_ns = log.imu.t_ns[sel]
     with styled():
         fig = new_figure(3, fitted=True)
         for k, ax in enumerate(fig.axes):
             ax.axvspan(ts[0], on_s, color=SHADE_COLOUR, lw=0, label="motors off")
-            _plot(ax, ts, acc[:, k], color=AXIS_COLOURS[k], label=f"acc_{'xyz'[k]}")
+            _plot(ax, ts_ns, t0, acc[:, k], color=AXIS_COLOURS[k], label=f"acc_{'xyz'[k]}")
             ax.axvline(on_s, color="#555", lw=0.8, ls="--")
             ax.set_ylabel(f"acc_{'xyz'[k]} [m/s²]")
         fig.axes[0].legend(loc="upper left", ncols=2)
@@ -151,8 +157,10 @@ def fig_attitude(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
             if ref is not None:
                 _plot(
                     ax,
-                    _rel_s(ref[0], t0),
-                    np.degrees(ref[1][:, k]),
+                    ref[0],
+                    t0,
+                    ref[1][:, k],
+                    deg=True,
                     color=REFERENCE_COLOUR,
                     lw=1.4,
                     alpha=0.45,
@@ -162,8 +170,10 @@ def fig_attitude(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
                 est = products.estimates[est_name]
                 _plot(
                     ax,
-                    _rel_s(est.t_ns, t0),
-                    np.degrees(est.euler_rad[:, k]),
+                    est.t_ns,
+                    t0,
+                    est.euler_rad[:, k],
+                    deg=True,
                     color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
                     label=est_name,
                 )
@@ -191,12 +201,12 @@ def fig_accel_filtered(result: AnalysisResult, products: AnalysisProducts) -> li
     acc = products.derived.get("accel_lpf_m_s2")
     if acc is None or products.derived_t_ns is None:
         raise FigureSkipped("no filtered accelerometer series")
-    t = _rel_s(products.derived_t_ns, products.log.t_start_ns)
+    t_ns, t0 = products.derived_t_ns, products.log.t_start_ns
     alpha = result.metrics["flight"]["fig79_lpf_alpha"]
     with styled():
         fig = new_figure(3, fitted=True)
         for k, ax in enumerate(fig.axes):
-            _plot(ax, t, acc[:, k], color=AXIS_COLOURS[k])
+            _plot(ax, t_ns, t0, acc[:, k], color=AXIS_COLOURS[k])
             ax.set_ylabel(f"acc_{'xyz'[k]} LPF [m/s²]")
         fig.axes[-1].set_xlabel("time since log start [s]")
         fig.suptitle(f"Accelerometer after the complementary filter's low-pass (α = {alpha:g})")
@@ -225,15 +235,19 @@ def fig_accel_pitch(result: AnalysisResult, products: AnalysisProducts) -> list[
         ax = fig.axes[0]
         _plot(
             ax,
-            _rel_s(products.derived_t_ns, t0),
-            np.degrees(tilt[:, 1]),
+            products.derived_t_ns,
+            t0,
+            tilt[:, 1],
+            deg=True,
             color=AXIS_COLOURS[1],
             label="accelerometer only (filtered, eq. 4.3)",
         )
         _plot(
             ax,
-            _rel_s(est.t_ns, t0),
-            np.degrees(est.euler_rad[:, 1]),
+            est.t_ns,
+            t0,
+            est.euler_rad[:, 1],
+            deg=True,
             color=AXIS_COLOURS[0],
             label=f"IMU ({name})",
         )
@@ -273,8 +287,10 @@ def fig_estimator_error(result: AnalysisResult, products: AnalysisProducts) -> l
                 for k, ax in enumerate(fig.axes):
                     _plot(
                         ax,
-                        _rel_s(t, t0),
-                        np.degrees(e[:, k]),
+                        t,
+                        t0,
+                        e[:, k],
+                        deg=True,
                         color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
                         label=key.split("/")[0],
                     )
@@ -310,8 +326,10 @@ def fig_bias(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]
             if truth is not None and truth.gyro_bias_rad_s is not None:
                 _plot(
                     ax,
-                    _rel_s(truth.t_ns, t0),
-                    np.degrees(truth.gyro_bias_rad_s[:, k]),
+                    truth.t_ns,
+                    t0,
+                    truth.gyro_bias_rad_s[:, k],
+                    deg=True,
                     color=REFERENCE_COLOUR,
                     lw=1.4,
                     alpha=0.5,
@@ -320,8 +338,10 @@ def fig_bias(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]
             for i, (name, e) in enumerate(with_bias.items()):
                 _plot(
                     ax,
-                    _rel_s(e.t_ns, t0),
-                    np.degrees(e.gyro_bias_rad_s[:, k]),
+                    e.t_ns,
+                    t0,
+                    e.gyro_bias_rad_s[:, k],
+                    deg=True,
                     color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
                     label=name,
                 )
@@ -352,13 +372,20 @@ def fig_position(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
         raise FigureSkipped("no truth")
     pos = result.metrics.get("position", {})
     sp = pos.get("setpoint_W_m", [0.0, 0.0, 0.0])
-    t = _rel_s(truth.t_ns, products.log.t_start_ns)
+    t0 = products.log.t_start_ns
     vehicle = result.metrics["log"].get("vehicle") or "vehicle"
     scenario = result.metrics["log"].get("scenario") or "simulation"
     with styled():
         fig = new_figure(2, height_per_row_in=2.3, fitted=True)
         for k, ax in enumerate(fig.axes):
-            _plot(ax, t, truth.position_W_m[:, k], color=AXIS_COLOURS[k], label=f"{'XY'[k]} (truth)")
+            _plot(
+                ax,
+                truth.t_ns,
+                t0,
+                truth.position_W_m[:, k],
+                color=AXIS_COLOURS[k],
+                label=f"{'XY'[k]} (truth)",
+            )
             ax.axhline(sp[k], color="#555", lw=0.8, ls="--", label="set-point")
             ax.set_ylabel(f"{'XY'[k]} (world, {'east' if k == 0 else 'north'}) [m]")
             ax.legend(loc="upper right")
