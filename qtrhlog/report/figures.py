@@ -532,8 +532,8 @@ def _n_processes(n_sections: int) -> int:
 
     env = os.environ.get("QTRHLOG_FIGURE_WORKERS", "").strip()
     wanted = int(env) if env.isdigit() else FIGURE_PROCESSES
-    if "fork" not in multiprocessing.get_all_start_methods():
-        return 1
+    if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None:
+        return 1  # no fork on this platform, or already a worker of a process pool (batch runs)
     return max(1, min(wanted, os.cpu_count() or 1, n_sections))
 
 
@@ -567,12 +567,18 @@ def _run_parallel(
     for group in theirs:
         recv, send = ctx.Pipe(duplex=False)
         proc = ctx.Process(target=_child, args=(group, result, products, send), daemon=True)
-        with warnings.catch_warnings():
-            # Python >= 3.12 warns on fork() in a multi-threaded process (numpy's BLAS pool); the
-            # child only draws with matplotlib and never waits on a lock held by another thread.
-            warnings.simplefilter("ignore", DeprecationWarning)
-            proc.start()
-        send.close()
+        try:
+            with warnings.catch_warnings():
+                # Python >= 3.12 warns on fork() in a multi-threaded process (numpy's BLAS pool);
+                # the child only draws with matplotlib and never waits on another thread's lock.
+                warnings.simplefilter("ignore", DeprecationWarning)
+                proc.start()
+        except (OSError, AssertionError):  # cannot fork here: draw the group in this process
+            recv.close()
+            mine += group
+            continue
+        finally:
+            send.close()
         children.append((group, proc, recv))
     out = _run_sections(mine, result, products)
     for group, proc, recv in children:

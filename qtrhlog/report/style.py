@@ -139,12 +139,13 @@ def _fit_deficits(fig: Figure, renderer: Any) -> tuple[float, float, float, floa
     x1 = max(b.x1 for b in boxes)
     y0 = min(b.y0 for b in boxes)
     y1 = max(b.y1 for b in boxes)
-    return (
-        max(0.0, _EDGE_PAD_PX - x0),
-        max(0.0, x1 - (w - _EDGE_PAD_PX)),
-        max(0.0, _EDGE_PAD_PX - y0),
-        max(top_deficit, y1 - (h - _EDGE_PAD_PX), 0.0),
+    deficits = (
+        _EDGE_PAD_PX - x0,
+        x1 - (w - _EDGE_PAD_PX),
+        _EDGE_PAD_PX - y0,
+        max(top_deficit, y1 - (h - _EDGE_PAD_PX)),
     )
+    return tuple(float(d) if d > 0.5 else 0.0 for d in deficits)  # sub-pixel: rounding, not clipping
 
 
 def _draw_fitted(fig: Figure) -> Any | None:
@@ -162,7 +163,7 @@ def _draw_fitted(fig: Figure) -> Any | None:
             return canvas
         if attempt == 1:
             return None
-        dl, dr, db, dt = deficits
+        dl, dr, db, dt = (d + 1.0 if d else 0.0 for d in deficits)  # a pixel more than measured
         w, h = fig.bbox.width, fig.bbox.height
         p = fig.subplotpars
         fig.subplots_adjust(
