@@ -517,13 +517,22 @@ def _run_sections(
     return out
 
 
+#: Seconds the parent waits for a figure child before drawing its sections itself.
+CHILD_TIMEOUT_S = 300.0
+
+
 def _child(keys: list[str], result: AnalysisResult, products: AnalysisProducts, conn: Any) -> None:
+    import os
+
     try:
         conn.send(_run_sections(keys, result, products))
     except BaseException:  # noqa: BLE001 - the parent redraws these sections and sees the error
         conn.send(None)
     finally:
         conn.close()
+        # Leave at once: the child wrote nothing to stdout/stderr, and flushing them could block
+        # on a lock another thread of the parent (a progress bar) held at fork time.
+        os._exit(0)
 
 
 def _n_processes(n_sections: int) -> int:
@@ -580,14 +589,26 @@ def _run_parallel(
         finally:
             send.close()
         children.append((group, proc, recv))
-    out = _run_sections(mine, result, products)
+    try:
+        out = _run_sections(mine, result, products)
+    except BaseException:
+        for _, proc, recv in children:
+            recv.close()
+            proc.kill()
+            proc.join()
+        raise
     for group, proc, recv in children:
+        got = None
         try:
-            got = recv.recv()
-        except EOFError:
-            got = None
+            if recv.poll(CHILD_TIMEOUT_S):
+                got = recv.recv()
+        except EOFError:  # the child died before sending
+            pass
         recv.close()
-        proc.join()
+        proc.join(timeout=5.0)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
         out.update(got if got is not None else _run_sections(group, result, products))
     return out
 

@@ -80,6 +80,23 @@ def test_parallel_sections_give_the_serial_bytes(synth_analysis, monkeypatch):
     assert missing_parallel == missing_serial
 
 
+def test_a_failing_section_raises_in_the_parent(synth_analysis, monkeypatch):
+    # whichever process draws the failing section, the error surfaces like in a serial run
+    import pytest
+
+    from qtrhlog.report import figures
+
+    def boom(result, products):
+        raise RuntimeError("builder bug")
+
+    for failing in ("attitude", "bias"):
+        builders = {"attitude": figures.fig_attitude, "bias": figures.fig_bias, failing: boom}
+        monkeypatch.setattr(figures, "BUILDERS", builders)
+        monkeypatch.setenv("QTRHLOG_FIGURE_WORKERS", "2")
+        with pytest.raises(RuntimeError, match="builder bug"):
+            figures.build_figures(synth_analysis.result, synth_analysis.products)
+
+
 def test_html_writer_does_not_import_matplotlib():
     code = "import sys, qtrhlog.report.folder; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
