@@ -497,8 +497,9 @@ BUILDERS: Mapping[str, Callable[[AnalysisResult, AnalysisProducts], list[Figure]
 }
 
 
-#: Worker processes that draw figures besides this one (sections split between them); the
-#: ``QTRHLOG_FIGURE_WORKERS`` environment variable overrides the total (``1`` = draw here only).
+#: Processes that draw the figures (this one and forked children, sections split between them)
+#: when a core is idle; the ``QTRHLOG_FIGURE_WORKERS`` environment variable overrides it (``1`` =
+#: draw here only). See :func:`_n_processes`.
 FIGURE_PROCESSES = 2
 #: Relative drawing cost of a section's figures, to split the sections evenly between processes.
 SECTION_COST = {"vibration": 5.0, "absorber": 2.5, "alpha_sweep": 2.0}
@@ -536,14 +537,29 @@ def _child(keys: list[str], result: AnalysisResult, products: AnalysisProducts, 
 
 
 def _n_processes(n_sections: int) -> int:
+    """How many processes draw the figures: ``QTRHLOG_FIGURE_WORKERS`` when set, else
+    :data:`FIGURE_PROCESSES` when a core is idle (1-minute load average at least half a core
+    below the core count, this process's own load included), else 1.
+
+    A second process only shortens the wall time when it gets a core of its own; on a busy
+    machine it would add its start-up work (fonts, tick and text caches) and gain nothing.
+    The figures are the same bytes either way."""
     import multiprocessing
     import os
 
-    env = os.environ.get("QTRHLOG_FIGURE_WORKERS", "").strip()
-    wanted = int(env) if env.isdigit() else FIGURE_PROCESSES
     if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None:
         return 1  # no fork on this platform, or already a worker of a process pool (batch runs)
-    return max(1, min(wanted, os.cpu_count() or 1, n_sections))
+    cores = os.cpu_count() or 1
+    env = os.environ.get("QTRHLOG_FIGURE_WORKERS", "").strip()
+    if env.isdigit():
+        wanted = int(env)
+    else:
+        try:
+            idle = cores - os.getloadavg()[0]
+        except OSError:
+            idle = 0.0
+        wanted = FIGURE_PROCESSES if idle >= 0.5 else 1
+    return max(1, min(wanted, cores, n_sections))
 
 
 def _split(keys: list[str], n: int) -> list[list[str]]:

@@ -71,9 +71,11 @@ def test_parallel_sections_give_the_serial_bytes(synth_analysis, monkeypatch):
     from qtrhlog.report import figures
 
     monkeypatch.setenv("QTRHLOG_FIGURE_WORKERS", "1")
+    assert figures._n_processes(5) == 1
     serial, missing_serial = figures.build_figures(synth_analysis.result, synth_analysis.products)
     monkeypatch.setenv("QTRHLOG_FIGURE_WORKERS", "2")
     assert figures._n_processes(5) == 2
+    assert figures._n_processes(1) == 1  # never more processes than sections
     parallel, missing_parallel = figures.build_figures(synth_analysis.result, synth_analysis.products)
     assert [f.key for f in parallel] == [f.key for f in serial]
     assert [f.png for f in parallel] == [f.png for f in serial]
