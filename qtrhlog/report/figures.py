@@ -583,12 +583,16 @@ def _run_parallel(
     so which process draws one does not change its bytes. A child that fails has its sections
     redrawn here, so errors surface exactly as in a serial run.
     """
+    import gc
     import multiprocessing
     import warnings
 
     ctx = multiprocessing.get_context("fork")
     mine, *theirs = _split(keys, n)
     children = []
+    # Objects that exist now move to the garbage collector's permanent generation, so neither
+    # process's collections write to (and copy) the pages the fork shares.
+    gc.freeze()
     for group in theirs:
         recv, send = ctx.Pipe(duplex=False)
         proc = ctx.Process(target=_child, args=(group, result, products, send), daemon=True)
@@ -605,6 +609,7 @@ def _run_parallel(
         finally:
             send.close()
         children.append((group, proc, recv))
+    gc.unfreeze()
     try:
         out = _run_sections(mine, result, products)
     except BaseException:
