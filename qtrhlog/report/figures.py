@@ -497,10 +497,11 @@ BUILDERS: Mapping[str, Callable[[AnalysisResult, AnalysisProducts], list[Figure]
 }
 
 
-#: Processes that draw the figures (this one and forked children, sections split between them)
-#: when a core is idle; the ``QTRHLOG_FIGURE_WORKERS`` environment variable overrides it (``1`` =
-#: draw here only). See :func:`_n_processes`.
-FIGURE_PROCESSES = 2
+#: Processes that draw the figures by default (this one only). ``QTRHLOG_FIGURE_WORKERS=2`` splits
+#: the sections between this process and a forked child: same bytes, about half the figure wall
+#: time when a core is idle, ~10 % more CPU; on the shared 2-core machine it did not pay, so it is
+#: opt-in. See :func:`_n_processes`.
+FIGURE_PROCESSES = 1
 #: Relative drawing cost of a section's figures, to split the sections evenly between processes.
 SECTION_COST = {"vibration": 5.0, "absorber": 2.5, "alpha_sweep": 2.0}
 
@@ -538,28 +539,16 @@ def _child(keys: list[str], result: AnalysisResult, products: AnalysisProducts, 
 
 def _n_processes(n_sections: int) -> int:
     """How many processes draw the figures: ``QTRHLOG_FIGURE_WORKERS`` when set, else
-    :data:`FIGURE_PROCESSES` when a core is idle (1-minute load average at least half a core
-    below the core count, this process's own load included), else 1.
-
-    A second process only shortens the wall time when it gets a core of its own; on a busy
-    machine it would add its start-up work (fonts, tick and text caches) and gain nothing.
-    The figures are the same bytes either way."""
+    :data:`FIGURE_PROCESSES`; never more than the cores or the sections, and 1 where fork is
+    unavailable or inside a process-pool worker (batch runs already use the cores)."""
     import multiprocessing
     import os
 
     if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None:
-        return 1  # no fork on this platform, or already a worker of a process pool (batch runs)
-    cores = os.cpu_count() or 1
+        return 1
     env = os.environ.get("QTRHLOG_FIGURE_WORKERS", "").strip()
-    if env.isdigit():
-        wanted = int(env)
-    else:
-        try:
-            idle = cores - os.getloadavg()[0]
-        except OSError:
-            idle = 0.0
-        wanted = FIGURE_PROCESSES if idle >= 0.5 else 1
-    return max(1, min(wanted, cores, n_sections))
+    wanted = int(env) if env.isdigit() else FIGURE_PROCESSES
+    return max(1, min(wanted, os.cpu_count() or 1, n_sections))
 
 
 def _split(keys: list[str], n: int) -> list[list[str]]:
@@ -637,8 +626,8 @@ def _run_parallel(
 def build_figures(result: AnalysisResult, products: AnalysisProducts) -> tuple[list[Figure], dict[str, str]]:
     """Every figure the done sections support, and ``{section: reason}`` for figures not drawn.
 
-    Sections are drawn in up to :data:`FIGURE_PROCESSES` processes (see :func:`_run_parallel`);
-    the result is the same, in report order, however many draw them.
+    Sections are drawn in :func:`_n_processes` processes (see :func:`_run_parallel`); the
+    result is the same, in report order, however many draw them.
     """
     keys = [s.key for s in result.sections if str(s.state) == "done" and s.key in BUILDERS]
     n = _n_processes(len(keys))
