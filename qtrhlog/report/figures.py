@@ -2,8 +2,8 @@
 
 Each builder takes ``(result, products)`` and returns a list of :class:`Figure` (PNG bytes and a
 caption citing the thesis figure it reproduces), or raises :class:`FigureSkipped` with the reason
-when the records lack what it needs. Long series are decimated with
-:func:`~qtrhlog.report.decimate.minmax_envelope`. Axis labels carry units.
+when the records lack what it needs. Long series are decimated by the min/max envelope
+(:func:`~qtrhlog.report.decimate.minmax_indices`), never every-Nth. Axis labels carry units.
 
 Thesis figures covered: 4.1 and 7.6 (raw accelerometer, motors off then on), 7.7 (after the
 misalignment correction, eq. 7.1), 7.8 (roll and pitch), 7.9 (filtered accelerometer, eq. 4.13),
@@ -16,14 +16,14 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from qtrhlog.conventions import NS_PER_S
 from qtrhlog.records import AnalysisProducts, AnalysisResult
-from qtrhlog.report.decimate import minmax_envelope
+from qtrhlog.report.decimate import minmax_indices
+from qtrhlog.report.figure_record import Figure, FigureSkipped
 from qtrhlog.report.style import (
     AXIS_COLOURS,
     REFERENCE_COLOUR,
@@ -39,28 +39,18 @@ TAKEOFF_BEFORE_S = 5.0
 TAKEOFF_AFTER_S = 10.0
 
 
-@dataclass(frozen=True)
-class Figure:
-    """One rendered figure: stable file key, its section, title, caption and PNG bytes."""
-
-    key: str
-    section: str
-    title: str
-    caption: str
-    png: bytes
-
-
-class FigureSkipped(Exception):  # noqa: N818 - a control-flow signal, not an error
-    """Raised by a builder when the records lack what the figure needs (the message says what)."""
-
-
 def _rel_s(t_ns: np.ndarray, t0_ns: int) -> np.ndarray:
     return (np.asarray(t_ns, dtype=np.int64) - np.int64(t0_ns)).astype(np.float64) / NS_PER_S
 
 
-def _plot(ax: Any, t: np.ndarray, y: np.ndarray, **kw: Any) -> None:
-    td, yd = minmax_envelope(t, y)
-    ax.plot(td, yd, **kw)
+def _plot(ax: Any, t_ns: np.ndarray, t0_ns: int, y: np.ndarray, *, deg: bool = False, **kw: Any) -> None:
+    """Plot ``y`` (in degrees if ``deg``) against seconds since ``t0_ns``, min/max-decimated.
+
+    The envelope indices are found on the raw series and only the kept samples are converted
+    (degrees and time), so the cost per full-rate sample is one comparison pass."""
+    idx = minmax_indices(np.asarray(y, dtype=np.float64))
+    yd = np.asarray(y)[idx]
+    ax.plot(_rel_s(np.asarray(t_ns)[idx], t0_ns), np.degrees(yd) if deg else yd, **kw)
 
 
 #: Estimators left out of the multi-estimator time plots: the accelerometer-only baseline is
@@ -98,11 +88,12 @@ def _takeoff(result: AnalysisResult, products: AnalysisProducts, corrected: bool
     sel = (t >= on_s - TAKEOFF_BEFORE_S) & (t <= on_s + TAKEOFF_AFTER_S)
     acc = log.imu.accel_m_s2[sel]
     ts = t[sel]
+    ts_ns = log.imu.t_ns[sel]
     with styled():
-        fig = new_figure(3)
+        fig = new_figure(3, fitted=True)
         for k, ax in enumerate(fig.axes):
             ax.axvspan(ts[0], on_s, color=SHADE_COLOUR, lw=0, label="motors off")
-            _plot(ax, ts, acc[:, k], color=AXIS_COLOURS[k], label=f"acc_{'xyz'[k]}")
+            _plot(ax, ts_ns, t0, acc[:, k], color=AXIS_COLOURS[k], label=f"acc_{'xyz'[k]}")
             ax.axvline(on_s, color="#555", lw=0.8, ls="--")
             ax.set_ylabel(f"acc_{'xyz'[k]} [m/s²]")
         fig.axes[0].legend(loc="upper left", ncols=2)
@@ -161,13 +152,15 @@ def fig_attitude(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
     t0 = products.log.t_start_ns
     ref = _reference(products)
     with styled():
-        fig = new_figure(2, height_per_row_in=2.4)
+        fig = new_figure(2, height_per_row_in=2.4, fitted=True)
         for k, (ax, name) in enumerate(zip(fig.axes, ("roll", "pitch"), strict=True)):
             if ref is not None:
                 _plot(
                     ax,
-                    _rel_s(ref[0], t0),
-                    np.degrees(ref[1][:, k]),
+                    ref[0],
+                    t0,
+                    ref[1][:, k],
+                    deg=True,
                     color=REFERENCE_COLOUR,
                     lw=1.4,
                     alpha=0.45,
@@ -177,8 +170,10 @@ def fig_attitude(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
                 est = products.estimates[est_name]
                 _plot(
                     ax,
-                    _rel_s(est.t_ns, t0),
-                    np.degrees(est.euler_rad[:, k]),
+                    est.t_ns,
+                    t0,
+                    est.euler_rad[:, k],
+                    deg=True,
                     color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
                     label=est_name,
                 )
@@ -206,12 +201,12 @@ def fig_accel_filtered(result: AnalysisResult, products: AnalysisProducts) -> li
     acc = products.derived.get("accel_lpf_m_s2")
     if acc is None or products.derived_t_ns is None:
         raise FigureSkipped("no filtered accelerometer series")
-    t = _rel_s(products.derived_t_ns, products.log.t_start_ns)
+    t_ns, t0 = products.derived_t_ns, products.log.t_start_ns
     alpha = result.metrics["flight"]["fig79_lpf_alpha"]
     with styled():
-        fig = new_figure(3)
+        fig = new_figure(3, fitted=True)
         for k, ax in enumerate(fig.axes):
-            _plot(ax, t, acc[:, k], color=AXIS_COLOURS[k])
+            _plot(ax, t_ns, t0, acc[:, k], color=AXIS_COLOURS[k])
             ax.set_ylabel(f"acc_{'xyz'[k]} LPF [m/s²]")
         fig.axes[-1].set_xlabel("time since log start [s]")
         fig.suptitle(f"Accelerometer after the complementary filter's low-pass (α = {alpha:g})")
@@ -236,19 +231,23 @@ def fig_accel_pitch(result: AnalysisResult, products: AnalysisProducts) -> list[
     est = products.estimates[name]
     t0 = products.log.t_start_ns
     with styled():
-        fig = new_figure(1, height_per_row_in=2.8)
+        fig = new_figure(1, height_per_row_in=2.8, fitted=True)
         ax = fig.axes[0]
         _plot(
             ax,
-            _rel_s(products.derived_t_ns, t0),
-            np.degrees(tilt[:, 1]),
+            products.derived_t_ns,
+            t0,
+            tilt[:, 1],
+            deg=True,
             color=AXIS_COLOURS[1],
             label="accelerometer only (filtered, eq. 4.3)",
         )
         _plot(
             ax,
-            _rel_s(est.t_ns, t0),
-            np.degrees(est.euler_rad[:, 1]),
+            est.t_ns,
+            t0,
+            est.euler_rad[:, 1],
+            deg=True,
             color=AXIS_COLOURS[0],
             label=f"IMU ({name})",
         )
@@ -283,13 +282,15 @@ def fig_estimator_error(result: AnalysisResult, products: AnalysisProducts) -> l
     targets = sorted({k.split("/")[1] for k in series})
     for target in targets:
         with styled():
-            fig = new_figure(3)
+            fig = new_figure(3, fitted=True)
             for i, (key, (t, e)) in enumerate(x for x in series.items() if x[0].endswith("/" + target)):
                 for k, ax in enumerate(fig.axes):
                     _plot(
                         ax,
-                        _rel_s(t, t0),
-                        np.degrees(e[:, k]),
+                        t,
+                        t0,
+                        e[:, k],
+                        deg=True,
                         color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
                         label=key.split("/")[0],
                     )
@@ -320,13 +321,15 @@ def fig_bias(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]
     t0 = products.log.t_start_ns
     truth = products.log.truth
     with styled():
-        fig = new_figure(3)
+        fig = new_figure(3, fitted=True)
         for k, ax in enumerate(fig.axes):
             if truth is not None and truth.gyro_bias_rad_s is not None:
                 _plot(
                     ax,
-                    _rel_s(truth.t_ns, t0),
-                    np.degrees(truth.gyro_bias_rad_s[:, k]),
+                    truth.t_ns,
+                    t0,
+                    truth.gyro_bias_rad_s[:, k],
+                    deg=True,
                     color=REFERENCE_COLOUR,
                     lw=1.4,
                     alpha=0.5,
@@ -335,8 +338,10 @@ def fig_bias(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]
             for i, (name, e) in enumerate(with_bias.items()):
                 _plot(
                     ax,
-                    _rel_s(e.t_ns, t0),
-                    np.degrees(e.gyro_bias_rad_s[:, k]),
+                    e.t_ns,
+                    t0,
+                    e.gyro_bias_rad_s[:, k],
+                    deg=True,
                     color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
                     label=name,
                 )
@@ -367,13 +372,20 @@ def fig_position(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
         raise FigureSkipped("no truth")
     pos = result.metrics.get("position", {})
     sp = pos.get("setpoint_W_m", [0.0, 0.0, 0.0])
-    t = _rel_s(truth.t_ns, products.log.t_start_ns)
+    t0 = products.log.t_start_ns
     vehicle = result.metrics["log"].get("vehicle") or "vehicle"
     scenario = result.metrics["log"].get("scenario") or "simulation"
     with styled():
-        fig = new_figure(2, height_per_row_in=2.3)
+        fig = new_figure(2, height_per_row_in=2.3, fitted=True)
         for k, ax in enumerate(fig.axes):
-            _plot(ax, t, truth.position_W_m[:, k], color=AXIS_COLOURS[k], label=f"{'XY'[k]} (truth)")
+            _plot(
+                ax,
+                truth.t_ns,
+                t0,
+                truth.position_W_m[:, k],
+                color=AXIS_COLOURS[k],
+                label=f"{'XY'[k]} (truth)",
+            )
             ax.axhline(sp[k], color="#555", lw=0.8, ls="--", label="set-point")
             ax.set_ylabel(f"{'XY'[k]} (world, {'east' if k == 0 else 'north'}) [m]")
             ax.legend(loc="upper right")
@@ -485,18 +497,147 @@ BUILDERS: Mapping[str, Callable[[AnalysisResult, AnalysisProducts], list[Figure]
 }
 
 
+#: Processes that draw the figures by default (this one only). ``QTRHLOG_FIGURE_WORKERS=2`` splits
+#: the sections between this process and a forked child: same bytes, about half the figure wall
+#: time when a core is idle, ~10 % more CPU; on the shared 2-core machine it did not pay, so it is
+#: opt-in. See :func:`_n_processes`.
+FIGURE_PROCESSES = 1
+#: Relative drawing cost of a section's figures, to split the sections evenly between processes.
+SECTION_COST = {"vibration": 5.0, "absorber": 2.5, "alpha_sweep": 2.0}
+
+
+def _run_sections(
+    keys: list[str], result: AnalysisResult, products: AnalysisProducts
+) -> dict[str, list[Figure] | str]:
+    """``{section: figures or the skip reason}`` for ``keys``, drawn in this process."""
+    out: dict[str, list[Figure] | str] = {}
+    for key in keys:
+        try:
+            out[key] = BUILDERS[key](result, products)
+        except FigureSkipped as exc:
+            out[key] = str(exc)
+    return out
+
+
+#: Seconds the parent waits for a figure child before drawing its sections itself.
+CHILD_TIMEOUT_S = 300.0
+
+
+def _child(keys: list[str], result: AnalysisResult, products: AnalysisProducts, conn: Any) -> None:
+    import os
+
+    try:
+        conn.send(_run_sections(keys, result, products))
+    except BaseException:  # noqa: BLE001 - the parent redraws these sections and sees the error
+        conn.send(None)
+    finally:
+        conn.close()
+        # Leave at once: the child wrote nothing to stdout/stderr, and flushing them could block
+        # on a lock another thread of the parent (a progress bar) held at fork time.
+        os._exit(0)
+
+
+def _n_processes(n_sections: int) -> int:
+    """How many processes draw the figures: ``QTRHLOG_FIGURE_WORKERS`` when set, else
+    :data:`FIGURE_PROCESSES`; never more than the cores or the sections, and 1 where fork is
+    unavailable or inside a process-pool worker (batch runs already use the cores)."""
+    import multiprocessing
+    import os
+
+    if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None:
+        return 1
+    env = os.environ.get("QTRHLOG_FIGURE_WORKERS", "").strip()
+    wanted = int(env) if env.isdigit() else FIGURE_PROCESSES
+    return max(1, min(wanted, os.cpu_count() or 1, n_sections))
+
+
+def _split(keys: list[str], n: int) -> list[list[str]]:
+    """Greedy longest-first split of the sections into ``n`` groups of similar cost (order kept)."""
+    groups: list[list[str]] = [[] for _ in range(n)]
+    load = [0.0] * n
+    for key in sorted(keys, key=lambda k: -SECTION_COST.get(k, 1.0)):
+        i = load.index(min(load))
+        groups[i].append(key)
+        load[i] += SECTION_COST.get(key, 1.0)
+    return groups
+
+
+def _run_parallel(
+    keys: list[str], result: AnalysisResult, products: AnalysisProducts, n: int
+) -> dict[str, list[Figure] | str]:
+    """Draw the sections in ``n`` processes: this one and ``n - 1`` forked children.
+
+    Fork (not spawn) so the children share the products without pickling them; each child draws
+    its sections and sends back PNG bytes. Figures depend only on the records and the rc settings,
+    so which process draws one does not change its bytes. A child that fails has its sections
+    redrawn here, so errors surface exactly as in a serial run.
+    """
+    import gc
+    import multiprocessing
+    import warnings
+
+    ctx = multiprocessing.get_context("fork")
+    mine, *theirs = _split(keys, n)
+    children = []
+    # Objects that exist now move to the garbage collector's permanent generation, so neither
+    # process's collections write to (and copy) the pages the fork shares.
+    gc.freeze()
+    for group in theirs:
+        recv, send = ctx.Pipe(duplex=False)
+        proc = ctx.Process(target=_child, args=(group, result, products, send), daemon=True)
+        try:
+            with warnings.catch_warnings():
+                # Python >= 3.12 warns on fork() in a multi-threaded process (numpy's BLAS pool);
+                # the child only draws with matplotlib and never waits on another thread's lock.
+                warnings.simplefilter("ignore", DeprecationWarning)
+                proc.start()
+        except (OSError, AssertionError):  # cannot fork here: draw the group in this process
+            recv.close()
+            mine += group
+            continue
+        finally:
+            send.close()
+        children.append((group, proc, recv))
+    gc.unfreeze()
+    try:
+        out = _run_sections(mine, result, products)
+    except BaseException:
+        for _, proc, recv in children:
+            recv.close()
+            proc.kill()
+            proc.join()
+        raise
+    for group, proc, recv in children:
+        got = None
+        try:
+            if recv.poll(CHILD_TIMEOUT_S):
+                got = recv.recv()
+        except EOFError:  # the child died before sending
+            pass
+        recv.close()
+        proc.join(timeout=5.0)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
+        out.update(got if got is not None else _run_sections(group, result, products))
+    return out
+
+
 def build_figures(result: AnalysisResult, products: AnalysisProducts) -> tuple[list[Figure], dict[str, str]]:
-    """Every figure the done sections support, and ``{section: reason}`` for figures not drawn."""
+    """Every figure the done sections support, and ``{section: reason}`` for figures not drawn.
+
+    Sections are drawn in :func:`_n_processes` processes (see :func:`_run_parallel`); the
+    result is the same, in report order, however many draw them.
+    """
+    keys = [s.key for s in result.sections if str(s.state) == "done" and s.key in BUILDERS]
+    n = _n_processes(len(keys))
+    drawn = _run_parallel(keys, result, products, n) if n > 1 else _run_sections(keys, result, products)
     figures: list[Figure] = []
     missing: dict[str, str] = {}
-    for section in result.sections:
-        if str(section.state) != "done":
-            continue
-        builder = BUILDERS.get(section.key)
-        if builder is None:
-            continue
-        try:
-            figures.extend(builder(result, products))
-        except FigureSkipped as exc:
-            missing[section.key] = str(exc)
+    for key in keys:
+        got = drawn[key]
+        if isinstance(got, str):
+            missing[key] = got
+        else:
+            figures.extend(got)
     return figures, missing
