@@ -547,3 +547,32 @@ def euler_from_rows(rho2: NDArray[np.float64] | None, rho3: NDArray[np.float64])
     else:
         out[..., 2] = np.arctan2(rho2[..., 0], rho2[..., 1] * r33 - rho2[..., 2] * r32)
     return out
+
+
+def euler_from_rows_into(rows: NDArray[np.float64], out: NDArray[np.float64], tmp: NDArray[np.float64]) -> float:
+    """:func:`euler_from_rows` of ``rows`` (m, 6) = ``[rho2, rho3]`` written into ``out`` (m, 3),
+    for a runner converting a log block by block while the block is in cache (eq. 2.9; yaw by
+    eq. 4.7 corrected).
+
+    The same numpy calls on the same values as :func:`euler_from_rows` (``arctan2(r32, r33)``,
+    ``arcsin(clip(-r31, -1, 1))``, ``arctan2(r21, r22 r33 - r23 r32)``), only with ``out=``
+    buffers instead of temporaries, so the angles are identical bit for bit (tested). ``tmp``
+    (2, >= m) is scratch and must not overlap ``rows`` or ``out``. Returns
+    ``max |clip(-r31, -1, 1)|`` over the block's finite rows (0.0 if none): no sample of the
+    block has ``|pitch| >= x`` when it is below ``sin(x)`` (the gimbal-lock note's shortcut).
+    """
+    m = rows.shape[0]
+    s, t = tmp[0, :m], tmp[1, :m]
+    r21, r22, r23 = rows[:, 0], rows[:, 1], rows[:, 2]
+    r31, r32, r33 = rows[:, 3], rows[:, 4], rows[:, 5]
+    np.arctan2(r32, r33, out=out[:, 0])
+    np.negative(r31, out=s)
+    np.clip(s, -1.0, 1.0, out=s)
+    np.arcsin(s, out=out[:, 1])
+    np.abs(s, out=t)
+    smax = float(np.fmax.reduce(t)) if m else 0.0
+    np.multiply(r22, r33, out=t)
+    np.multiply(r23, r32, out=s)
+    np.subtract(t, s, out=t)
+    np.arctan2(r21, t, out=out[:, 2])
+    return 0.0 if smax != smax else smax

@@ -32,7 +32,7 @@ from qtrhlog.estimate.cf import (
     CfParams,
     cf_crossover_hz,
     cf_time_constant_s,
-    euler_from_rows,
+    euler_from_rows_into,
     run_cf_rows,
     thermopile_rows,
 )
@@ -377,13 +377,38 @@ def _initial_rows_head(inp: EstimatorInputs, init_samples: int) -> tuple[Any, An
     return initial_rows(inp, init_samples)
 
 
+#: samples per engine call in :func:`_run_ekf`: the block's rows and angle temporaries stay in
+#: cache (no full-length temporaries; a call costs a few microseconds)
+EKF_CHUNK = 8192
+
+
+def _n_nonfinite_rows(v: NDArray[np.float64], tmp: NDArray[np.float64]) -> int:
+    """Rows of ``v`` (m, 3) with a non-finite entry (the count :func:`_skip_note` makes), from one
+    sum per row: a finite sum means three finite entries (NaN and inf propagate; only an overflow
+    of three finite values makes a finite row's sum infinite, and a block with any non-finite sum
+    is counted exactly). ``tmp`` (>= m) scratch."""
+    m = v.shape[0]
+    s = tmp[:m]
+    with np.errstate(over="ignore", invalid="ignore"):
+        np.add(v[:, 0], v[:, 1], out=s)
+        np.add(s, v[:, 2], out=s)
+    if np.isfinite(s).all():
+        return 0
+    return int(np.count_nonzero(~np.all(np.isfinite(v), axis=1)))
+
+
 def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> AttitudeEstimate:
+    """Runs the engine's kernel block by block (:data:`EKF_CHUNK` samples; the kernels carry
+    their state in the arrays passed, so this equals one call over the log), and after each block
+    turns its rows into angles (:func:`euler_from_rows_into`, identical to
+    :func:`euler_from_rows`) and counts the non-finite gyro samples and ``max |sin(pitch)|`` for
+    the notes while the block is in cache."""
     from qtrhlog.estimate.ekf_params import initial_noise_var, nis_monitor_setup
 
     rho2, rho3, k0 = _initial_rows_head(inp, p.init_samples)
     prm = p.vector()
     n = inp.n
-    rows, bias, pdiag, nis = np.empty((n, 6)), np.empty((n, 3)), np.empty((n, nx)), np.empty((n, 3))
+    euler, bias, pdiag, nis = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, nx)), np.empty((n, 3))
     mag = inp.mag_or_nan()
     dt = float(np.median(np.diff(inp.t_s[: min(n, 100_001)]))) if n > 1 else 1.0
     nis_prm, n_win = nis_monitor_setup(p, dt, 1 if nx == 7 else 3)
@@ -394,19 +419,35 @@ def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> Att
         from qtrhlog.estimate import ekf_fast as mod
     run = mod.ekf7_kernel if nx == 7 else mod.ekf9_kernel
     from qtrhlog.estimate import ekf_fast as mod_fast
+
     ring, mon = mod_fast.new_monitor(n_win, initial_noise_var(p, inp.accel_m_s2, dt))
     events = np.full((EKF_MAX_ALARMS, 2), -1, dtype=np.int64)
-    div = run(
-        inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, mag, prm, nis_prm,
-        x0.copy(), P0.copy(), rho2.copy(), np.zeros(1), P0, k0,
-        ring, mon, events, 0, rows, bias, pdiag, nis, np.zeros(0),
-    )  # fmt: skip
+    x, P, r2, clock, no_stats = x0.copy(), P0.copy(), rho2.copy(), np.zeros(1), np.zeros(0)
+    chunk = max(1, min(n, EKF_CHUNK))
+    rows, tmp = np.empty((chunk, 6)), np.empty((2, chunk))
+    t_s, gyro, acc = inp.t_s, inp.gyro_rad_s, inp.accel_m_s2
+    div, skipped, smax = -1, 0, 0.0
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        rb = rows[: b - a]
+        if b <= k0 or div >= 0:  # before the first valid sample, or after divergence: NaN
+            rb[:] = np.nan
+            bias[a:b] = pdiag[a:b] = nis[a:b] = np.nan
+        else:
+            d = run(
+                t_s[a:b], gyro[a:b], acc[a:b], mag[a:b], prm, nis_prm,
+                x, P, r2, clock, P0, k0 - a if k0 >= a else -1,
+                ring, mon, events, a, rb, bias[a:b], pdiag[a:b], nis[a:b], no_stats,
+            )  # fmt: skip
+            if d >= 0:
+                div = a + int(d)
+        smax = max(smax, euler_from_rows_into(rb, euler[a:b], tmp))
+        skipped += _n_nonfinite_rows(gyro[a:b], tmp[0])
     names = EKF7_STATE_NAMES if nx == 7 else EKF9_STATE_NAMES
     n_alarms = int(mon[4])
     what = {1: "accelerometer", 2: "magnetometer"}
     alarms = [(float(inp.t_s[k]), what[int(kind)]) for k, kind in events[: min(n_alarms, EKF_MAX_ALARMS)]]
-    euler = euler_from_rows(rows[:, :3], rows[:, 3:])
-    notes, at = _ekf_notes(p, inp, int(div), alarms, n_alarms)
+    notes, at = _ekf_notes(p, inp, div, alarms, n_alarms)
     notes.insert(0, f"engine: {engine.value}")
     return _estimate(
         f"ekf{nx}",
@@ -414,6 +455,8 @@ def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> Att
         p,
         euler,
         notes,
+        n_skipped=skipped,
+        max_abs_sin_pitch=smax,
         gyro_bias_rad_s=bias,
         state_cov_diag=pdiag,
         state_names=names,

@@ -1,0 +1,98 @@
+"""The EKF runner's block-by-block path: angles, skip count and gimbal-lock shortcut per block
+equal the whole-log forms exactly.
+
+``run_estimator("ekf7"/"ekf9")`` calls the engine's kernel on blocks of ``EKF_CHUNK`` samples
+(the kernels carry their whole state in the arrays passed) and converts each block's rows to
+angles with :func:`euler_from_rows_into`. Nothing here is approximate: the same floating-point
+operations run on the same values in the same order whatever the block size, so every output is
+compared with ``array_equal`` (NaN included), and the notes must be the strings the whole-log
+scans (:func:`_skip_note`, :func:`_gimbal_note` without their shortcuts) produce.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _synth import Motion, synth
+
+from qtrhlog.estimate import inputs_from_arrays, run_estimator
+from qtrhlog.estimate import registry as reg
+from qtrhlog.estimate.cf import euler_from_rows, euler_from_rows_into
+
+
+def test_euler_into_is_euler_from_rows_bit_for_bit(rng) -> None:
+    """Random rows, rows past |r31| = 1 (clipped), NaN/inf rows, zero rows; any block split."""
+    m = 5000
+    rows = rng.normal(size=(m, 6))
+    rows[::7, 3] = rng.uniform(-1.5, 1.5, size=rows[::7].shape[0])
+    rows[::11] = np.nan
+    rows[5::13, 2] = np.inf
+    rows[3::17] = 0.0
+    ref = euler_from_rows(rows[:, :3], rows[:, 3:])
+    for chunk in (1, 97, 4096, m):
+        out = np.empty((m, 3))
+        tmp = np.empty((2, chunk))
+        smax = 0.0
+        for a in range(0, m, chunk):
+            smax = max(smax, euler_from_rows_into(rows[a : a + chunk], out[a : a + chunk], tmp))
+        assert np.array_equal(out, ref, equal_nan=True), chunk
+        s = np.abs(np.clip(-rows[:, 3], -1.0, 1.0))
+        assert smax == np.nanmax(s)
+    assert euler_from_rows_into(np.full((3, 6), np.nan), np.empty((3, 3)), np.empty((2, 3))) == 0.0
+
+
+def test_nonfinite_row_count_is_exact() -> None:
+    """The per-row sum shortcut, including rows whose finite entries overflow when summed."""
+    v = np.zeros((10, 3))
+    v[1] = 1e308  # finite, sum overflows: not counted
+    v[2, 0] = np.nan
+    v[3] = (np.inf, -np.inf, 0.0)
+    v[4, 2] = -np.inf
+    tmp = np.empty(10)
+    assert reg._n_nonfinite_rows(v, tmp) == 3
+    assert reg._n_nonfinite_rows(v[5:], tmp) == 0
+    assert reg._n_nonfinite_rows(v[:2], tmp) == 0
+
+
+def _damaged(rng, n=3000):
+    s = synth(n, rng=rng, motion=Motion(amp=(0.6, 1.53, 1.0)), gyro_noise=0.02, acc_noise=0.5)
+    g, a, m = s.gyro.copy(), s.acc.copy(), s.mag.copy()
+    g[:37] = np.nan  # late first valid sample
+    g[300:310, 1] = np.inf
+    g[n - 100, 0] = np.nan
+    a[400:430] = np.nan
+    m[450:600] = np.nan
+    return inputs_from_arrays(s.t_ns, g, a, m)
+
+
+@pytest.mark.parametrize("name", ["ekf7", "ekf9"])
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+def test_blocks_equal_one_call_and_notes_equal_the_full_scans(name, engine, rng, monkeypatch) -> None:
+    inp = _damaged(rng, n=3000 if engine == "fast" else 700)
+    monkeypatch.setattr(reg, "EKF_CHUNK", 10**9)
+    whole = run_estimator(name, inp, engine=engine)
+    assert any("gimbal-lock" in s for s in whole.notes)  # pitch to 87.7 deg: the full scan runs
+    for chunk in (1, 30, 37, 512):
+        if engine == "reference" and chunk == 1:
+            continue
+        monkeypatch.setattr(reg, "EKF_CHUNK", chunk)
+        e = run_estimator(name, inp, engine=engine)
+        for f in ("euler_rad", "gyro_bias_rad_s", "state_cov_diag"):
+            assert np.array_equal(getattr(e, f), getattr(whole, f), equal_nan=True), (chunk, f)
+        for k, v in whole.extras.items():
+            assert np.array_equal(e.extras[k], v, equal_nan=True), (chunk, k)
+        assert e.notes == whole.notes
+    scans = tuple(reg._skip_note(inp) + reg._gimbal_note(inp, whole.euler_rad))
+    assert scans and whole.notes[-len(scans) :] == scans
+
+
+@pytest.mark.parametrize("chunk", [7, 300, 10**9])
+def test_divergence_in_a_block_stops_the_rest(chunk, monkeypatch) -> None:
+    s = synth(400)
+    gyro = s.gyro.copy()
+    gyro[300] = 1e200
+    monkeypatch.setattr(reg, "EKF_CHUNK", chunk)
+    e = run_estimator("ekf9", inputs_from_arrays(s.t_ns, gyro, s.acc, s.mag))
+    assert e.diverged_at_s == pytest.approx((s.t_ns[300] - s.t_ns[0]) / 1e9)
+    assert np.all(np.isnan(e.euler_rad[300:])) and np.all(np.isfinite(e.euler_rad[:300]))
+    assert np.all(np.isnan(e.state_cov_diag[300:])) and np.all(np.isnan(e.extras["nis_accel"][300:]))
