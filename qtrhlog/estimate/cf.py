@@ -549,7 +549,9 @@ def euler_from_rows(rho2: NDArray[np.float64] | None, rho3: NDArray[np.float64])
     return out
 
 
-def euler_from_rows_into(rows: NDArray[np.float64], out: NDArray[np.float64], tmp: NDArray[np.float64]) -> float:
+def euler_from_rows_into(
+    rows: NDArray[np.float64], out: NDArray[np.float64], tmp: NDArray[np.float64]
+) -> float:
     """:func:`euler_from_rows` of ``rows`` (m, 6) = ``[rho2, rho3]`` written into ``out`` (m, 3),
     for a runner converting a log block by block while the block is in cache (eq. 2.9; yaw by
     eq. 4.7 corrected).

@@ -124,36 +124,211 @@ def _blk(
     )
 
 
-def _make_row_update(nx: int) -> Any:
-    """Scalar Joseph update specialised to ``nx`` states (constant trip counts: unrolled)."""
-
-    @nb.njit(**NJIT_IN)
-    def row_update(x: np.ndarray, P: np.ndarray, s: int, z: float, r: float, ps: np.ndarray) -> float:
-        """Fuse ``z = x[s] + v``, ``v ~ N(0, r)`` (see module docstring); returns the innovation
-        ``y`` (its variance ``S = P[s, s] + r`` is known to the caller), or NaN when ``S`` is not
-        positive (divergence). ``ps`` (nx) is scratch."""
-        S = P[s, s] + r
-        if not S > 0.0:
-            return np.nan
-        y = z - x[s]
-        inv = 1.0 / S
-        for i in range(nx):
-            ps[i] = P[s, i]
-        for i in range(nx):
-            x[i] += ps[i] * inv * y
-        for i in range(nx):
-            ki = ps[i] * inv
-            di = ps[i] - S * ki
-            for j in range(i, nx):
-                v = P[i, j] - ki * ps[j] - ps[j] * inv * di
-                P[i, j] = v
-                P[j, i] = v
-        return y
-
-    return row_update
+def _row_update_doc() -> None:
+    """The scalar Joseph update, written out per state count in :func:`_row7` / :func:`_row9`:
+    ``_rowN(x, P, s, z, r) -> y`` fuses ``z = x[s] + v``, ``v ~ N(0, r)`` (see module docstring)
+    in place and returns the innovation ``y`` (its variance ``S = P[s, s] + r`` is known to the
+    caller), or NaN when ``S`` is not positive (divergence). With ``p = P e_s``, ``k = p / S``
+    (one reciprocal), ``d = p - S k``: ``P[i, j] -= k_i p_j + k_j d_i`` on the upper triangle,
+    mirrored, and ``x += k y``. Every entry of ``P`` that is written is read into a local before
+    the first store: stores into ``P`` and ``x`` may alias later loads as far as the compiler can
+    tell (their indices go through runtime strides), so the loop form reloaded and serialised every
+    entry (measured ~15 % of the ekf7 kernel). Generated code, kept in the source so numba can
+    cache it."""
 
 
-_row7, _row9 = _make_row_update(7), _make_row_update(9)
+@nb.njit(**NJIT_IN)
+def _row7(x: np.ndarray, P: np.ndarray, s: int, z: float, r: float) -> float:
+    """:func:`_row_update_doc` for 7 states, written out."""
+    S = P[s, s] + r
+    if not S > 0.0:
+        return np.nan
+    y = z - x[s]
+    inv = 1.0 / S
+    p0 = P[s, 0]
+    p1 = P[s, 1]
+    p2 = P[s, 2]
+    p3 = P[s, 3]
+    p4 = P[s, 4]
+    p5 = P[s, 5]
+    p6 = P[s, 6]
+    a00, a01, a02, a03, a04, a05, a06 = P[0, 0], P[0, 1], P[0, 2], P[0, 3], P[0, 4], P[0, 5], P[0, 6]
+    a11, a12, a13, a14, a15, a16 = P[1, 1], P[1, 2], P[1, 3], P[1, 4], P[1, 5], P[1, 6]
+    a22, a23, a24, a25, a26 = P[2, 2], P[2, 3], P[2, 4], P[2, 5], P[2, 6]
+    a33, a34, a35, a36 = P[3, 3], P[3, 4], P[3, 5], P[3, 6]
+    a44, a45, a46 = P[4, 4], P[4, 5], P[4, 6]
+    a55, a56 = P[5, 5], P[5, 6]
+    a66 = P[6, 6]
+    k0 = p0 * inv
+    d0 = p0 - S * k0
+    k1 = p1 * inv
+    d1 = p1 - S * k1
+    k2 = p2 * inv
+    d2 = p2 - S * k2
+    k3 = p3 * inv
+    d3 = p3 - S * k3
+    k4 = p4 * inv
+    d4 = p4 - S * k4
+    k5 = p5 * inv
+    d5 = p5 - S * k5
+    k6 = p6 * inv
+    d6 = p6 - S * k6
+    P[0, 0] = a00 - k0 * p0 - k0 * d0
+    P[0, 1] = P[1, 0] = a01 - k0 * p1 - k1 * d0
+    P[0, 2] = P[2, 0] = a02 - k0 * p2 - k2 * d0
+    P[0, 3] = P[3, 0] = a03 - k0 * p3 - k3 * d0
+    P[0, 4] = P[4, 0] = a04 - k0 * p4 - k4 * d0
+    P[0, 5] = P[5, 0] = a05 - k0 * p5 - k5 * d0
+    P[0, 6] = P[6, 0] = a06 - k0 * p6 - k6 * d0
+    P[1, 1] = a11 - k1 * p1 - k1 * d1
+    P[1, 2] = P[2, 1] = a12 - k1 * p2 - k2 * d1
+    P[1, 3] = P[3, 1] = a13 - k1 * p3 - k3 * d1
+    P[1, 4] = P[4, 1] = a14 - k1 * p4 - k4 * d1
+    P[1, 5] = P[5, 1] = a15 - k1 * p5 - k5 * d1
+    P[1, 6] = P[6, 1] = a16 - k1 * p6 - k6 * d1
+    P[2, 2] = a22 - k2 * p2 - k2 * d2
+    P[2, 3] = P[3, 2] = a23 - k2 * p3 - k3 * d2
+    P[2, 4] = P[4, 2] = a24 - k2 * p4 - k4 * d2
+    P[2, 5] = P[5, 2] = a25 - k2 * p5 - k5 * d2
+    P[2, 6] = P[6, 2] = a26 - k2 * p6 - k6 * d2
+    P[3, 3] = a33 - k3 * p3 - k3 * d3
+    P[3, 4] = P[4, 3] = a34 - k3 * p4 - k4 * d3
+    P[3, 5] = P[5, 3] = a35 - k3 * p5 - k5 * d3
+    P[3, 6] = P[6, 3] = a36 - k3 * p6 - k6 * d3
+    P[4, 4] = a44 - k4 * p4 - k4 * d4
+    P[4, 5] = P[5, 4] = a45 - k4 * p5 - k5 * d4
+    P[4, 6] = P[6, 4] = a46 - k4 * p6 - k6 * d4
+    P[5, 5] = a55 - k5 * p5 - k5 * d5
+    P[5, 6] = P[6, 5] = a56 - k5 * p6 - k6 * d5
+    P[6, 6] = a66 - k6 * p6 - k6 * d6
+    x[0] += k0 * y
+    x[1] += k1 * y
+    x[2] += k2 * y
+    x[3] += k3 * y
+    x[4] += k4 * y
+    x[5] += k5 * y
+    x[6] += k6 * y
+    return y
+
+
+@nb.njit(**NJIT_IN)
+def _row9(x: np.ndarray, P: np.ndarray, s: int, z: float, r: float) -> float:
+    """:func:`_row_update_doc` for 9 states, written out."""
+    S = P[s, s] + r
+    if not S > 0.0:
+        return np.nan
+    y = z - x[s]
+    inv = 1.0 / S
+    p0 = P[s, 0]
+    p1 = P[s, 1]
+    p2 = P[s, 2]
+    p3 = P[s, 3]
+    p4 = P[s, 4]
+    p5 = P[s, 5]
+    p6 = P[s, 6]
+    p7 = P[s, 7]
+    p8 = P[s, 8]
+    a00, a01, a02, a03, a04, a05, a06, a07, a08 = (
+        P[0, 0],
+        P[0, 1],
+        P[0, 2],
+        P[0, 3],
+        P[0, 4],
+        P[0, 5],
+        P[0, 6],
+        P[0, 7],
+        P[0, 8],
+    )
+    a11, a12, a13, a14, a15, a16, a17, a18 = (
+        P[1, 1],
+        P[1, 2],
+        P[1, 3],
+        P[1, 4],
+        P[1, 5],
+        P[1, 6],
+        P[1, 7],
+        P[1, 8],
+    )
+    a22, a23, a24, a25, a26, a27, a28 = P[2, 2], P[2, 3], P[2, 4], P[2, 5], P[2, 6], P[2, 7], P[2, 8]
+    a33, a34, a35, a36, a37, a38 = P[3, 3], P[3, 4], P[3, 5], P[3, 6], P[3, 7], P[3, 8]
+    a44, a45, a46, a47, a48 = P[4, 4], P[4, 5], P[4, 6], P[4, 7], P[4, 8]
+    a55, a56, a57, a58 = P[5, 5], P[5, 6], P[5, 7], P[5, 8]
+    a66, a67, a68 = P[6, 6], P[6, 7], P[6, 8]
+    a77, a78 = P[7, 7], P[7, 8]
+    a88 = P[8, 8]
+    k0 = p0 * inv
+    d0 = p0 - S * k0
+    k1 = p1 * inv
+    d1 = p1 - S * k1
+    k2 = p2 * inv
+    d2 = p2 - S * k2
+    k3 = p3 * inv
+    d3 = p3 - S * k3
+    k4 = p4 * inv
+    d4 = p4 - S * k4
+    k5 = p5 * inv
+    d5 = p5 - S * k5
+    k6 = p6 * inv
+    d6 = p6 - S * k6
+    k7 = p7 * inv
+    d7 = p7 - S * k7
+    k8 = p8 * inv
+    d8 = p8 - S * k8
+    P[0, 0] = a00 - k0 * p0 - k0 * d0
+    P[0, 1] = P[1, 0] = a01 - k0 * p1 - k1 * d0
+    P[0, 2] = P[2, 0] = a02 - k0 * p2 - k2 * d0
+    P[0, 3] = P[3, 0] = a03 - k0 * p3 - k3 * d0
+    P[0, 4] = P[4, 0] = a04 - k0 * p4 - k4 * d0
+    P[0, 5] = P[5, 0] = a05 - k0 * p5 - k5 * d0
+    P[0, 6] = P[6, 0] = a06 - k0 * p6 - k6 * d0
+    P[0, 7] = P[7, 0] = a07 - k0 * p7 - k7 * d0
+    P[0, 8] = P[8, 0] = a08 - k0 * p8 - k8 * d0
+    P[1, 1] = a11 - k1 * p1 - k1 * d1
+    P[1, 2] = P[2, 1] = a12 - k1 * p2 - k2 * d1
+    P[1, 3] = P[3, 1] = a13 - k1 * p3 - k3 * d1
+    P[1, 4] = P[4, 1] = a14 - k1 * p4 - k4 * d1
+    P[1, 5] = P[5, 1] = a15 - k1 * p5 - k5 * d1
+    P[1, 6] = P[6, 1] = a16 - k1 * p6 - k6 * d1
+    P[1, 7] = P[7, 1] = a17 - k1 * p7 - k7 * d1
+    P[1, 8] = P[8, 1] = a18 - k1 * p8 - k8 * d1
+    P[2, 2] = a22 - k2 * p2 - k2 * d2
+    P[2, 3] = P[3, 2] = a23 - k2 * p3 - k3 * d2
+    P[2, 4] = P[4, 2] = a24 - k2 * p4 - k4 * d2
+    P[2, 5] = P[5, 2] = a25 - k2 * p5 - k5 * d2
+    P[2, 6] = P[6, 2] = a26 - k2 * p6 - k6 * d2
+    P[2, 7] = P[7, 2] = a27 - k2 * p7 - k7 * d2
+    P[2, 8] = P[8, 2] = a28 - k2 * p8 - k8 * d2
+    P[3, 3] = a33 - k3 * p3 - k3 * d3
+    P[3, 4] = P[4, 3] = a34 - k3 * p4 - k4 * d3
+    P[3, 5] = P[5, 3] = a35 - k3 * p5 - k5 * d3
+    P[3, 6] = P[6, 3] = a36 - k3 * p6 - k6 * d3
+    P[3, 7] = P[7, 3] = a37 - k3 * p7 - k7 * d3
+    P[3, 8] = P[8, 3] = a38 - k3 * p8 - k8 * d3
+    P[4, 4] = a44 - k4 * p4 - k4 * d4
+    P[4, 5] = P[5, 4] = a45 - k4 * p5 - k5 * d4
+    P[4, 6] = P[6, 4] = a46 - k4 * p6 - k6 * d4
+    P[4, 7] = P[7, 4] = a47 - k4 * p7 - k7 * d4
+    P[4, 8] = P[8, 4] = a48 - k4 * p8 - k8 * d4
+    P[5, 5] = a55 - k5 * p5 - k5 * d5
+    P[5, 6] = P[6, 5] = a56 - k5 * p6 - k6 * d5
+    P[5, 7] = P[7, 5] = a57 - k5 * p7 - k7 * d5
+    P[5, 8] = P[8, 5] = a58 - k5 * p8 - k8 * d5
+    P[6, 6] = a66 - k6 * p6 - k6 * d6
+    P[6, 7] = P[7, 6] = a67 - k6 * p7 - k7 * d6
+    P[6, 8] = P[8, 6] = a68 - k6 * p8 - k8 * d6
+    P[7, 7] = a77 - k7 * p7 - k7 * d7
+    P[7, 8] = P[8, 7] = a78 - k7 * p8 - k8 * d7
+    P[8, 8] = a88 - k8 * p8 - k8 * d8
+    x[0] += k0 * y
+    x[1] += k1 * y
+    x[2] += k2 * y
+    x[3] += k3 * y
+    x[4] += k4 * y
+    x[5] += k5 * y
+    x[6] += k6 * y
+    x[7] += k7 * y
+    x[8] += k8 * y
+    return y
 
 
 @nb.njit(**NJIT_IN)
@@ -299,7 +474,7 @@ def ekf7_step(
     if have_mag:
         rm = prm[P_MAG] * prm[P_MAG]
         S = P[0, 0] + rm
-        y = _row7(x, P, 0, r2[0], rm, ps)
+        y = _row7(x, P, 0, r2[0], rm)
         if y != y:
             return False
         nis[1] = y * y / S
@@ -310,11 +485,12 @@ def ekf7_step(
         tot_m = 0.0
         for j in range(3):
             S = P[1 + j, 1 + j] + ra
-            y = _row7(x, P, 1 + j, acc[j] / g, ra, ps)
+            y = _row7(x, P, 1 + j, acc[j] / g, ra)
             if y != y:
                 return False
-            tot += y * y / S
-            tot_m += y * y / (S + dvar[j])
+            q = y * y / S
+            tot += q
+            tot_m += q if dvar[j] == 0.0 else y * y / (S + dvar[j])  # S + 0 = S exactly
         nis[0] = tot
         nis[2] = tot_m
     ekf7_renormalise(x)
@@ -341,7 +517,7 @@ def ekf9_step(
         tot = 0.0
         for j in range(3):
             S = P[j, j] + rm
-            y = _row9(x, P, j, r2[j], rm, ps)
+            y = _row9(x, P, j, r2[j], rm)
             if y != y:
                 return False
             tot += y * y / S
@@ -353,11 +529,12 @@ def ekf9_step(
         tot_m = 0.0
         for j in range(3):
             S = P[3 + j, 3 + j] + ra
-            y = _row9(x, P, 3 + j, acc[j] / g, ra, ps)
+            y = _row9(x, P, 3 + j, acc[j] / g, ra)
             if y != y:
                 return False
-            tot += y * y / S
-            tot_m += y * y / (S + dvar[j])
+            q = y * y / S
+            tot += q
+            tot_m += q if dvar[j] == 0.0 else y * y / (S + dvar[j])  # S + 0 = S exactly
         nis[0] = tot
         nis[2] = tot_m
     ekf9_renormalise(x)
@@ -407,11 +584,25 @@ def noise_update(
     residual keeps what is above ~8 Hz -- rotor vibration, sensor noise -- and leaves out motion,
     whose linear accelerations are below ~2 Hz), ``sigma_hat^2 += (dt/tau_s)(e^2 - sigma_hat^2)``.
     A step fault (a flipped axis) passes the high-pass for ~``hp_tau_s`` only, weighted by
-    ``dt/tau_s``; a gyro fault does not reach it at all."""
-    if not finite3(acc) or tau_s <= 0.0:
+    ``dt/tau_s``; a gyro fault does not reach it at all. ``tau_s <= 0``: off."""
+    if tau_s <= 0.0:
         return
-    b = min(1.0, dt / tau_s)
-    bm = min(1.0, dt / hp_tau_s)
+    b, bm = noise_gains(dt, tau_s, hp_tau_s)
+    noise_update_gains(mon, acc, g, b, bm)
+
+
+@nb.njit(**NJIT_IN)
+def noise_gains(dt: float, tau_s: float, hp_tau_s: float) -> tuple[float, float]:
+    """The per-step gains of :func:`noise_update`: ``min(1, dt/tau_s)``, ``min(1, dt/hp_tau_s)``
+    (the fast kernel recomputes them only when ``dt`` differs from the previous step's)."""
+    return min(1.0, dt / tau_s), min(1.0, dt / hp_tau_s)
+
+
+@nb.njit(**NJIT_IN)
+def noise_update_gains(mon: np.ndarray, acc: np.ndarray, g: float, b: float, bm: float) -> None:
+    """:func:`noise_update` with its gains :func:`noise_gains` given."""
+    if not finite3(acc):
+        return
     for j in range(3):
         a = acc[j] / g
         m = mon[M_PREV + j]
@@ -522,6 +713,7 @@ def _make_kernel(nx: int) -> Any:
         g = prm[P_G]
         tau = nis_prm[N_NOISE_TAU]
         check = stats.shape[0] > 0
+        dt_gains, b_noise, bm_noise = np.nan, 0.0, 0.0
         if k0 >= 0:
             clock[0] = t_s[k0]
         diverged = -1
@@ -554,7 +746,11 @@ def _make_kernel(nx: int) -> Any:
                     continue
                 for j in range(out_nis.shape[1]):
                     out_nis[k, j] = nis[j]
-                noise_update(mon, acc[k], g, dt, tau, nis_prm[N_HP_TAU])
+                if tau > 0.0:  # noise_update, its gains reused while dt repeats to the bit
+                    if dt != dt_gains:
+                        b_noise, bm_noise = noise_gains(dt, tau, nis_prm[N_HP_TAU])
+                        dt_gains = dt
+                    noise_update_gains(mon, acc[k], g, b_noise, bm_noise)
                 kind = nis_monitor(ring, mon, nis, nis_prm)
                 if kind:
                     ne = int(mon[M_EVENTS])

@@ -354,8 +354,6 @@ def _ekf_notes(
     return notes, at
 
 
-
-
 def _initial_rows_head(inp: EstimatorInputs, init_samples: int) -> tuple[Any, Any, int]:
     """:func:`initial_rows` looking only at the head of the log when that holds enough valid
     samples (the result is then identical; scanning a 10-minute log for validity costs ~40 ns per

@@ -46,11 +46,11 @@ def test_sequential_rows_are_the_batch_joseph_update_and_give_its_nis(nx: int, r
         P_batch = IKH @ P @ IKH.T + r * K @ K.T
         x_batch = x + K @ y
         nis_batch = float(y @ np.linalg.solve(S, y))
-        xs, Ps, ps = x.copy(), P.copy(), np.empty(nx)
+        xs, Ps = x.copy(), P.copy()
         nis = 0.0
         for j in range(3):
             s_j = Ps[sel[j], sel[j]] + r
-            nis += row(xs, Ps, int(sel[j]), float(z[j]), r, ps) ** 2 / s_j
+            nis += row(xs, Ps, int(sel[j]), float(z[j]), r) ** 2 / s_j
         np.testing.assert_allclose(xs, x_batch, rtol=0, atol=1e-12)
         np.testing.assert_allclose(Ps, P_batch, rtol=0, atol=1e-12)
         assert np.array_equal(Ps, Ps.T)  # one triangle computed, mirrored: exactly symmetric
