@@ -340,100 +340,186 @@ def _addsym(P: np.ndarray, i: int, j: int, v: float) -> None:
 @nb.njit(**NJIT_IN)
 def predict_cov7(
     x: np.ndarray, w0: float, w1: float, w2: float, r22: float, r23: float, dt: float,
-    sw2: float, sb2: float, P: np.ndarray, U: np.ndarray,
+    sw2: float, sb2: float, P: np.ndarray,
 ) -> None:  # fmt: skip
-    """``P = F P F^T + Q`` of ekf7 at the prior state ``x`` (call before ``x = f(x)``); ``U``
-    (4, 7) is scratch. ``sw2``, ``sb2``: ``sigma_w^2``, ``sigma_b^2``."""
+    """``P = F P F^T + Q`` of ekf7 at the prior state ``x`` (call before ``x = f(x)``);
+    ``sw2``, ``sb2``: ``sigma_w^2``, ``sigma_b^2``. Written out (generated) with every entry of
+    ``P`` read into a local before the first store (see :func:`_row_update_doc`): ``U = F_top P``
+    (4, 7), then one triangle of ``U F_top^T`` and ``Q`` (module docstring)."""
+    x1, x2, x3 = x[1], x[2], x[3]
     wx = (w0 - x[4]) * dt
     wy = (w1 - x[5]) * dt
     wz = (w2 - x[6]) * dt
-    c0, c1, c2 = x[1] * dt, x[2] * dt, x[3] * dt
+    c0, c1, c2 = x1 * dt, x2 * dt, x3 * dt
     e1, e2 = r23 * dt, r22 * dt
-    for j in range(7):  # U = F_top P
-        b0, b1, b2 = P[4, j], P[5, j], P[6, j]
-        U[0, j] = P[0, j] + e1 * b1 - e2 * b2
-        U[1, j], U[2, j], U[3, j] = _blk(P[1, j], P[2, j], P[3, j], b0, b1, b2, wx, wy, wz, c0, c1, c2)
-    for i in range(4):  # P_top = U F^T: row i of U through the F rows, one triangle
-        b0, b1, b2 = U[i, 4], U[i, 5], U[i, 6]
-        v1, v2, v3 = _blk(U[i, 1], U[i, 2], U[i, 3], b0, b1, b2, wx, wy, wz, c0, c1, c2)
-        if i == 0:
-            P[0, 0] = U[0, 0] + e1 * b1 - e2 * b2
-            P[0, 1] = P[1, 0] = v1
-        if i <= 1:
-            P[i, 2] = P[2, i] = v2
-        P[i, 3] = P[3, i] = v3
-        if i == 1:
-            P[1, 1] = v1
-        if i == 2:
-            P[2, 2] = v2
-        for j in range(4, 7):
-            P[i, j] = P[j, i] = U[i, j]
-    # Q = sigma_w^2 dt W W^T, W rows [0, -r23, r22] and hat(rho3); bias random walk sigma_b^2 dt
+    a00, a01, a02, a03, a04, a05, a06 = P[0, 0], P[0, 1], P[0, 2], P[0, 3], P[0, 4], P[0, 5], P[0, 6]
+    a11, a12, a13, a14, a15, a16 = P[1, 1], P[1, 2], P[1, 3], P[1, 4], P[1, 5], P[1, 6]
+    a22, a23, a24, a25, a26 = P[2, 2], P[2, 3], P[2, 4], P[2, 5], P[2, 6]
+    a33, a34, a35, a36 = P[3, 3], P[3, 4], P[3, 5], P[3, 6]
+    a44, a45, a46 = P[4, 4], P[4, 5], P[4, 6]
+    a55, a56 = P[5, 5], P[5, 6]
+    a66 = P[6, 6]
+    u00 = a00 + e1 * a05 - e2 * a06
+    u10, u20, u30 = _blk(a01, a02, a03, a04, a05, a06, wx, wy, wz, c0, c1, c2)
+    u01 = a01 + e1 * a15 - e2 * a16
+    u11, u21, u31 = _blk(a11, a12, a13, a14, a15, a16, wx, wy, wz, c0, c1, c2)
+    u02 = a02 + e1 * a25 - e2 * a26
+    u12, u22, u32 = _blk(a12, a22, a23, a24, a25, a26, wx, wy, wz, c0, c1, c2)
+    u03 = a03 + e1 * a35 - e2 * a36
+    u13, u23, u33 = _blk(a13, a23, a33, a34, a35, a36, wx, wy, wz, c0, c1, c2)
+    u04 = a04 + e1 * a45 - e2 * a46
+    u14, u24, u34 = _blk(a14, a24, a34, a44, a45, a46, wx, wy, wz, c0, c1, c2)
+    u05 = a05 + e1 * a55 - e2 * a56
+    u15, u25, u35 = _blk(a15, a25, a35, a45, a55, a56, wx, wy, wz, c0, c1, c2)
+    u06 = a06 + e1 * a56 - e2 * a66
+    u16, u26, u36 = _blk(a16, a26, a36, a46, a56, a66, wx, wy, wz, c0, c1, c2)
+    v01, v02, v03 = _blk(u01, u02, u03, u04, u05, u06, wx, wy, wz, c0, c1, c2)
+    v11, v12, v13 = _blk(u11, u12, u13, u14, u15, u16, wx, wy, wz, c0, c1, c2)
+    v21, v22, v23 = _blk(u21, u22, u23, u24, u25, u26, wx, wy, wz, c0, c1, c2)
+    v31, v32, v33 = _blk(u31, u32, u33, u34, u35, u36, wx, wy, wz, c0, c1, c2)
     q = sw2 * dt
-    a1, a2, a3 = x[1], x[2], x[3]
-    _addsym(P, 0, 0, q * (r22 * r22 + r23 * r23))
-    _addsym(P, 0, 1, q * (r22 * a2 + r23 * a3))
-    _addsym(P, 0, 2, -q * r22 * a1)
-    _addsym(P, 0, 3, -q * r23 * a1)
-    _addsym(P, 1, 1, q * (a2 * a2 + a3 * a3))
-    _addsym(P, 1, 2, -q * a1 * a2)
-    _addsym(P, 1, 3, -q * a1 * a3)
-    _addsym(P, 2, 2, q * (a1 * a1 + a3 * a3))
-    _addsym(P, 2, 3, -q * a2 * a3)
-    _addsym(P, 3, 3, q * (a1 * a1 + a2 * a2))
     qb = sb2 * dt
-    for i in range(4, 7):
-        P[i, i] += qb
+    P[0, 0] = (u00 + e1 * u05 - e2 * u06) + q * (r22 * r22 + r23 * r23)
+    P[0, 1] = P[1, 0] = v01 + q * (r22 * x2 + r23 * x3)
+    P[0, 2] = P[2, 0] = v02 + -q * r22 * x1
+    P[0, 3] = P[3, 0] = v03 + -q * r23 * x1
+    P[0, 4] = P[4, 0] = u04
+    P[0, 5] = P[5, 0] = u05
+    P[0, 6] = P[6, 0] = u06
+    P[1, 1] = v11 + q * (x2 * x2 + x3 * x3)
+    P[1, 2] = P[2, 1] = v12 + -q * x1 * x2
+    P[1, 3] = P[3, 1] = v13 + -q * x1 * x3
+    P[1, 4] = P[4, 1] = u14
+    P[1, 5] = P[5, 1] = u15
+    P[1, 6] = P[6, 1] = u16
+    P[2, 2] = v22 + q * (x1 * x1 + x3 * x3)
+    P[2, 3] = P[3, 2] = v23 + -q * x2 * x3
+    P[2, 4] = P[4, 2] = u24
+    P[2, 5] = P[5, 2] = u25
+    P[2, 6] = P[6, 2] = u26
+    P[3, 3] = v33 + q * (x1 * x1 + x2 * x2)
+    P[3, 4] = P[4, 3] = u34
+    P[3, 5] = P[5, 3] = u35
+    P[3, 6] = P[6, 3] = u36
+    P[4, 4] = a44 + qb
+    P[5, 5] = a55 + qb
+    P[6, 6] = a66 + qb
 
 
 @nb.njit(**NJIT_IN)
 def predict_cov9(
     x: np.ndarray, w0: float, w1: float, w2: float, dt: float, sw2: float, sb2: float,
-    P: np.ndarray, U: np.ndarray,
+    P: np.ndarray,
 ) -> None:  # fmt: skip
-    """``P = F P F^T + Q`` of ekf9 at the prior state (see :func:`predict_cov7`); ``U`` (6, 9)."""
+    """``P = F P F^T + Q`` of ekf9 at the prior state (see :func:`predict_cov7`; ``U`` is (6, 9))."""
+    x0, x1, x2, x3, x4, x5 = x[0], x[1], x[2], x[3], x[4], x[5]
     wx = (w0 - x[6]) * dt
     wy = (w1 - x[7]) * dt
     wz = (w2 - x[8]) * dt
-    c0, c1, c2 = x[0] * dt, x[1] * dt, x[2] * dt
-    d0, d1, d2 = x[3] * dt, x[4] * dt, x[5] * dt
-    for j in range(9):
-        b0, b1, b2 = P[6, j], P[7, j], P[8, j]
-        U[0, j], U[1, j], U[2, j] = _blk(P[0, j], P[1, j], P[2, j], b0, b1, b2, wx, wy, wz, c0, c1, c2)
-        U[3, j], U[4, j], U[5, j] = _blk(P[3, j], P[4, j], P[5, j], b0, b1, b2, wx, wy, wz, d0, d1, d2)
-    for i in range(6):
-        b0, b1, b2 = U[i, 6], U[i, 7], U[i, 8]
-        v0, v1, v2 = _blk(U[i, 0], U[i, 1], U[i, 2], b0, b1, b2, wx, wy, wz, c0, c1, c2)
-        v3, v4, v5 = _blk(U[i, 3], U[i, 4], U[i, 5], b0, b1, b2, wx, wy, wz, d0, d1, d2)
-        if i == 0:
-            P[0, 0] = v0
-        if i <= 1:
-            P[i, 1] = P[1, i] = v1
-        if i <= 2:
-            P[i, 2] = P[2, i] = v2
-        if i <= 3:
-            P[i, 3] = P[3, i] = v3
-        if i <= 4:
-            P[i, 4] = P[4, i] = v4
-        P[i, 5] = P[5, i] = v5
-        for j in range(6, 9):
-            P[i, j] = P[j, i] = U[i, j]
-    # Q rows block: sigma_w^2 dt [hat(rho_r) hat(rho_s)^T] = sigma_w^2 dt ((rho_r.rho_s) I - rho_s rho_r^T)
+    c0, c1, c2 = x0 * dt, x1 * dt, x2 * dt
+    d0, d1, d2 = x3 * dt, x4 * dt, x5 * dt
+    a00, a01, a02, a03, a04, a05, a06, a07, a08 = (
+        P[0, 0],
+        P[0, 1],
+        P[0, 2],
+        P[0, 3],
+        P[0, 4],
+        P[0, 5],
+        P[0, 6],
+        P[0, 7],
+        P[0, 8],
+    )
+    a11, a12, a13, a14, a15, a16, a17, a18 = (
+        P[1, 1],
+        P[1, 2],
+        P[1, 3],
+        P[1, 4],
+        P[1, 5],
+        P[1, 6],
+        P[1, 7],
+        P[1, 8],
+    )
+    a22, a23, a24, a25, a26, a27, a28 = P[2, 2], P[2, 3], P[2, 4], P[2, 5], P[2, 6], P[2, 7], P[2, 8]
+    a33, a34, a35, a36, a37, a38 = P[3, 3], P[3, 4], P[3, 5], P[3, 6], P[3, 7], P[3, 8]
+    a44, a45, a46, a47, a48 = P[4, 4], P[4, 5], P[4, 6], P[4, 7], P[4, 8]
+    a55, a56, a57, a58 = P[5, 5], P[5, 6], P[5, 7], P[5, 8]
+    a66, a67, a68 = P[6, 6], P[6, 7], P[6, 8]
+    a77, a78 = P[7, 7], P[7, 8]
+    a88 = P[8, 8]
+    u00, u10, u20 = _blk(a00, a01, a02, a06, a07, a08, wx, wy, wz, c0, c1, c2)
+    u30, u40, u50 = _blk(a03, a04, a05, a06, a07, a08, wx, wy, wz, d0, d1, d2)
+    u01, u11, u21 = _blk(a01, a11, a12, a16, a17, a18, wx, wy, wz, c0, c1, c2)
+    u31, u41, u51 = _blk(a13, a14, a15, a16, a17, a18, wx, wy, wz, d0, d1, d2)
+    u02, u12, u22 = _blk(a02, a12, a22, a26, a27, a28, wx, wy, wz, c0, c1, c2)
+    u32, u42, u52 = _blk(a23, a24, a25, a26, a27, a28, wx, wy, wz, d0, d1, d2)
+    u03, u13, u23 = _blk(a03, a13, a23, a36, a37, a38, wx, wy, wz, c0, c1, c2)
+    u33, u43, u53 = _blk(a33, a34, a35, a36, a37, a38, wx, wy, wz, d0, d1, d2)
+    u04, u14, u24 = _blk(a04, a14, a24, a46, a47, a48, wx, wy, wz, c0, c1, c2)
+    u34, u44, u54 = _blk(a34, a44, a45, a46, a47, a48, wx, wy, wz, d0, d1, d2)
+    u05, u15, u25 = _blk(a05, a15, a25, a56, a57, a58, wx, wy, wz, c0, c1, c2)
+    u35, u45, u55 = _blk(a35, a45, a55, a56, a57, a58, wx, wy, wz, d0, d1, d2)
+    u06, u16, u26 = _blk(a06, a16, a26, a66, a67, a68, wx, wy, wz, c0, c1, c2)
+    u36, u46, u56 = _blk(a36, a46, a56, a66, a67, a68, wx, wy, wz, d0, d1, d2)
+    u07, u17, u27 = _blk(a07, a17, a27, a67, a77, a78, wx, wy, wz, c0, c1, c2)
+    u37, u47, u57 = _blk(a37, a47, a57, a67, a77, a78, wx, wy, wz, d0, d1, d2)
+    u08, u18, u28 = _blk(a08, a18, a28, a68, a78, a88, wx, wy, wz, c0, c1, c2)
+    u38, u48, u58 = _blk(a38, a48, a58, a68, a78, a88, wx, wy, wz, d0, d1, d2)
+    v00, v01, v02 = _blk(u00, u01, u02, u06, u07, u08, wx, wy, wz, c0, c1, c2)
+    v03, v04, v05 = _blk(u03, u04, u05, u06, u07, u08, wx, wy, wz, d0, d1, d2)
+    v10, v11, v12 = _blk(u10, u11, u12, u16, u17, u18, wx, wy, wz, c0, c1, c2)
+    v13, v14, v15 = _blk(u13, u14, u15, u16, u17, u18, wx, wy, wz, d0, d1, d2)
+    v20, v21, v22 = _blk(u20, u21, u22, u26, u27, u28, wx, wy, wz, c0, c1, c2)
+    v23, v24, v25 = _blk(u23, u24, u25, u26, u27, u28, wx, wy, wz, d0, d1, d2)
+    v30, v31, v32 = _blk(u30, u31, u32, u36, u37, u38, wx, wy, wz, c0, c1, c2)
+    v33, v34, v35 = _blk(u33, u34, u35, u36, u37, u38, wx, wy, wz, d0, d1, d2)
+    v40, v41, v42 = _blk(u40, u41, u42, u46, u47, u48, wx, wy, wz, c0, c1, c2)
+    v43, v44, v45 = _blk(u43, u44, u45, u46, u47, u48, wx, wy, wz, d0, d1, d2)
+    v50, v51, v52 = _blk(u50, u51, u52, u56, u57, u58, wx, wy, wz, c0, c1, c2)
+    v53, v54, v55 = _blk(u53, u54, u55, u56, u57, u58, wx, wy, wz, d0, d1, d2)
     q = sw2 * dt
-    for i in range(6):
-        r, ii = i // 3, i % 3
-        for j in range(i, 6):
-            s, jj = j // 3, j % 3
-            v = -x[3 * s + ii] * x[3 * r + jj]
-            if ii == jj:
-                v += x[3 * r] * x[3 * s] + x[3 * r + 1] * x[3 * s + 1] + x[3 * r + 2] * x[3 * s + 2]
-            if i == j:
-                P[i, i] += q * v
-            else:
-                _addsym(P, i, j, q * v)
     qb = sb2 * dt
-    for i in range(6, 9):
-        P[i, i] += qb
+    P[0, 0] = v00 + q * (-x0 * x0 + (x0 * x0 + x1 * x1 + x2 * x2))
+    P[0, 1] = P[1, 0] = v01 + q * (-x0 * x1)
+    P[0, 2] = P[2, 0] = v02 + q * (-x0 * x2)
+    P[0, 3] = P[3, 0] = v03 + q * (-x3 * x0 + (x0 * x3 + x1 * x4 + x2 * x5))
+    P[0, 4] = P[4, 0] = v04 + q * (-x3 * x1)
+    P[0, 5] = P[5, 0] = v05 + q * (-x3 * x2)
+    P[0, 6] = P[6, 0] = u06
+    P[0, 7] = P[7, 0] = u07
+    P[0, 8] = P[8, 0] = u08
+    P[1, 1] = v11 + q * (-x1 * x1 + (x0 * x0 + x1 * x1 + x2 * x2))
+    P[1, 2] = P[2, 1] = v12 + q * (-x1 * x2)
+    P[1, 3] = P[3, 1] = v13 + q * (-x4 * x0)
+    P[1, 4] = P[4, 1] = v14 + q * (-x4 * x1 + (x0 * x3 + x1 * x4 + x2 * x5))
+    P[1, 5] = P[5, 1] = v15 + q * (-x4 * x2)
+    P[1, 6] = P[6, 1] = u16
+    P[1, 7] = P[7, 1] = u17
+    P[1, 8] = P[8, 1] = u18
+    P[2, 2] = v22 + q * (-x2 * x2 + (x0 * x0 + x1 * x1 + x2 * x2))
+    P[2, 3] = P[3, 2] = v23 + q * (-x5 * x0)
+    P[2, 4] = P[4, 2] = v24 + q * (-x5 * x1)
+    P[2, 5] = P[5, 2] = v25 + q * (-x5 * x2 + (x0 * x3 + x1 * x4 + x2 * x5))
+    P[2, 6] = P[6, 2] = u26
+    P[2, 7] = P[7, 2] = u27
+    P[2, 8] = P[8, 2] = u28
+    P[3, 3] = v33 + q * (-x3 * x3 + (x3 * x3 + x4 * x4 + x5 * x5))
+    P[3, 4] = P[4, 3] = v34 + q * (-x3 * x4)
+    P[3, 5] = P[5, 3] = v35 + q * (-x3 * x5)
+    P[3, 6] = P[6, 3] = u36
+    P[3, 7] = P[7, 3] = u37
+    P[3, 8] = P[8, 3] = u38
+    P[4, 4] = v44 + q * (-x4 * x4 + (x3 * x3 + x4 * x4 + x5 * x5))
+    P[4, 5] = P[5, 4] = v45 + q * (-x4 * x5)
+    P[4, 6] = P[6, 4] = u46
+    P[4, 7] = P[7, 4] = u47
+    P[4, 8] = P[8, 4] = u48
+    P[5, 5] = v55 + q * (-x5 * x5 + (x3 * x3 + x4 * x4 + x5 * x5))
+    P[5, 6] = P[6, 5] = u56
+    P[5, 7] = P[7, 5] = u57
+    P[5, 8] = P[8, 5] = u58
+    P[6, 6] = a66 + qb
+    P[7, 7] = a77 + qb
+    P[8, 8] = a88 + qb
 
 
 @nb.njit(**NJIT_IN)
@@ -453,12 +539,12 @@ def _healthy(x: np.ndarray, P: np.ndarray, max_trace: float) -> bool:
 
 @nb.njit(**NJIT_IN)
 def ekf7_step(
-    x: np.ndarray, P: np.ndarray, r2: np.ndarray, r2n: np.ndarray, xn: np.ndarray, ps: np.ndarray,
-    U: np.ndarray, w: np.ndarray, acc: np.ndarray, mag: np.ndarray, dt: float, prm: np.ndarray,
+    x: np.ndarray, P: np.ndarray, r2: np.ndarray, r2n: np.ndarray, xn: np.ndarray,
+    w: np.ndarray, acc: np.ndarray, mag: np.ndarray, dt: float, prm: np.ndarray,
     dvar: np.ndarray, nis: np.ndarray,
 ) -> bool:  # fmt: skip
     """One ekf7 step in place (module docstring). ``r2`` in/out ``[r21_meas, r22, r23]``; ``r2n``
-    (3), ``xn``, ``ps`` (7) and ``U`` (4, 7) scratch; ``dvar`` (3) the monitor's noise excess;
+    (3) and ``xn`` (7) scratch; ``dvar`` (3) the monitor's noise excess;
     ``nis`` out ``[acc group (3 dof), mag row (1 dof), acc group for the monitor]``, NaN where not
     fused. False on divergence."""
     have_mag = ekf7_r2_source(x, mag, w, dt, r2, r2n)
@@ -466,7 +552,7 @@ def ekf7_step(
     r2[1] = r2n[1]
     r2[2] = r2n[2]
     sw2, sb2 = prm[P_SIGW] * prm[P_SIGW], prm[P_SIGB] * prm[P_SIGB]
-    predict_cov7(x, w[0], w[1], w[2], r2[1], r2[2], dt, sw2, sb2, P, U)
+    predict_cov7(x, w[0], w[1], w[2], r2[1], r2[2], dt, sw2, sb2, P)
     ekf7_f(x, w, r2[1], r2[2], dt, xn)
     for i in range(7):
         x[i] = xn[i]
@@ -499,13 +585,13 @@ def ekf7_step(
 
 @nb.njit(**NJIT_IN)
 def ekf9_step(
-    x: np.ndarray, P: np.ndarray, r2: np.ndarray, r2n: np.ndarray, xn: np.ndarray, ps: np.ndarray,
-    U: np.ndarray, w: np.ndarray, acc: np.ndarray, mag: np.ndarray, dt: float, prm: np.ndarray,
+    x: np.ndarray, P: np.ndarray, r2: np.ndarray, r2n: np.ndarray, xn: np.ndarray,
+    w: np.ndarray, acc: np.ndarray, mag: np.ndarray, dt: float, prm: np.ndarray,
     dvar: np.ndarray, nis: np.ndarray,
 ) -> bool:  # fmt: skip
-    """One ekf9 step in place; as :func:`ekf7_step` (``r2``, ``r2n`` scratch here, ``xn``, ``ps``
-    (9), ``U`` (6, 9); the magnetometer group has 3 dof)."""
-    predict_cov9(x, w[0], w[1], w[2], dt, prm[P_SIGW] * prm[P_SIGW], prm[P_SIGB] * prm[P_SIGB], P, U)
+    """One ekf9 step in place; as :func:`ekf7_step` (``r2``, ``r2n`` scratch here, ``xn``
+    (9); the magnetometer group has 3 dof)."""
+    predict_cov9(x, w[0], w[1], w[2], dt, prm[P_SIGW] * prm[P_SIGW], prm[P_SIGB] * prm[P_SIGB], P)
     ekf9_f(x, w, dt, xn)
     for i in range(9):
         x[i] = xn[i]
@@ -690,7 +776,6 @@ def health_check(x: np.ndarray, P: np.ndarray, L: np.ndarray, stats: np.ndarray,
 
 def _make_kernel(nx: int) -> Any:
     step = ekf7_step if nx == 7 else ekf9_step
-    nu = 4 if nx == 7 else 6
 
     @nb.njit(**KJIT)
     def kernel(
@@ -704,8 +789,6 @@ def _make_kernel(nx: int) -> Any:
         n = t_s.shape[0]
         r2n = np.empty(3)
         xn = np.empty(nx)
-        ps = np.empty(nx)
-        U = np.empty((nu, nx))
         L = np.zeros((nx, nx))
         nis = np.empty(3)
         dvar = np.zeros(3)
@@ -733,7 +816,7 @@ def _make_kernel(nx: int) -> Any:
                 dt = t_s[k] - clock[0]
                 clock[0] = t_s[k]
                 noise_excess(mon, r_acc, dvar)
-                if not step(x, P, r2, r2n, xn, ps, U, w, acc[k], mag[k], dt, prm, dvar, nis):
+                if not step(x, P, r2, r2n, xn, w, acc[k], mag[k], dt, prm, dvar, nis):
                     diverged = k
                     if check:
                         stats[S_DIVERGED] = k_offset + k

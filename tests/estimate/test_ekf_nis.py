@@ -70,17 +70,16 @@ def test_structured_predict_is_dense_F_P_Ft_plus_Q(seed: int) -> None:
         x = rng.normal(size=nx)
         P = _spd(rng, nx)
         F, Q, W = np.empty((nx, nx)), np.empty((nx, nx)), np.empty((6, 3))
-        U = np.empty((4, 7) if nx == 7 else (6, 9))
         Pn = P.copy()
         if nx == 7:
             r22, r23 = rng.normal(size=2)
             ekf7_F(x, w, r22, r23, dt, F)
             ekf7_Q(x, r22, r23, dt, prm, Q, W)
-            predict_cov7(x, w[0], w[1], w[2], r22, r23, dt, prm[1] ** 2, prm[2] ** 2, Pn, U)
+            predict_cov7(x, w[0], w[1], w[2], r22, r23, dt, prm[1] ** 2, prm[2] ** 2, Pn)
         else:
             ekf9_F(x, w, dt, F)
             ekf9_Q(x, dt, prm, Q, W)
-            predict_cov9(x, w[0], w[1], w[2], dt, prm[1] ** 2, prm[2] ** 2, Pn, U)
+            predict_cov9(x, w[0], w[1], w[2], dt, prm[1] ** 2, prm[2] ** 2, Pn)
         np.testing.assert_allclose(Pn, F @ P @ F.T + Q, rtol=0, atol=1e-13)
         assert np.array_equal(Pn, Pn.T)
 
