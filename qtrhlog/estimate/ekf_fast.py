@@ -126,9 +126,10 @@ def _blk(
 
 def _row_update_doc() -> None:
     """The scalar Joseph update, written out per state count in :func:`_row7` / :func:`_row9`:
-    ``_rowN(x, P, s, z, r) -> y`` fuses ``z = x[s] + v``, ``v ~ N(0, r)`` (see module docstring)
-    in place and returns the innovation ``y`` (its variance ``S = P[s, s] + r`` is known to the
-    caller), or NaN when ``S`` is not positive (divergence). With ``p = P e_s``, ``k = p / S``
+    ``_rowN(x, P, s, z, r) -> (y, 1/S)`` fuses ``z = x[s] + v``, ``v ~ N(0, r)`` (see module
+    docstring) in place and returns the innovation ``y`` and the reciprocal of its variance
+    ``S = P[s, s] + r`` (the caller's NIS term is ``y^2 / S = y y (1/S)``: no second division), or
+    NaN twice when ``S`` is not positive (divergence). With ``p = P e_s``, ``k = p / S``
     (one reciprocal), ``d = p - S k``: ``P[i, j] -= k_i p_j + k_j d_i`` on the upper triangle,
     mirrored, and ``x += k y``. Every entry of ``P`` that is written is read into a local before
     the first store: stores into ``P`` and ``x`` may alias later loads as far as the compiler can
@@ -138,11 +139,11 @@ def _row_update_doc() -> None:
 
 
 @nb.njit(**NJIT_IN)
-def _row7(x: np.ndarray, P: np.ndarray, s: int, z: float, r: float) -> float:
+def _row7(x: np.ndarray, P: np.ndarray, s: int, z: float, r: float) -> tuple[float, float]:
     """:func:`_row_update_doc` for 7 states, written out."""
     S = P[s, s] + r
     if not S > 0.0:
-        return np.nan
+        return np.nan, np.nan
     y = z - x[s]
     inv = 1.0 / S
     p0 = P[s, 0]
@@ -208,15 +209,15 @@ def _row7(x: np.ndarray, P: np.ndarray, s: int, z: float, r: float) -> float:
     x[4] += k4 * y
     x[5] += k5 * y
     x[6] += k6 * y
-    return y
+    return y, inv
 
 
 @nb.njit(**NJIT_IN)
-def _row9(x: np.ndarray, P: np.ndarray, s: int, z: float, r: float) -> float:
+def _row9(x: np.ndarray, P: np.ndarray, s: int, z: float, r: float) -> tuple[float, float]:
     """:func:`_row_update_doc` for 9 states, written out."""
     S = P[s, s] + r
     if not S > 0.0:
-        return np.nan
+        return np.nan, np.nan
     y = z - x[s]
     inv = 1.0 / S
     p0 = P[s, 0]
@@ -328,7 +329,7 @@ def _row9(x: np.ndarray, P: np.ndarray, s: int, z: float, r: float) -> float:
     x[6] += k6 * y
     x[7] += k7 * y
     x[8] += k8 * y
-    return y
+    return y, inv
 
 
 @nb.njit(**NJIT_IN)
@@ -559,22 +560,22 @@ def ekf7_step(
     nis[0] = nis[1] = nis[2] = np.nan
     if have_mag:
         rm = prm[P_MAG] * prm[P_MAG]
-        S = P[0, 0] + rm
-        y = _row7(x, P, 0, r2[0], rm)
+        y, iS = _row7(x, P, 0, r2[0], rm)
         if y != y:
             return False
-        nis[1] = y * y / S
+        nis[1] = y * y * iS
     g = prm[P_G]
     if accel_ok(acc, g, prm[P_GATE]):
+        ig = 1.0 / g
         ra = prm[P_ACC] * prm[P_ACC]
         tot = 0.0
         tot_m = 0.0
         for j in range(3):
             S = P[1 + j, 1 + j] + ra
-            y = _row7(x, P, 1 + j, acc[j] / g, ra)
+            y, iS = _row7(x, P, 1 + j, acc[j] * ig, ra)
             if y != y:
                 return False
-            q = y * y / S
+            q = y * y * iS
             tot += q
             tot_m += q if dvar[j] == 0.0 else y * y / (S + dvar[j])  # S + 0 = S exactly
         nis[0] = tot
@@ -602,23 +603,23 @@ def ekf9_step(
         rm = prm[P_MAG] * prm[P_MAG]
         tot = 0.0
         for j in range(3):
-            S = P[j, j] + rm
-            y = _row9(x, P, j, r2[j], rm)
+            y, iS = _row9(x, P, j, r2[j], rm)
             if y != y:
                 return False
-            tot += y * y / S
+            tot += y * y * iS
         nis[1] = tot
     g = prm[P_G]
     if accel_ok(acc, g, prm[P_GATE]):
+        ig = 1.0 / g
         ra = prm[P_ACC] * prm[P_ACC]
         tot = 0.0
         tot_m = 0.0
         for j in range(3):
             S = P[3 + j, 3 + j] + ra
-            y = _row9(x, P, 3 + j, acc[j] / g, ra)
+            y, iS = _row9(x, P, 3 + j, acc[j] * ig, ra)
             if y != y:
                 return False
-            q = y * y / S
+            q = y * y * iS
             tot += q
             tot_m += q if dvar[j] == 0.0 else y * y / (S + dvar[j])  # S + 0 = S exactly
         nis[0] = tot

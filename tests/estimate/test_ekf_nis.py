@@ -50,7 +50,9 @@ def test_sequential_rows_are_the_batch_joseph_update_and_give_its_nis(nx: int, r
         nis = 0.0
         for j in range(3):
             s_j = Ps[sel[j], sel[j]] + r
-            nis += row(xs, Ps, int(sel[j]), float(z[j]), r) ** 2 / s_j
+            y, inv = row(xs, Ps, int(sel[j]), float(z[j]), r)
+            assert inv == pytest.approx(1.0 / s_j, rel=1e-15)
+            nis += y**2 / s_j
         np.testing.assert_allclose(xs, x_batch, rtol=0, atol=1e-12)
         np.testing.assert_allclose(Ps, P_batch, rtol=0, atol=1e-12)
         assert np.array_equal(Ps, Ps.T)  # one triangle computed, mirrored: exactly symmetric
