@@ -46,11 +46,13 @@ def test_sequential_rows_are_the_batch_joseph_update_and_give_its_nis(nx: int, r
         P_batch = IKH @ P @ IKH.T + r * K @ K.T
         x_batch = x + K @ y
         nis_batch = float(y @ np.linalg.solve(S, y))
-        xs, Ps, ps = x.copy(), P.copy(), np.empty(nx)
+        xs, Ps = x.copy(), P.copy()
         nis = 0.0
         for j in range(3):
             s_j = Ps[sel[j], sel[j]] + r
-            nis += row(xs, Ps, int(sel[j]), float(z[j]), r, ps) ** 2 / s_j
+            y, inv = row(xs, Ps, int(sel[j]), float(z[j]), r)
+            assert inv == pytest.approx(1.0 / s_j, rel=1e-15)
+            nis += y**2 / s_j
         np.testing.assert_allclose(xs, x_batch, rtol=0, atol=1e-12)
         np.testing.assert_allclose(Ps, P_batch, rtol=0, atol=1e-12)
         assert np.array_equal(Ps, Ps.T)  # one triangle computed, mirrored: exactly symmetric
@@ -70,17 +72,16 @@ def test_structured_predict_is_dense_F_P_Ft_plus_Q(seed: int) -> None:
         x = rng.normal(size=nx)
         P = _spd(rng, nx)
         F, Q, W = np.empty((nx, nx)), np.empty((nx, nx)), np.empty((6, 3))
-        U = np.empty((4, 7) if nx == 7 else (6, 9))
         Pn = P.copy()
         if nx == 7:
             r22, r23 = rng.normal(size=2)
             ekf7_F(x, w, r22, r23, dt, F)
             ekf7_Q(x, r22, r23, dt, prm, Q, W)
-            predict_cov7(x, w[0], w[1], w[2], r22, r23, dt, prm[1] ** 2, prm[2] ** 2, Pn, U)
+            predict_cov7(x, w[0], w[1], w[2], r22, r23, dt, prm[1] ** 2, prm[2] ** 2, Pn)
         else:
             ekf9_F(x, w, dt, F)
             ekf9_Q(x, dt, prm, Q, W)
-            predict_cov9(x, w[0], w[1], w[2], dt, prm[1] ** 2, prm[2] ** 2, Pn, U)
+            predict_cov9(x, w[0], w[1], w[2], dt, prm[1] ** 2, prm[2] ** 2, Pn)
         np.testing.assert_allclose(Pn, F @ P @ F.T + Q, rtol=0, atol=1e-13)
         assert np.array_equal(Pn, Pn.T)
 
