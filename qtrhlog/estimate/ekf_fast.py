@@ -48,7 +48,6 @@ a predictable branch otherwise).
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numba as nb
 import numpy as np
@@ -775,105 +774,111 @@ def health_check(x: np.ndarray, P: np.ndarray, L: np.ndarray, stats: np.ndarray,
 # --- whole-log kernels ----------------------------------------------------------------------------
 
 
-def _make_kernel(nx: int) -> Any:
-    step = ekf7_step if nx == 7 else ekf9_step
-
-    @nb.njit(**KJIT)
-    def kernel(
-        t_s: np.ndarray, gyro: np.ndarray, acc: np.ndarray, mag: np.ndarray,
-        prm: np.ndarray, nis_prm: np.ndarray,
-        x: np.ndarray, P: np.ndarray, r2: np.ndarray, clock: np.ndarray, P0: np.ndarray, k0: int,
-        ring: np.ndarray, mon: np.ndarray, events: np.ndarray, k_offset: int,
-        out_rows: np.ndarray, out_bias: np.ndarray, out_pdiag: np.ndarray, out_nis: np.ndarray,
-        stats: np.ndarray,
-    ) -> int:  # fmt: skip
-        n = t_s.shape[0]
-        r2n = np.empty(3)
-        xn = np.empty(nx)
-        L = np.zeros((nx, nx))
-        nis = np.empty(3)
-        dvar = np.zeros(3)
-        r_acc = prm[P_ACC] ** 2
-        g = prm[P_G]
-        tau = nis_prm[N_NOISE_TAU]
-        check = stats.shape[0] > 0
-        dt_gains, b_noise, bm_noise = np.nan, 0.0, 0.0
-        if k0 >= 0:
-            clock[0] = t_s[k0]
-        diverged = -1
-        for k in range(n):
-            if k < k0 or diverged >= 0:
-                for j in range(6):
-                    out_rows[k, j] = np.nan
-                for j in range(3):
-                    out_bias[k, j] = np.nan
-                for j in range(nx):
-                    out_pdiag[k, j] = np.nan
-                out_nis[k, 0] = out_nis[k, 1] = out_nis[k, 2] = np.nan
-                continue
-            w = gyro[k]
-            out_nis[k, 0] = out_nis[k, 1] = out_nis[k, 2] = np.nan
-            if k > k0 and finite3(w):
-                dt = t_s[k] - clock[0]
-                clock[0] = t_s[k]
-                noise_excess(mon, r_acc, dvar)
-                if not step(x, P, r2, r2n, xn, w, acc[k], mag[k], dt, prm, dvar, nis):
-                    diverged = k
-                    if check:
-                        stats[S_DIVERGED] = k_offset + k
-                    for j in range(6):
-                        out_rows[k, j] = np.nan
-                    for j in range(3):
-                        out_bias[k, j] = np.nan
-                    for j in range(nx):
-                        out_pdiag[k, j] = np.nan
-                    continue
-                for j in range(out_nis.shape[1]):
-                    out_nis[k, j] = nis[j]
-                if tau > 0.0:  # noise_update, its gains reused while dt repeats to the bit
-                    if dt != dt_gains:
-                        b_noise, bm_noise = noise_gains(dt, tau, nis_prm[N_HP_TAU])
-                        dt_gains = dt
-                    noise_update_gains(mon, acc[k], g, b_noise, bm_noise)
-                kind = nis_monitor(ring, mon, nis, nis_prm)
-                if kind:
-                    ne = int(mon[M_EVENTS])
-                    if ne < events.shape[0]:
-                        events[ne, 0] = k_offset + k
-                        events[ne, 1] = kind
-                    mon[M_EVENTS] = ne + 1
-                    for i in range(nx):
-                        for j in range(nx):
-                            P[i, j] = P0[i, j]
-                if check:
-                    health_check(x, P, L, stats, k_offset + k)
-            if nx == 7:
-                out_rows[k, 0] = x[0]
-                out_rows[k, 1] = r2[1]
-                out_rows[k, 2] = r2[2]
-                for j in range(3):
-                    out_rows[k, 3 + j] = x[1 + j]
-                    out_bias[k, j] = x[4 + j]
-            else:
-                for j in range(6):
-                    out_rows[k, j] = x[j]
-                for j in range(3):
-                    out_bias[k, j] = x[6 + j]
-            for j in range(nx):
-                out_pdiag[k, j] = P[j, j]
-        return diverged
-
-    kernel.__doc__ = f"""ekf{nx} over ``t_s`` (one log or one chunk of it), state in place.
+@nb.njit(**KJIT)
+def ekf_kernel(
+    t_s: np.ndarray, gyro: np.ndarray, acc: np.ndarray, mag: np.ndarray,
+    prm: np.ndarray, nis_prm: np.ndarray,
+    x: np.ndarray, P: np.ndarray, r2: np.ndarray, clock: np.ndarray, P0: np.ndarray, k0: int,
+    ring: np.ndarray, mon: np.ndarray, events: np.ndarray, k_offset: int,
+    out_rows: np.ndarray, out_bias: np.ndarray, out_pdiag: np.ndarray, out_nis: np.ndarray,
+    stats: np.ndarray,
+) -> int:  # fmt: skip
+    """ekf7 or ekf9 (by ``x.size``) over ``t_s`` (one log or one chunk of it), state in place.
 
     ``x``, ``P``, ``r2`` (ekf7: ``[r21_meas, r22, r23]``; ekf9: scratch), ``clock`` (1: time of the
     last valid sample) and the monitor (``ring``, ``mon``, ``events`` (cap, 2): sample index +
     ``k_offset`` and alarm kind) are updated in place; ``P0`` is what ``P`` is reset to on an
     alarm; ``k0`` the initialisation sample (-1 for a continuation chunk). Outputs per sample: rows
     ``[r21, r22, r23, r31, r32, r33]`` (ekf7: r22, r23 as used by the step), bias (3), diag(P)
-    ({nx}), NIS ``[acc, mag]`` (NaN when not fused). ``stats``: empty, or a :func:`new_stats`
-    vector to fill. Returns the local divergence index or -1."""
-    return kernel
+    (7 or 9), NIS ``[acc, mag]`` (NaN when not fused). ``stats``: empty, or a :func:`new_stats`
+    vector to fill. Returns the local divergence index or -1.
+
+    One function (not one per filter built by a factory): numba caches a function by its
+    qualified name and line, so two closures of one factory overwrite each other's cache entry and
+    every new process compiled both filters again (~20 s).
+    """
+    n = t_s.shape[0]
+    nx = x.shape[0]  # 7 or 9: one compiled kernel for both filters (the branch is loop-invariant)
+    r2n = np.empty(3)
+    xn = np.empty(nx)
+    L = np.zeros((nx, nx))
+    nis = np.empty(3)
+    dvar = np.zeros(3)
+    r_acc = prm[P_ACC] ** 2
+    g = prm[P_G]
+    tau = nis_prm[N_NOISE_TAU]
+    check = stats.shape[0] > 0
+    dt_gains, b_noise, bm_noise = np.nan, 0.0, 0.0
+    if k0 >= 0:
+        clock[0] = t_s[k0]
+    diverged = -1
+    for k in range(n):
+        if k < k0 or diverged >= 0:
+            for j in range(6):
+                out_rows[k, j] = np.nan
+            for j in range(3):
+                out_bias[k, j] = np.nan
+            for j in range(nx):
+                out_pdiag[k, j] = np.nan
+            out_nis[k, 0] = out_nis[k, 1] = out_nis[k, 2] = np.nan
+            continue
+        w = gyro[k]
+        out_nis[k, 0] = out_nis[k, 1] = out_nis[k, 2] = np.nan
+        if k > k0 and finite3(w):
+            dt = t_s[k] - clock[0]
+            clock[0] = t_s[k]
+            noise_excess(mon, r_acc, dvar)
+            if nx == 7:
+                ok = ekf7_step(x, P, r2, r2n, xn, w, acc[k], mag[k], dt, prm, dvar, nis)
+            else:
+                ok = ekf9_step(x, P, r2, r2n, xn, w, acc[k], mag[k], dt, prm, dvar, nis)
+            if not ok:
+                diverged = k
+                if check:
+                    stats[S_DIVERGED] = k_offset + k
+                for j in range(6):
+                    out_rows[k, j] = np.nan
+                for j in range(3):
+                    out_bias[k, j] = np.nan
+                for j in range(nx):
+                    out_pdiag[k, j] = np.nan
+                continue
+            for j in range(out_nis.shape[1]):
+                out_nis[k, j] = nis[j]
+            if tau > 0.0:  # noise_update, its gains reused while dt repeats to the bit
+                if dt != dt_gains:
+                    b_noise, bm_noise = noise_gains(dt, tau, nis_prm[N_HP_TAU])
+                    dt_gains = dt
+                noise_update_gains(mon, acc[k], g, b_noise, bm_noise)
+            kind = nis_monitor(ring, mon, nis, nis_prm)
+            if kind:
+                ne = int(mon[M_EVENTS])
+                if ne < events.shape[0]:
+                    events[ne, 0] = k_offset + k
+                    events[ne, 1] = kind
+                mon[M_EVENTS] = ne + 1
+                for i in range(nx):
+                    for j in range(nx):
+                        P[i, j] = P0[i, j]
+            if check:
+                health_check(x, P, L, stats, k_offset + k)
+        if nx == 7:
+            out_rows[k, 0] = x[0]
+            out_rows[k, 1] = r2[1]
+            out_rows[k, 2] = r2[2]
+            for j in range(3):
+                out_rows[k, 3 + j] = x[1 + j]
+                out_bias[k, j] = x[4 + j]
+        else:
+            for j in range(6):
+                out_rows[k, j] = x[j]
+            for j in range(3):
+                out_bias[k, j] = x[6 + j]
+        for j in range(nx):
+            out_pdiag[k, j] = P[j, j]
+    return diverged
 
 
-ekf7_kernel = _make_kernel(7)
-ekf9_kernel = _make_kernel(9)
+#: the two filters' names for the one kernel (the state size selects the filter)
+ekf7_kernel = ekf_kernel
+ekf9_kernel = ekf_kernel
