@@ -138,12 +138,12 @@ def nis_monitor_setup(
     """
     if params.nis_window_s <= 0:
         return np.array([np.inf, np.inf, 0.0, 0.0, NOISE_HP_TAU_S]), 1
-    from scipy.stats import chi2
+    from scipy.special import chdtri  # chi-square quantile: chi2.ppf(q, k) = chdtri(k, 1 - q)
 
     n_win = max(1, int(round(params.nis_window_s / nominal_dt_s)))
     c = max(1, int(np.ceil(params.nis_alarm_fraction * n_win)))
     q = params.nis_quantile
-    bounds = [float(chi2.ppf(q, 3)), float(chi2.ppf(q, mag_dof))]
+    bounds = [float(chdtri(3, 1.0 - q)), float(chdtri(mag_dof, 1.0 - q))]
     return np.array([*bounds, float(c), params.nis_noise_tau_s, NOISE_HP_TAU_S]), n_win
 
 

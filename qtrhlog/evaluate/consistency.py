@@ -168,7 +168,7 @@ def nees(
     """
     if estimate.state_cov_diag is None or log.truth is None or not estimate.state_names:
         return None
-    from scipy.stats import chi2
+    from scipy.special import chdtri  # chi2.ppf(q, k) = chdtri(k, 1 - q), without scipy.stats (0.6 s)
 
     # Each used state: its column, the truth it is compared with ("euler" axis, "R" entry or "bias" axis).
     specs: list[tuple[int, str, str, int | tuple[int, int]]] = []
@@ -233,8 +233,8 @@ def nees(
     d = len(cols)
     k = int(nees_k.size)
     lo_q, hi_q = (1 - confidence) / 2, 1 - (1 - confidence) / 2
-    step = (float(chi2.ppf(lo_q, d)), float(chi2.ppf(hi_q, d)))
-    mean_b = (float(chi2.ppf(lo_q, k * d)) / k, float(chi2.ppf(hi_q, k * d)) / k)
+    step = (float(chdtri(d, 1.0 - lo_q)), float(chdtri(d, 1.0 - hi_q)))
+    mean_b = (float(chdtri(k * d, 1.0 - lo_q)) / k, float(chdtri(k * d, 1.0 - hi_q)) / k)
     inside = float(np.mean((nees_k >= step[0]) & (nees_k <= step[1])))
     return NeesResult(
         mean_nees=float(nees_k.mean()),

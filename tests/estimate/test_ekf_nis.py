@@ -240,3 +240,11 @@ def test_gyro_bias_jump_is_detected_and_the_filter_recovers(rig, name: str) -> N
     off = run_estimator(name, faulty, {"nis_window_s": 0.0})
     assert off.inconsistent_at_s == ()
     assert abs(off.gyro_bias_rad_s[-1, 0] - clean.gyro_bias_rad_s[-1, 0] - db) > 0.1 * db
+
+
+def test_monitor_bounds_are_the_chi_square_quantiles() -> None:
+    # chi-square 99.9 % points from the standard table (Abramowitz & Stegun 26.8): 3 dof 16.266,
+    # 1 dof 10.828. The monitor computes them with scipy.special.chdtri (not scipy.stats).
+    prm, n_win = nis_monitor_setup(EkfParams(), 0.001, 1)
+    assert prm[0] == pytest.approx(16.266, abs=1e-3) and prm[1] == pytest.approx(10.828, abs=1e-3)
+    assert n_win == 2000  # 2 s window at 1 kHz
