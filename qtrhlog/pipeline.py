@@ -134,8 +134,15 @@ def analyse_log(
     calibration, calibrated, calib_metrics, calib_skip = _calibrate(log, config, warnings)
     metrics["calibration"] = calib_metrics
 
-    # 3. estimate -------------------------------------------------------------------------------
+    # 3. estimate and evaluate, one estimator at a time ---------------------------------------------
+    # What scoring needs from the targets alone is prepared once; then each estimate is scored as soon
+    # as it exists and shrunk to what the report keeps (for_report), before the next one runs, so at
+    # most one full-rate estimate with its covariance and extras is alive (memory, see the module
+    # docstring). The records, metrics and warnings come out in the order of scoring them all at the
+    # end (targets outer, estimators inner).
     names = _estimator_names(log, config, warnings)
+    tick("prepare evaluation")
+    scoring = _Scoring.prepare(calibrated, calibration)
     estimates: dict[str, AttitudeEstimate] = {}
     est_metrics: dict[str, Any] = {}
     for name in names:
@@ -143,16 +150,13 @@ def analyse_log(
         est, m = _estimate(name, calibrated, config, warnings)
         est_metrics[name] = m
         if est is not None:
-            estimates[name] = est
-
-    # 4. evaluate -------------------------------------------------------------------------------
-    tick("evaluate")
-    evaluations, error_series, eval_skip = _evaluate(
-        calibrated, calibration, estimates, est_metrics, warnings
-    )
+            scoring.score(name, est, m)
+            estimates[name] = for_report(est)
+            del est
+    evaluations, error_series, eval_skip = scoring.finish(bool(estimates), warnings)
+    del scoring
     metrics["estimators"] = est_metrics
     metrics["best_estimator"] = best_estimator(est_metrics)
-    estimates = {name: for_report(e) for name, e in estimates.items()}
 
     # 5. vibration and absorber ---------------------------------------------------------------------
     tick("vibration")
@@ -358,59 +362,91 @@ def canonical_params(params: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-def _evaluate(
-    log: FlightLog,
-    calibration: Any,
-    estimates: Mapping[str, AttitudeEstimate],
-    est_metrics: dict[str, Any],
-    warnings: list[str],
-) -> tuple[dict[str, Any], dict[str, tuple[np.ndarray, np.ndarray]], str]:
-    """Score every estimate against the reference and against truth (where each exists).
+class _Scoring:
+    """Scores estimates one at a time against every target (the reference, truth) as they are made.
 
-    Returns the evaluation records by ``"<estimator>/<target>"``, the error series for the figures
-    (``(t_ns, error_rad (n, 3))`` on the target's timestamps, from the evaluate stage's own
-    association and wrapped errors) and the skip reason ('' when something was scored).
+    :meth:`prepare` computes what depends on the targets alone once (the evaluate stage's
+    :func:`~qtrhlog.evaluate.prepare_reference`: stream, phase masks, the reference side of the
+    latency correlation); :meth:`score` scores one estimate against each target and fills its
+    metrics; :meth:`finish` returns the evaluation records by ``"<estimator>/<target>"``, the error
+    series for the figures (``(t_ns, error_rad (n, 3))`` float32 on the target's timestamps, from the
+    evaluate stage's own association and wrapped errors; float32 is far below a pixel of the
+    decimated figure) and the skip reason ('' when something was scored). Records, series and
+    warnings come out ordered as if every estimate had been scored at the end: targets outer,
+    estimators inner.
+
+    The evaluate stage adds the truth-only statistics (gyro-bias error, NEES) to any evaluation of a
+    log with truth; scored against both targets they would be computed twice (NEES is the costliest
+    part), so the reference is scored on the log without its truth stream (a shallow replace, no
+    array copies) and the truth evaluation carries bias error and NEES. Per-phase errors are computed
+    against the first (primary) target only: the phase masks cost as much as the scoring and say
+    nothing new twice; the error figure is drawn against the primary target only.
     """
-    targets = [t for t, s in (("reference", log.reference), ("truth", log.truth)) if s is not None]
-    if not targets:
-        return {}, {}, "the log has neither a reference attitude nor simulation truth"
-    if not estimates:
-        return {}, {}, "no estimator produced an estimate"
-    ev = _stage("qtrhlog.evaluate")
-    static_window = getattr(calibration, "static_window", None)
-    evaluations: dict[str, Any] = {}
-    series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    # The evaluate stage adds the truth-only statistics (gyro-bias error, NEES) to any evaluation of a
-    # log with truth; scored against both targets they would be computed twice (NEES is the costliest
-    # part), so the reference is scored on the log without its truth stream (a shallow replace, no
-    # array copies) and the truth evaluation carries bias error and NEES.
-    ref_log = log.replace(truth=None) if len(targets) == 2 else log
-    for target in targets:
-        on = ref_log if target == "reference" else log
-        # Per-phase errors against the reference only (against truth when it is the only target):
-        # the phase masks cost as much as the scoring and say nothing new twice.
-        primary = target == targets[0]
-        try:
-            # What depends on the target alone (its stream, phase masks, the reference side of the
-            # latency correlation) once for every estimate.
-            prepared = ev.prepare_reference(on, target, static_window=static_window, phases=primary)
-        except QtrhlogError as exc:
-            warnings.append(f"evaluation against the {target} failed: {exc.one_line()}")
-            continue
-        for name, e in estimates.items():
+
+    def __init__(
+        self, targets: list[str], prepared: dict[str, tuple[FlightLog, Any]], notes: dict[str, list[str]]
+    ):
+        self.targets = targets
+        self.prepared = prepared
+        self.notes = notes  # warnings by target, emitted by finish() in target order
+        self.evaluations: dict[str, dict[str, Any]] = {t: {} for t in targets}
+        self.series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
+    @classmethod
+    def prepare(cls, log: FlightLog, calibration: Any) -> _Scoring:
+        targets = [t for t, s in (("reference", log.reference), ("truth", log.truth)) if s is not None]
+        notes: dict[str, list[str]] = {t: [] for t in targets}
+        prepared: dict[str, tuple[FlightLog, Any]] = {}
+        if not targets:
+            return cls(targets, prepared, notes)
+        ev = _stage("qtrhlog.evaluate")
+        static_window = getattr(calibration, "static_window", None)
+        ref_log = log.replace(truth=None) if len(targets) == 2 else log
+        for target in targets:
+            on = ref_log if target == "reference" else log
             try:
-                r, err = ev.evaluate_prepared(e, on, prepared, phases=primary)
+                p = ev.prepare_reference(on, target, static_window=static_window, phases=target == targets[0])
             except QtrhlogError as exc:
-                warnings.append(f"evaluation of {name} against the {target} failed: {exc.one_line()}")
+                notes[target].append(f"evaluation against the {target} failed: {exc.one_line()}")
+                continue
+            prepared[target] = (on, p)
+        return cls(targets, prepared, notes)
+
+    def score(self, name: str, estimate: AttitudeEstimate, metrics: dict[str, Any]) -> None:
+        ev = _stage("qtrhlog.evaluate")
+        for target in self.targets:
+            if target not in self.prepared:
+                continue
+            on, prepared = self.prepared[target]
+            primary = target == self.targets[0]
+            try:
+                r, err = ev.evaluate_prepared(estimate, on, prepared, phases=primary)
+            except QtrhlogError as exc:
+                self.notes[target].append(
+                    f"evaluation of {name} against the {target} failed: {exc.one_line()}"
+                )
                 continue
             key = f"{name}/{target}"
-            evaluations[key] = r
-            est_metrics[name][f"vs_{target}"] = record_scalars(r)
-            est_metrics[name][f"score_vs_{target}"] = score_deg(r)
-            if primary:  # the error figure is drawn against the primary target only
-                series[key] = (prepared.stream.t_ns, err)
-        del prepared
-    return evaluations, series, "" if evaluations else "every evaluation failed (see warnings)"
+            self.evaluations[target][key] = r
+            metrics[f"vs_{target}"] = record_scalars(r)
+            metrics[f"score_vs_{target}"] = score_deg(r)
+            if primary:
+                self.series[key] = (prepared.stream.t_ns, err.astype(np.float32))
+            del err
+
+    def finish(
+        self, any_estimate: bool, warnings: list[str]
+    ) -> tuple[dict[str, Any], dict[str, tuple[np.ndarray, np.ndarray]], str]:
+        if not self.targets:
+            return {}, {}, "the log has neither a reference attitude nor simulation truth"
+        if not any_estimate:
+            return {}, {}, "no estimator produced an estimate"
+        evaluations: dict[str, Any] = {}
+        for target in self.targets:
+            warnings.extend(self.notes[target])
+            evaluations.update(self.evaluations[target])
+        self.prepared.clear()
+        return evaluations, self.series, "" if evaluations else "every evaluation failed (see warnings)"
 
 
 def score_deg(evaluation: Any) -> dict[str, Any]:

@@ -34,7 +34,8 @@ def test_error_series_is_the_association_error_on_the_reference_times(synth_anal
         name, target = key.split("/")
         assert target == "reference" and t_ns is ref.t_ns
         want = angle_errors_rad(estimate_on_reference(p.estimates[name].attitude, ref), ref.euler_rad)
-        assert err.tobytes() == want.tobytes()
+        assert err.dtype == np.float32  # kept for the figure only (decimated; the metrics use float64)
+        assert err.tobytes() == want.astype(np.float32).tobytes()
 
 
 def test_derived_series_are_the_float64_filter_rounded_to_float32(synth_analysis):
