@@ -31,6 +31,10 @@ def _row_nanmean(v: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
+def _all_finite(v: NDArray[np.float64]) -> bool:
+    return all(bool(np.isfinite(v[:, k]).all()) for k in range(v.shape[1]))
+
+
 def analyse_vibration(
     log: FlightLog,
     cfg: SpectrumConfig | None = None,
@@ -41,9 +45,17 @@ def analyse_vibration(
     """Spectra and vibration metrics of ``log``'s IMU (see the module docstring)."""
     cfg = cfg or SpectrumConfig()
     imu = log.imu
-    both = np.concatenate([imu.accel_m_s2, imu.gyro_rad_s], axis=1)
-    t_u, v_u, samp = sampling.uniform(imu.t_ns, both)
-    accel, gyro = v_u[:, :3], v_u[:, 3:]
+    if _all_finite(imu.accel_m_s2) and _all_finite(imu.gyro_rad_s):
+        # The usual case: each sensor on the grid on its own (no (n, 6) copy of the IMU; on a uniform
+        # clock the arrays are used as they are). Same grid and values as the joint call below: the
+        # grid depends on the timestamps alone and the resampling is column by column.
+        t_u, accel, samp = sampling.uniform(imu.t_ns, imu.accel_m_s2)
+        gyro = sampling.uniform(imu.t_ns, imu.gyro_rad_s)[1]
+    else:  # a sample with any non-finite channel is dropped from all six
+        both = np.concatenate([imu.accel_m_s2, imu.gyro_rad_s], axis=1)
+        t_u, v_u, samp = sampling.uniform(imu.t_ns, both)
+        del both
+        accel, gyro = v_u[:, :3], v_u[:, 3:]
     fs = samp.fs_hz
     notes: list[str] = []
     if samp.resampled or samp.n_gaps:

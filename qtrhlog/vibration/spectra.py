@@ -101,10 +101,8 @@ def _segment_kwargs(fs_hz: float, segment_s: float, n: int, cfg: SpectrumConfig)
 FLOAT32_HEADROOM = 1e-2
 
 
-def single_precision_input(
-    accel: NDArray[np.float64], gyro: NDArray[np.float64], nperseg: int
-) -> NDArray[np.float32]:
-    """The ``(6, n)`` float32 array the spectra are computed from, or an error when it would overflow.
+def check_single_precision(accel: NDArray[np.float64], gyro: NDArray[np.float64], nperseg: int) -> None:
+    """Raise when the float32 spectra of these samples would overflow or are undefined.
 
     Bound. A Hann-windowed segment of ``nperseg`` samples after mean removal has ``|FFT| <=
     nperseg * 2 max|x|``, so ``|FFT|^2 <= (2 nperseg max|x|)^2`` before the density scale is applied,
@@ -112,26 +110,40 @@ def single_precision_input(
     ``4 max|x|^2 nperseg^2 * 2 n / nperseg`` exceeds ``FLOAT32_HEADROOM`` x float32's maximum the
     samples are rejected (for a 60-minute 1 kHz log that is above ~1e13 m/s^2 or rad/s: no sensor
     reads that; wrong units or corrupt data). Non-finite samples are rejected too
-    (:func:`qtrhlog.vibration.analyse_vibration` drops them before it gets here).
+    (:func:`qtrhlog.vibration.analyse_vibration` drops them before it gets here). Checked one
+    column at a time (memory: one column's temporaries, not the six channels').
     """
-    x = np.concatenate([accel.T, gyro.T], axis=0)
-    finite = np.isfinite(x)
-    if not np.all(finite):
+    cols = [c[:, k] for c in (accel, gyro) for k in range(c.shape[1])]
+    n_bad = sum(int(c.size - np.count_nonzero(np.isfinite(c))) for c in cols)
+    if n_bad:
         raise InvalidStreamError(
-            f"spectra need finite samples; {int(x.size - np.count_nonzero(finite))} value(s) are NaN or "
-            "infinite",
+            f"spectra need finite samples; {n_bad} value(s) are NaN or infinite",
             stream="imu",
         )
-    n = x.shape[1]
+    n = accel.shape[0]
     limit = float(np.sqrt(FLOAT32_HEADROOM * np.finfo(np.float32).max / (8.0 * nperseg * max(n, 1))))
-    peak = float(np.max(np.abs(x))) if x.size else 0.0
+    peak = max((float(max(np.max(c), -np.min(c))) for c in cols if c.size), default=0.0)
     if peak > limit:
         raise InvalidStreamError(
             f"IMU samples up to {peak:.3g} in magnitude are too large for a power spectrum of this log "
             f"(limit {limit:.3g} m/s^2 or rad/s): wrong units or corrupt data",
             stream="imu",
         )
-    return x.astype(np.float32)
+
+
+def single_precision_input(
+    accel: NDArray[np.float64], gyro: NDArray[np.float64], nperseg: int
+) -> NDArray[np.float32]:
+    """The ``(6, n)`` float32 array of the six channels, or an error when it would overflow
+    (:func:`check_single_precision`)."""
+    check_single_precision(accel, gyro, nperseg)
+    return np.concatenate([accel.T, gyro.T], axis=0).astype(np.float32)
+
+
+def _channel(accel: NDArray[np.float64], gyro: NDArray[np.float64], c: int) -> NDArray[np.float32]:
+    """Channel ``c`` (0-2 accel x, y, z; 3-5 gyro) as a contiguous float32 row ``(1, n)``."""
+    src = accel if c < 3 else gyro
+    return src[:, c % 3].astype(np.float32)[None, :]
 
 
 def welch_psd(
@@ -139,15 +151,20 @@ def welch_psd(
 ) -> Psd:
     """One-sided Welch PSD of ``(n, 3)`` accel [m/s^2] and gyro [rad/s] samples.
 
-    The six channels go through one call in single precision (twice as fast as double for a
-    10-minute 1 kHz log; float32's 24-bit mantissa keeps the density to ~1e-7 relative, far below the
-    estimator's own scatter); the result is returned as float64.
+    Computed in single precision (twice as fast as double for a 10-minute 1 kHz log; float32's
+    24-bit mantissa keeps the density to ~1e-7 relative, far below the estimator's own scatter), one
+    channel at a time (the segment matrices of one channel are the transient, not six channels'),
+    and returned as float64.
     """
     kw = _segment_kwargs(fs_hz, cfg.psd_segment_s, accel.shape[0], cfg)
     nper, nover = kw["nperseg"], kw["noverlap"]
-    x = single_precision_input(accel, gyro, nper)  # (6, n)
-    f, p = signal.welch(x, return_onesided=True, **kw)
-    p = p.T.astype(np.float64)  # (n_f, 6)
+    check_single_precision(accel, gyro, nper)
+    f = None
+    cols = []
+    for c in range(6):
+        f, p = signal.welch(_channel(accel, gyro, c), return_onesided=True, **kw)
+        cols.append(p[0].astype(np.float64))
+    p = np.column_stack(cols)  # (n_f, 6)
     return Psd(
         f,
         np.ascontiguousarray(p[:, :3]),
@@ -162,15 +179,22 @@ def welch_psd(
 def spectrogram(
     accel: NDArray[np.float64], gyro: NDArray[np.float64], fs_hz: float, cfg: SpectrumConfig
 ) -> Spectrogram:
-    """Spectrogram (PSD per frame) of the whole log; arrays ``(n_frames, n_f, 3)`` float32."""
+    """Spectrogram (PSD per frame) of the whole log; arrays ``(n_frames, n_f, 3)`` float32.
+
+    One channel at a time, written into the result arrays (the transient is one channel's segment
+    matrix and spectrum)."""
     kw = _segment_kwargs(fs_hz, cfg.spec_segment_s, accel.shape[0], cfg)
     nper, nover = kw["nperseg"], kw["noverlap"]
-    x = single_precision_input(accel, gyro, nper)  # (6, n): one FFT pass
-    f, t, sxx = signal.spectrogram(x, mode="psd", **kw)  # (6, n_f, n_t)
-    sxx = np.transpose(sxx, (2, 1, 0))  # (n_t, n_f, 6)
-    return Spectrogram(
-        t, f, np.ascontiguousarray(sxx[:, :, :3]), np.ascontiguousarray(sxx[:, :, 3:]), nper, nover
-    )
+    check_single_precision(accel, gyro, nper)
+    out: list[NDArray[np.float32]] = []
+    f = t = None
+    for c in range(6):
+        f, t, sxx = signal.spectrogram(_channel(accel, gyro, c), mode="psd", **kw)  # (1, n_f, n_t)
+        if c % 3 == 0:
+            out.append(np.empty((t.size, f.size, 3), dtype=np.float32))
+        out[-1][:, :, c % 3] = sxx[0].T
+        del sxx
+    return Spectrogram(t, f, out[0], out[1], nper, nover)
 
 
 def band_rms(
