@@ -80,8 +80,11 @@ def stream_stats(stream: Stream) -> dict[str, Any]:
     if unlogged:
         out["unlogged_columns"] = unlogged
     if n >= 2 and cols:
-        m = np.column_stack(list(cols.values()))
-        same = np.all((m[1:] == m[:-1]) | (np.isnan(m[1:]) & np.isnan(m[:-1])), axis=1)
+        # Column by column into one boolean (memory: no (n, columns) copy of the stream).
+        same = np.ones(n - 1, dtype=bool)
+        for v in cols.values():
+            a, b = v[1:], v[:-1]
+            same &= (a == b) | (np.isnan(a) & np.isnan(b))
         out["held_fraction"] = float(np.count_nonzero(same)) / (n - 1)
     if isinstance(stream, AttitudeStream):
         out["source"] = stream.source
