@@ -138,21 +138,32 @@ def windowed_spread(x: NDArray[np.float64], w: int) -> tuple[NDArray[np.float64]
     n = x.shape[0]
     w = min(w, n)
     c = np.median(x[:: max(1, n // 20000)], axis=0)  # a subsample's median is centre enough
-    x0 = np.ascontiguousarray((x - c).T)  # (3, n)
-    k = x0.shape[0]
-    cs = np.empty((2 * k, n + 1))
-    cs[:, 0] = 0.0
-    np.cumsum(x0, axis=1, out=cs[:k, 1:])
-    np.cumsum(x0 * x0, axis=1, out=cs[k:, 1:])
-    inner = cs[:, w:] - cs[:, : n + 1 - w]
-    inner /= w
-    m, m2 = inner[:k], inner[k:]
-    v = np.clip(m2 - m * m, 0.0, None)
-    var = v[0].copy()
-    for j in range(1, k):
-        var += v[j]
+    k = x.shape[1]
+    # One axis at a time (memory: a few (n,) temporaries instead of (2k, n) cumulative sums); the
+    # same operations per element as on the stacked rows, so the same numbers.
+    mean = np.empty((k, n))
+    var = None
+    cs = np.empty(n + 1)
+    cs[0] = 0.0
+    for j in range(k):
+        x0 = x[:, j] - c[j]
+        np.cumsum(x0, out=cs[1:])
+        m = cs[w:] - cs[: n + 1 - w]
+        m /= w
+        np.cumsum(x0 * x0, out=cs[1:])
+        del x0
+        m2 = cs[w:] - cs[: n + 1 - w]
+        m2 /= w
+        v = np.clip(m2 - m * m, 0.0, None)
+        del m2
+        if var is None:
+            var = v
+        else:
+            var += v
+        del v
+        mean[j] = _pad_centred(m + c[j], n, w)
+        del m
     spread = _pad_centred(np.sqrt(var), n, w)
-    mean = _pad_centred(m + c[:, None], n, w)
     return spread, mean.T
 
 
