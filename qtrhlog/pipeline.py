@@ -16,8 +16,11 @@ Choices written down here:
   recorded as given. Seeds come from the log's metadata (the simulator writes them).
 * **Memory.** Streams are read-only arrays shared by every stage; the only whole-log copy is the
   calibrated IMU stream (the calibration's output). Estimators return their own (n, 3) outputs.
-  The products keep what the report draws: once scored, an estimate loses its covariance and
-  extras (:func:`for_report`); the derived series are float32.
+  Estimators run one at a time and each estimate is scored against every target as soon as it
+  exists, so at most one full estimate with its covariance and extras is alive. The products keep
+  what the report draws: once scored, an estimate loses its covariance and extras and its series
+  are kept as float32 (:class:`KeptEstimate`; float64 with ``full_precision_estimates``, for
+  ``--write-estimates``); the error series and the derived series are float32.
 * **Honest sections.** A step whose input the log lacks (no reference, no motors, no truth) is
   listed as skipped with the reason; a stage that raises a :class:`~qtrhlog.errors.QtrhlogError`
   is skipped with the error's message and a warning, so one bad estimator does not lose the
@@ -92,6 +95,7 @@ def analyse_path(
     progress: ProgressCallback | None = None,
     command_line: Sequence[str] | None = None,
     read_options: Mapping[str, Any] | None = None,
+    full_precision_estimates: bool = False,
 ) -> Analysis:
     """Read ``path`` with :func:`qtrhlog.io.read_log` and run :func:`analyse_log` on it."""
     from qtrhlog.io import read_log
@@ -100,7 +104,14 @@ def analyse_path(
     progress = progress or _noop
     progress("read log", 0, _n_steps(config))
     log = read_log(path, **dict(read_options or {}))
-    return analyse_log(log, config, progress=progress, command_line=command_line, _step0=1)
+    return analyse_log(
+        log,
+        config,
+        progress=progress,
+        command_line=command_line,
+        full_precision_estimates=full_precision_estimates,
+        _step0=1,
+    )
 
 
 def analyse_log(
@@ -109,9 +120,16 @@ def analyse_log(
     *,
     progress: ProgressCallback | None = None,
     command_line: Sequence[str] | None = None,
+    full_precision_estimates: bool = False,
     _step0: int = 0,
 ) -> Analysis:
-    """Run every stage on ``log`` and return the :class:`Analysis` (deterministic)."""
+    """Run every stage on ``log`` and return the :class:`Analysis` (deterministic).
+
+    The products keep each scored estimate as a float32 :class:`KeptEstimate` (what the figures
+    draw); ``full_precision_estimates`` keeps the float64 :class:`~qtrhlog.records.AttitudeEstimate`
+    instead (without covariance and extras, :func:`for_report`), for ``--write-estimates``. The
+    metrics are the same either way (computed before the estimate is shrunk).
+    """
     config = config or AnalysisConfig()
     progress = progress or _noop
     total = _n_steps(config)
@@ -150,8 +168,9 @@ def analyse_log(
         est, m = _estimate(name, calibrated, config, warnings)
         est_metrics[name] = m
         if est is not None:
+            est = _for_scoring(est)
             scoring.score(name, est, m)
-            estimates[name] = for_report(est)
+            estimates[name] = for_report(est) if full_precision_estimates else KeptEstimate.of(est)
             del est
     evaluations, error_series, eval_skip = scoring.finish(bool(estimates), warnings)
     del scoring
@@ -356,6 +375,82 @@ def for_report(estimate: AttitudeEstimate) -> AttitudeEstimate:
     return dataclasses.replace(estimate, state_cov_diag=None, extras={})
 
 
+#: The extras the evaluate stage reads (the state for NEES; see ``evaluate.consistency``).
+SCORED_EXTRAS = ("state",)
+
+
+def _for_scoring(estimate: AttitudeEstimate) -> AttitudeEstimate:
+    """The estimate without the extras scoring does not read (NIS series, Kalman gains): released
+    before the evaluation's own temporaries are allocated. The scores are the same."""
+    keep = {k: v for k, v in estimate.extras.items() if k in SCORED_EXTRAS}
+    if len(keep) == len(estimate.extras):
+        return estimate
+    return dataclasses.replace(estimate, extras=keep)
+
+
+@dataclass(frozen=True, eq=False)
+class KeptEstimate:
+    """A scored estimate as the report keeps it: its series in float32, read like an
+    :class:`~qtrhlog.records.AttitudeEstimate` without covariance and extras.
+
+    The figures draw the attitude and bias series through a min/max envelope of ~1600 points;
+    float32 resolves an angle to ~1e-7 rad (6e-6 deg), far below a pixel, and halves what 60
+    minutes of 1 kHz estimates cost (an (n, 3) float64 series is 86 MB). The metrics are computed on
+    the float64 estimate before it is kept. ``attitude`` builds a float64
+    :class:`~qtrhlog.records.AttitudeStream` of the rounded angles on demand (not stored).
+    """
+
+    estimator: str
+    params: Mapping[str, float | int | str | bool]
+    t_ns: np.ndarray
+    euler_rad: np.ndarray
+    source: str
+    gyro_bias_rad_s: np.ndarray | None = None
+    state_names: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+    diverged_at_s: float | None = None
+    inconsistent_at_s: tuple[float, ...] = ()
+
+    @property
+    def state_cov_diag(self) -> None:
+        return None  # released once scored, as in for_report
+
+    @property
+    def extras(self) -> Mapping[str, np.ndarray]:
+        return {}
+
+    @classmethod
+    def of(cls, e: AttitudeEstimate) -> KeptEstimate:
+        def f32(a: np.ndarray | None) -> np.ndarray | None:
+            if a is None:
+                return None
+            out = a.astype(np.float32)
+            out.flags.writeable = False
+            return out
+
+        return cls(
+            estimator=e.estimator,
+            params=e.params,
+            t_ns=e.t_ns,
+            euler_rad=f32(e.euler_rad),
+            source=e.attitude.source,
+            gyro_bias_rad_s=f32(e.gyro_bias_rad_s),
+            state_names=e.state_names,
+            notes=e.notes,
+            diverged_at_s=e.diverged_at_s,
+            inconsistent_at_s=e.inconsistent_at_s,
+        )
+
+    @property
+    def attitude(self) -> Any:
+        from qtrhlog.records import AttitudeStream
+
+        return AttitudeStream(t_ns=self.t_ns, euler_rad=self.euler_rad, source=self.source)
+
+    def __len__(self) -> int:
+        return int(self.t_ns.size)
+
+
 def canonical_params(params: Mapping[str, Any]) -> dict[str, Any]:
     return {
         str(k): (v if isinstance(v, str | bool | int | float) else str(v)) for k, v in sorted(params.items())
@@ -418,6 +513,11 @@ class _Scoring:
             if target not in self.prepared:
                 continue
             on, prepared = self.prepared[target]
+            # A fresh reference side of the latency correlation for each score: it is cached lazily
+            # (one complex spectrum per axis, ~64 MB per axis at 60 minutes of 1 kHz), so kept over
+            # the estimator loop it would hold every target's spectra while the next filter runs.
+            # Recomputing it costs an FFT per axis and gives the same numbers.
+            prepared = dataclasses.replace(prepared, latency=type(prepared.latency)(prepared.stream))
             primary = target == self.targets[0]
             try:
                 r, err = ev.evaluate_prepared(estimate, on, prepared, phases=primary)

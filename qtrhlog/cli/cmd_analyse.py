@@ -122,7 +122,12 @@ def analyse(
             bar.update(task, description=step, completed=done, total=total)
 
         analysis = analyse_path(
-            log, config, progress=progress, command_line=["qtrhlog", *sys.argv[1:]], read_options=read_options
+            log,
+            config,
+            progress=progress,
+            command_line=["qtrhlog", *sys.argv[1:]],
+            read_options=read_options,
+            full_precision_estimates=write_estimates is not None,  # the MCAP gets float64 angles
         )
         bar.update(task, description="write report")
         write_report(analysis, out_dir, figures=config.figures)
