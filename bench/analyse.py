@@ -16,7 +16,11 @@ one warm-up run (numba's on-disk cache filled), so the numbers are steady-state.
 
 ``--steps LOG`` instead runs ``analyse`` on LOG in this process (no figures, report folder written to
 a temporary directory) and prints every step's CPU seconds, the process's peak RSS during the step
-(VmHWM, reset before each step) and its RSS at the step's end: where time and memory go.
+(VmHWM, reset before each step) and its RSS at the step's end: where time and memory go. An
+``estimate <name>`` step includes scoring that estimate against every target (the pipeline
+scores each estimate as soon as it exists, then keeps it as float32). Run it from outside a
+checkout with ``PYTHONPATH`` naming the checkout to measure (the current directory's package
+wins otherwise); for the 60-minute 1 kHz log one run takes ~2.5 minutes.
 """
 
 from __future__ import annotations
