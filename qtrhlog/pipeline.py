@@ -154,24 +154,32 @@ def analyse_log(
 
     # 3. estimate and evaluate, one estimator at a time ---------------------------------------------
     # What scoring needs from the targets alone is prepared once; then each estimate is scored as soon
-    # as it exists and shrunk to what the report keeps (for_report), before the next one runs, so at
-    # most one full-rate estimate with its covariance and extras is alive (memory, see the module
-    # docstring). The records, metrics and warnings come out in the order of scoring them all at the
-    # end (targets outer, estimators inner).
+    # as it exists and shrunk to what the report keeps (KeptEstimate or for_report), before the next
+    # one runs, so at most one full-rate estimate with its covariance and extras is alive (memory, see
+    # the module docstring). The Kalman filters run first (run_order): their run and scoring
+    # temporaries are the largest, and first they add to the smallest set of kept series. The
+    # estimators are independent, so the order changes no number; records, metrics and warnings come
+    # out in the order of ``names`` as if every estimate had been scored at the end (targets outer,
+    # estimators inner).
     names = _estimator_names(log, config, warnings)
     tick("prepare evaluation")
-    scoring = _Scoring.prepare(calibrated, calibration)
-    estimates: dict[str, AttitudeEstimate] = {}
+    scoring = _Scoring.prepare(calibrated, calibration, names)
+    estimates: dict[str, Any] = {}
     est_metrics: dict[str, Any] = {}
-    for name in names:
+    est_warnings: dict[str, list[str]] = {name: [] for name in names}
+    for name in run_order(names):
         tick(f"estimate {name}")
-        est, m = _estimate(name, calibrated, config, warnings)
+        est, m = _estimate(name, calibrated, config, est_warnings[name])
         est_metrics[name] = m
         if est is not None:
             est = _for_scoring(est)
             scoring.score(name, est, m)
             estimates[name] = for_report(est) if full_precision_estimates else KeptEstimate.of(est)
             del est
+    for name in names:
+        warnings.extend(est_warnings[name])
+    est_metrics = {name: est_metrics[name] for name in names}
+    estimates = {name: estimates[name] for name in names if name in estimates}
     evaluations, error_series, eval_skip = scoring.finish(bool(estimates), warnings)
     del scoring
     metrics["estimators"] = est_metrics
@@ -341,6 +349,17 @@ def _estimator_names(log: FlightLog, config: AnalysisConfig, warnings: list[str]
     return list(config.estimators)
 
 
+#: Estimators run before the others by the analysis (largest run and scoring temporaries first).
+HEAVY_ESTIMATORS = ("ekf9", "ekf7", "kf1d")
+
+
+def run_order(names: Sequence[str]) -> list[str]:
+    """``names`` with the Kalman filters of :data:`HEAVY_ESTIMATORS` first (in that order), the rest
+    in their order: the order :func:`analyse_log` runs them in (memory; results do not depend on it)."""
+    heavy = [n for n in HEAVY_ESTIMATORS if n in names]
+    return heavy + [n for n in names if n not in heavy]
+
+
 def _estimate(
     name: str, log: FlightLog, config: AnalysisConfig, warnings: list[str]
 ) -> tuple[AttitudeEstimate | None, dict[str, Any]]:
@@ -479,21 +498,27 @@ class _Scoring:
     """
 
     def __init__(
-        self, targets: list[str], prepared: dict[str, tuple[FlightLog, Any]], notes: dict[str, list[str]]
-    ):
+        self,
+        targets: list[str],
+        prepared: dict[str, tuple[FlightLog, Any]],
+        notes: dict[str, list[str]],
+        names: Sequence[str],
+    ) -> None:
         self.targets = targets
         self.prepared = prepared
         self.notes = notes  # warnings by target, emitted by finish() in target order
+        self.names = list(names)  # the estimators' order in the results
+        self.score_notes: dict[tuple[str, str], list[str]] = {}
         self.evaluations: dict[str, dict[str, Any]] = {t: {} for t in targets}
         self.series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     @classmethod
-    def prepare(cls, log: FlightLog, calibration: Any) -> _Scoring:
+    def prepare(cls, log: FlightLog, calibration: Any, names: Sequence[str]) -> _Scoring:
         targets = [t for t, s in (("reference", log.reference), ("truth", log.truth)) if s is not None]
         notes: dict[str, list[str]] = {t: [] for t in targets}
         prepared: dict[str, tuple[FlightLog, Any]] = {}
         if not targets:
-            return cls(targets, prepared, notes)
+            return cls(targets, prepared, notes, names)
         ev = _stage("qtrhlog.evaluate")
         static_window = getattr(calibration, "static_window", None)
         ref_log = log.replace(truth=None) if len(targets) == 2 else log
@@ -505,7 +530,7 @@ class _Scoring:
                 notes[target].append(f"evaluation against the {target} failed: {exc.one_line()}")
                 continue
             prepared[target] = (on, p)
-        return cls(targets, prepared, notes)
+        return cls(targets, prepared, notes, names)
 
     def score(self, name: str, estimate: AttitudeEstimate, metrics: dict[str, Any]) -> None:
         ev = _stage("qtrhlog.evaluate")
@@ -522,7 +547,7 @@ class _Scoring:
             try:
                 r, err = ev.evaluate_prepared(estimate, on, prepared, phases=primary)
             except QtrhlogError as exc:
-                self.notes[target].append(
+                self.score_notes.setdefault((target, name), []).append(
                     f"evaluation of {name} against the {target} failed: {exc.one_line()}"
                 )
                 continue
@@ -542,11 +567,18 @@ class _Scoring:
         if not any_estimate:
             return {}, {}, "no estimator produced an estimate"
         evaluations: dict[str, Any] = {}
+        series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for target in self.targets:
             warnings.extend(self.notes[target])
-            evaluations.update(self.evaluations[target])
+            for name in self.names:
+                warnings.extend(self.score_notes.get((target, name), []))
+                key = f"{name}/{target}"
+                if key in self.evaluations[target]:
+                    evaluations[key] = self.evaluations[target][key]
+                if key in self.series:
+                    series[key] = self.series[key]
         self.prepared.clear()
-        return evaluations, self.series, "" if evaluations else "every evaluation failed (see warnings)"
+        return evaluations, series, "" if evaluations else "every evaluation failed (see warnings)"
 
 
 def score_deg(evaluation: Any) -> dict[str, Any]:

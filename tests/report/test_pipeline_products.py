@@ -87,3 +87,17 @@ def test_derived_series_are_the_float64_filter_rounded_to_float32(synth_analysis
     assert np.array_equal(d["accel_lpf_m_s2"], lpf.astype(np.float32))
     assert np.array_equal(d["accel_tilt_rad"], tilt.astype(np.float32))
     assert p.derived_t_ns is p.calibrated.imu.t_ns
+
+
+def test_kalman_filters_run_first_but_results_keep_the_estimator_order(synth_log, synth_analysis):
+    from qtrhlog.pipeline import run_order
+    from qtrhlog.records import AnalysisConfig
+
+    assert run_order(["cf", "gyro", "kf1d", "ekf7"]) == ["ekf7", "kf1d", "cf", "gyro"]
+    names = ("gyro", "ekf7", "cf")  # run as ekf7, gyro, cf
+    a = analyse_log(synth_log, AnalysisConfig(estimators=names))
+    m = a.result.metrics["estimators"]
+    assert list(m) == list(names) and list(a.products.estimates) == list(names)
+    assert [k.split("/")[0] for k in a.products.evaluations] == list(names)
+    for name in names:  # independent of the order they ran in (the full analysis runs cf first)
+        assert m[name] == synth_analysis.result.metrics["estimators"][name]
