@@ -16,8 +16,11 @@ Choices written down here:
   recorded as given. Seeds come from the log's metadata (the simulator writes them).
 * **Memory.** Streams are read-only arrays shared by every stage; the only whole-log copy is the
   calibrated IMU stream (the calibration's output). Estimators return their own (n, 3) outputs.
-  The products keep what the report draws: once scored, an estimate loses its covariance and
-  extras (:func:`for_report`); the derived series are float32.
+  Estimators run one at a time and each estimate is scored against every target as soon as it
+  exists, so at most one full estimate with its covariance and extras is alive. The products keep
+  what the report draws: once scored, an estimate loses its covariance and extras and its series
+  are kept as float32 (:class:`KeptEstimate`; float64 with ``full_precision_estimates``, for
+  ``--write-estimates``); the error series and the derived series are float32.
 * **Honest sections.** A step whose input the log lacks (no reference, no motors, no truth) is
   listed as skipped with the reason; a stage that raises a :class:`~qtrhlog.errors.QtrhlogError`
   is skipped with the error's message and a warning, so one bad estimator does not lose the
@@ -92,6 +95,7 @@ def analyse_path(
     progress: ProgressCallback | None = None,
     command_line: Sequence[str] | None = None,
     read_options: Mapping[str, Any] | None = None,
+    full_precision_estimates: bool = False,
 ) -> Analysis:
     """Read ``path`` with :func:`qtrhlog.io.read_log` and run :func:`analyse_log` on it."""
     from qtrhlog.io import read_log
@@ -100,7 +104,14 @@ def analyse_path(
     progress = progress or _noop
     progress("read log", 0, _n_steps(config))
     log = read_log(path, **dict(read_options or {}))
-    return analyse_log(log, config, progress=progress, command_line=command_line, _step0=1)
+    return analyse_log(
+        log,
+        config,
+        progress=progress,
+        command_line=command_line,
+        full_precision_estimates=full_precision_estimates,
+        _step0=1,
+    )
 
 
 def analyse_log(
@@ -109,9 +120,16 @@ def analyse_log(
     *,
     progress: ProgressCallback | None = None,
     command_line: Sequence[str] | None = None,
+    full_precision_estimates: bool = False,
     _step0: int = 0,
 ) -> Analysis:
-    """Run every stage on ``log`` and return the :class:`Analysis` (deterministic)."""
+    """Run every stage on ``log`` and return the :class:`Analysis` (deterministic).
+
+    The products keep each scored estimate as a float32 :class:`KeptEstimate` (what the figures
+    draw); ``full_precision_estimates`` keeps the float64 :class:`~qtrhlog.records.AttitudeEstimate`
+    instead (without covariance and extras, :func:`for_report`), for ``--write-estimates``. The
+    metrics are the same either way (computed before the estimate is shrunk).
+    """
     config = config or AnalysisConfig()
     progress = progress or _noop
     total = _n_steps(config)
@@ -134,25 +152,38 @@ def analyse_log(
     calibration, calibrated, calib_metrics, calib_skip = _calibrate(log, config, warnings)
     metrics["calibration"] = calib_metrics
 
-    # 3. estimate -------------------------------------------------------------------------------
+    # 3. estimate and evaluate, one estimator at a time ---------------------------------------------
+    # What scoring needs from the targets alone is prepared once; then each estimate is scored as soon
+    # as it exists and shrunk to what the report keeps (KeptEstimate or for_report), before the next
+    # one runs, so at most one full-rate estimate with its covariance and extras is alive (memory, see
+    # the module docstring). The Kalman filters run first (run_order): their run and scoring
+    # temporaries are the largest, and first they add to the smallest set of kept series. The
+    # estimators are independent, so the order changes no number; records, metrics and warnings come
+    # out in the order of ``names`` as if every estimate had been scored at the end (targets outer,
+    # estimators inner).
     names = _estimator_names(log, config, warnings)
-    estimates: dict[str, AttitudeEstimate] = {}
+    tick("prepare evaluation")
+    scoring = _Scoring.prepare(calibrated, calibration, names)
+    estimates: dict[str, Any] = {}
     est_metrics: dict[str, Any] = {}
-    for name in names:
+    est_warnings: dict[str, list[str]] = {name: [] for name in names}
+    for name in run_order(names):
         tick(f"estimate {name}")
-        est, m = _estimate(name, calibrated, config, warnings)
+        est, m = _estimate(name, calibrated, config, est_warnings[name])
         est_metrics[name] = m
         if est is not None:
-            estimates[name] = est
-
-    # 4. evaluate -------------------------------------------------------------------------------
-    tick("evaluate")
-    evaluations, error_series, eval_skip = _evaluate(
-        calibrated, calibration, estimates, est_metrics, warnings
-    )
+            est = _for_scoring(est)
+            scoring.score(name, est, m)
+            estimates[name] = for_report(est) if full_precision_estimates else KeptEstimate.of(est)
+            del est
+    for name in names:
+        warnings.extend(est_warnings[name])
+    est_metrics = {name: est_metrics[name] for name in names}
+    estimates = {name: estimates[name] for name in names if name in estimates}
+    evaluations, error_series, eval_skip = scoring.finish(bool(estimates), warnings)
+    del scoring
     metrics["estimators"] = est_metrics
     metrics["best_estimator"] = best_estimator(est_metrics)
-    estimates = {name: for_report(e) for name, e in estimates.items()}
 
     # 5. vibration and absorber ---------------------------------------------------------------------
     tick("vibration")
@@ -318,6 +349,17 @@ def _estimator_names(log: FlightLog, config: AnalysisConfig, warnings: list[str]
     return list(config.estimators)
 
 
+#: Estimators run before the others by the analysis (largest run and scoring temporaries first).
+HEAVY_ESTIMATORS = ("ekf9", "ekf7", "kf1d")
+
+
+def run_order(names: Sequence[str]) -> list[str]:
+    """``names`` with the Kalman filters of :data:`HEAVY_ESTIMATORS` first (in that order), the rest
+    in their order: the order :func:`analyse_log` runs them in (memory; results do not depend on it)."""
+    heavy = [n for n in HEAVY_ESTIMATORS if n in names]
+    return heavy + [n for n in names if n not in heavy]
+
+
 def _estimate(
     name: str, log: FlightLog, config: AnalysisConfig, warnings: list[str]
 ) -> tuple[AttitudeEstimate | None, dict[str, Any]]:
@@ -352,65 +394,191 @@ def for_report(estimate: AttitudeEstimate) -> AttitudeEstimate:
     return dataclasses.replace(estimate, state_cov_diag=None, extras={})
 
 
+#: The extras the evaluate stage reads (the state for NEES; see ``evaluate.consistency``).
+SCORED_EXTRAS = ("state",)
+
+
+def _for_scoring(estimate: AttitudeEstimate) -> AttitudeEstimate:
+    """The estimate without the extras scoring does not read (NIS series, Kalman gains): released
+    before the evaluation's own temporaries are allocated. The scores are the same."""
+    keep = {k: v for k, v in estimate.extras.items() if k in SCORED_EXTRAS}
+    if len(keep) == len(estimate.extras):
+        return estimate
+    return dataclasses.replace(estimate, extras=keep)
+
+
+@dataclass(frozen=True, eq=False)
+class KeptEstimate:
+    """A scored estimate as the report keeps it: its series in float32, read like an
+    :class:`~qtrhlog.records.AttitudeEstimate` without covariance and extras.
+
+    The figures draw the attitude and bias series through a min/max envelope of ~1600 points;
+    float32 resolves an angle to ~1e-7 rad (6e-6 deg), far below a pixel, and halves what 60
+    minutes of 1 kHz estimates cost (an (n, 3) float64 series is 86 MB). The metrics are computed on
+    the float64 estimate before it is kept. ``attitude`` builds a float64
+    :class:`~qtrhlog.records.AttitudeStream` of the rounded angles on demand (not stored).
+    """
+
+    estimator: str
+    params: Mapping[str, float | int | str | bool]
+    t_ns: np.ndarray
+    euler_rad: np.ndarray
+    source: str
+    gyro_bias_rad_s: np.ndarray | None = None
+    state_names: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+    diverged_at_s: float | None = None
+    inconsistent_at_s: tuple[float, ...] = ()
+
+    @property
+    def state_cov_diag(self) -> None:
+        return None  # released once scored, as in for_report
+
+    @property
+    def extras(self) -> Mapping[str, np.ndarray]:
+        return {}
+
+    @classmethod
+    def of(cls, e: AttitudeEstimate) -> KeptEstimate:
+        def f32(a: np.ndarray | None) -> np.ndarray | None:
+            if a is None:
+                return None
+            out = a.astype(np.float32)
+            out.flags.writeable = False
+            return out
+
+        return cls(
+            estimator=e.estimator,
+            params=e.params,
+            t_ns=e.t_ns,
+            euler_rad=f32(e.euler_rad),
+            source=e.attitude.source,
+            gyro_bias_rad_s=f32(e.gyro_bias_rad_s),
+            state_names=e.state_names,
+            notes=e.notes,
+            diverged_at_s=e.diverged_at_s,
+            inconsistent_at_s=e.inconsistent_at_s,
+        )
+
+    @property
+    def attitude(self) -> Any:
+        from qtrhlog.records import AttitudeStream
+
+        return AttitudeStream(t_ns=self.t_ns, euler_rad=self.euler_rad, source=self.source)
+
+    def __len__(self) -> int:
+        return int(self.t_ns.size)
+
+
 def canonical_params(params: Mapping[str, Any]) -> dict[str, Any]:
     return {
         str(k): (v if isinstance(v, str | bool | int | float) else str(v)) for k, v in sorted(params.items())
     }
 
 
-def _evaluate(
-    log: FlightLog,
-    calibration: Any,
-    estimates: Mapping[str, AttitudeEstimate],
-    est_metrics: dict[str, Any],
-    warnings: list[str],
-) -> tuple[dict[str, Any], dict[str, tuple[np.ndarray, np.ndarray]], str]:
-    """Score every estimate against the reference and against truth (where each exists).
+class _Scoring:
+    """Scores estimates one at a time against every target (the reference, truth) as they are made.
 
-    Returns the evaluation records by ``"<estimator>/<target>"``, the error series for the figures
-    (``(t_ns, error_rad (n, 3))`` on the target's timestamps, from the evaluate stage's own
-    association and wrapped errors) and the skip reason ('' when something was scored).
+    :meth:`prepare` computes what depends on the targets alone once (the evaluate stage's
+    :func:`~qtrhlog.evaluate.prepare_reference`: stream, phase masks, the reference side of the
+    latency correlation); :meth:`score` scores one estimate against each target and fills its
+    metrics; :meth:`finish` returns the evaluation records by ``"<estimator>/<target>"``, the error
+    series for the figures (``(t_ns, error_rad (n, 3))`` float32 on the target's timestamps, from the
+    evaluate stage's own association and wrapped errors; float32 is far below a pixel of the
+    decimated figure) and the skip reason ('' when something was scored). Records, series and
+    warnings come out ordered as if every estimate had been scored at the end: targets outer,
+    estimators inner.
+
+    The evaluate stage adds the truth-only statistics (gyro-bias error, NEES) to any evaluation of a
+    log with truth; scored against both targets they would be computed twice (NEES is the costliest
+    part), so the reference is scored on the log without its truth stream (a shallow replace, no
+    array copies) and the truth evaluation carries bias error and NEES. Per-phase errors are computed
+    against the first (primary) target only: the phase masks cost as much as the scoring and say
+    nothing new twice; the error figure is drawn against the primary target only.
     """
-    targets = [t for t, s in (("reference", log.reference), ("truth", log.truth)) if s is not None]
-    if not targets:
-        return {}, {}, "the log has neither a reference attitude nor simulation truth"
-    if not estimates:
-        return {}, {}, "no estimator produced an estimate"
-    ev = _stage("qtrhlog.evaluate")
-    static_window = getattr(calibration, "static_window", None)
-    evaluations: dict[str, Any] = {}
-    series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    # The evaluate stage adds the truth-only statistics (gyro-bias error, NEES) to any evaluation of a
-    # log with truth; scored against both targets they would be computed twice (NEES is the costliest
-    # part), so the reference is scored on the log without its truth stream (a shallow replace, no
-    # array copies) and the truth evaluation carries bias error and NEES.
-    ref_log = log.replace(truth=None) if len(targets) == 2 else log
-    for target in targets:
-        on = ref_log if target == "reference" else log
-        # Per-phase errors against the reference only (against truth when it is the only target):
-        # the phase masks cost as much as the scoring and say nothing new twice.
-        primary = target == targets[0]
-        try:
-            # What depends on the target alone (its stream, phase masks, the reference side of the
-            # latency correlation) once for every estimate.
-            prepared = ev.prepare_reference(on, target, static_window=static_window, phases=primary)
-        except QtrhlogError as exc:
-            warnings.append(f"evaluation against the {target} failed: {exc.one_line()}")
-            continue
-        for name, e in estimates.items():
+
+    def __init__(
+        self,
+        targets: list[str],
+        prepared: dict[str, tuple[FlightLog, Any]],
+        notes: dict[str, list[str]],
+        names: Sequence[str],
+    ) -> None:
+        self.targets = targets
+        self.prepared = prepared
+        self.notes = notes  # warnings by target, emitted by finish() in target order
+        self.names = list(names)  # the estimators' order in the results
+        self.score_notes: dict[tuple[str, str], list[str]] = {}
+        self.evaluations: dict[str, dict[str, Any]] = {t: {} for t in targets}
+        self.series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
+    @classmethod
+    def prepare(cls, log: FlightLog, calibration: Any, names: Sequence[str]) -> _Scoring:
+        targets = [t for t, s in (("reference", log.reference), ("truth", log.truth)) if s is not None]
+        notes: dict[str, list[str]] = {t: [] for t in targets}
+        prepared: dict[str, tuple[FlightLog, Any]] = {}
+        if not targets:
+            return cls(targets, prepared, notes, names)
+        ev = _stage("qtrhlog.evaluate")
+        static_window = getattr(calibration, "static_window", None)
+        ref_log = log.replace(truth=None) if len(targets) == 2 else log
+        for target in targets:
+            on = ref_log if target == "reference" else log
             try:
-                r, err = ev.evaluate_prepared(e, on, prepared, phases=primary)
+                p = ev.prepare_reference(on, target, static_window=static_window, phases=target == targets[0])
             except QtrhlogError as exc:
-                warnings.append(f"evaluation of {name} against the {target} failed: {exc.one_line()}")
+                notes[target].append(f"evaluation against the {target} failed: {exc.one_line()}")
+                continue
+            prepared[target] = (on, p)
+        return cls(targets, prepared, notes, names)
+
+    def score(self, name: str, estimate: AttitudeEstimate, metrics: dict[str, Any]) -> None:
+        ev = _stage("qtrhlog.evaluate")
+        for target in self.targets:
+            if target not in self.prepared:
+                continue
+            on, prepared = self.prepared[target]
+            # A fresh reference side of the latency correlation for each score: it is cached lazily
+            # (one complex spectrum per axis, ~64 MB per axis at 60 minutes of 1 kHz), so kept over
+            # the estimator loop it would hold every target's spectra while the next filter runs.
+            # Recomputing it costs an FFT per axis and gives the same numbers.
+            prepared = dataclasses.replace(prepared, latency=type(prepared.latency)(prepared.stream))
+            primary = target == self.targets[0]
+            try:
+                r, err = ev.evaluate_prepared(estimate, on, prepared, phases=primary)
+            except QtrhlogError as exc:
+                self.score_notes.setdefault((target, name), []).append(
+                    f"evaluation of {name} against the {target} failed: {exc.one_line()}"
+                )
                 continue
             key = f"{name}/{target}"
-            evaluations[key] = r
-            est_metrics[name][f"vs_{target}"] = record_scalars(r)
-            est_metrics[name][f"score_vs_{target}"] = score_deg(r)
-            if primary:  # the error figure is drawn against the primary target only
-                series[key] = (prepared.stream.t_ns, err)
-        del prepared
-    return evaluations, series, "" if evaluations else "every evaluation failed (see warnings)"
+            self.evaluations[target][key] = r
+            metrics[f"vs_{target}"] = record_scalars(r)
+            metrics[f"score_vs_{target}"] = score_deg(r)
+            if primary:
+                self.series[key] = (prepared.stream.t_ns, err.astype(np.float32))
+            del err
+
+    def finish(
+        self, any_estimate: bool, warnings: list[str]
+    ) -> tuple[dict[str, Any], dict[str, tuple[np.ndarray, np.ndarray]], str]:
+        if not self.targets:
+            return {}, {}, "the log has neither a reference attitude nor simulation truth"
+        if not any_estimate:
+            return {}, {}, "no estimator produced an estimate"
+        evaluations: dict[str, Any] = {}
+        series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for target in self.targets:
+            warnings.extend(self.notes[target])
+            for name in self.names:
+                warnings.extend(self.score_notes.get((target, name), []))
+                key = f"{name}/{target}"
+                if key in self.evaluations[target]:
+                    evaluations[key] = self.evaluations[target][key]
+                if key in self.series:
+                    series[key] = self.series[key]
+        self.prepared.clear()
+        return evaluations, series, "" if evaluations else "every evaluation failed (see warnings)"
 
 
 def score_deg(evaluation: Any) -> dict[str, Any]:
