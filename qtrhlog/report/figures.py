@@ -497,11 +497,12 @@ BUILDERS: Mapping[str, Callable[[AnalysisResult, AnalysisProducts], list[Figure]
 }
 
 
-#: Processes that draw the figures by default (this one only). ``QTRHLOG_FIGURE_WORKERS=2`` splits
-#: the sections between this process and a forked child: same bytes, about half the figure wall
-#: time when a core is idle, ~10 % more CPU; on the shared 2-core machine it did not pay, so it is
-#: opt-in. See :func:`_n_processes`.
-FIGURE_PROCESSES = 1
+#: Processes that draw the figures by default: this one and a forked child, which split the
+#: sections (same bytes as one process). On an idle 2-core machine the 10-minute analyse went from
+#: 16.1-18.2 s to 15.2-16.2 s wall (three runs each, alternating); it costs ~10 % more CPU and gains
+#: nothing when the other core is busy. Capped by the cores; 1 inside process pools (``report
+#: --workers``); ``QTRHLOG_FIGURE_WORKERS=1`` draws in this process only. See :func:`_n_processes`.
+FIGURE_PROCESSES = 2
 #: Relative drawing cost of a section's figures, to split the sections evenly between processes.
 SECTION_COST = {"vibration": 5.0, "absorber": 2.5, "alpha_sweep": 2.0}
 
