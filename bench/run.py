@@ -642,7 +642,10 @@ def run_analyse_cli(
 
 WARM_PATHS: dict[Path, Path] = {}
 CHILD_ENV: dict[str, str] = dict(os.environ)
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+THREAD_VARS = (  # one core per worker: library threads and analyse's second figure process off
+    "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS",
+    "QTRHLOG_FIGURE_WORKERS",
+)  # fmt: skip
 
 
 def suite(
