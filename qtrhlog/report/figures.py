@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from qtrhlog.conventions import NS_PER_S
-from qtrhlog.records import AnalysisProducts, AnalysisResult
+from qtrhlog.records import FIGURE_ALPHAS, AnalysisProducts, AnalysisResult
 from qtrhlog.report.decimate import minmax_indices
 from qtrhlog.report.figure_record import Figure, FigureSkipped
 from qtrhlog.report.style import (
@@ -407,8 +407,9 @@ def fig_position(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
 
 # -- figs. 7.4-7.5 -------------------------------------------------------------------------------------
 
-#: Alphas drawn in figs. 7.4-7.5 (the nearest swept values), plus the best one.
-ALPHAS_SHOWN = (0.9, 0.98, 0.995)
+#: Alphas drawn in figs. 7.4-7.5 (the nearest swept values), plus the best one: the ones the
+#: pipeline keeps series for (one definition, in the record).
+ALPHAS_SHOWN = FIGURE_ALPHAS
 
 
 def fig_alpha_sweep(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:

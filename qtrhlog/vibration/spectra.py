@@ -10,7 +10,7 @@ Welch PSD (:func:`welch_psd`, computed in float32): Hann window, segments of
 1 kHz, resolution ~1 Hz), 50 % overlap, each segment's mean removed (``detrend="constant"``, which
 also removes gravity).
 
-Single precision is safe only while no intermediate overflows: :func:`single_precision_input`
+Single precision is safe only while no intermediate overflows: :func:`check_single_precision`
 checks the bound (below) and rejects non-finite or absurdly large samples with a clear
 :class:`~qtrhlog.errors.InvalidStreamError` instead of returning ``inf`` densities.
 
@@ -97,7 +97,7 @@ def _segment_kwargs(fs_hz: float, segment_s: float, n: int, cfg: SpectrumConfig)
     )
 
 
-#: Headroom kept below float32's largest value (3.4e38) by :func:`single_precision_input` [-]
+#: Headroom kept below float32's largest value (3.4e38) by :func:`check_single_precision` [-]
 FLOAT32_HEADROOM = 1e-2
 
 
@@ -129,15 +129,6 @@ def check_single_precision(accel: NDArray[np.float64], gyro: NDArray[np.float64]
             f"(limit {limit:.3g} m/s^2 or rad/s): wrong units or corrupt data",
             stream="imu",
         )
-
-
-def single_precision_input(
-    accel: NDArray[np.float64], gyro: NDArray[np.float64], nperseg: int
-) -> NDArray[np.float32]:
-    """The ``(6, n)`` float32 array of the six channels, or an error when it would overflow
-    (:func:`check_single_precision`)."""
-    check_single_precision(accel, gyro, nperseg)
-    return np.concatenate([accel.T, gyro.T], axis=0).astype(np.float32)
 
 
 def _channel(accel: NDArray[np.float64], gyro: NDArray[np.float64], c: int) -> NDArray[np.float32]:

@@ -154,7 +154,7 @@ def test_scaled_input_scales_the_psd_exactly_in_single_precision():
 
 @pytest.mark.parametrize("big", [1e20, 3.5e38, 1e300])
 def test_samples_too_large_for_a_spectrum_are_rejected_not_inf(big):
-    """Above the bound of single_precision_input the float32 FFT would return inf (|FFT|^2 of 1e20
+    """Above the bound of check_single_precision the float32 FFT would return inf (|FFT|^2 of 1e20
     x 1024 samples is 1e46 > 3.4e38; 3.5e38 overflows the cast itself): a clear error instead."""
     x = np.random.default_rng(1).normal(0, 1.0, (4096, 3))
     x[100, 1] = big
