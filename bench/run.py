@@ -605,39 +605,67 @@ def _print_row(row: dict[str, Any]) -> None:
     )
 
 
-def run_analyse_cli(
-    path: Path, minutes: float, repeats: int, figures: bool, warm_up_only: bool = False
-) -> list[dict[str, Any]]:
-    """``python -m qtrhlog analyse LOG -o TMP [--no-figures]`` as a child: wall, CPU, peak RSS per run."""
-    label = "analyse (figures)" if figures else "analyse (--no-figures)"
-    walls, cpus, peaks = [], [], []
+def _analyse_command(path: Path, out: Path, figures: bool) -> list[str]:
+    cmd = [sys.executable, "-m", "qtrhlog", "analyse", str(path), "-o", str(out)]
+    return cmd if figures else [*cmd, "--no-figures"]
+
+
+def _analyse_once(cmd: list[str]) -> tuple[float, float, float]:
+    """One ``qtrhlog analyse`` child: (wall s, CPU s = user + sys, peak RSS MB), from ``os.wait4``."""
+    env = {**CHILD_ENV, "MPLBACKEND": "Agg"}
+    t0 = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT, env=env)
+    _, status, ru = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t0
+    err = p.stderr.read().decode() if p.stderr else ""
+    p.returncode = os.waitstatus_to_exitcode(status)
+    if p.returncode != 0:
+        raise RuntimeError(f"analyse failed ({p.returncode}): {err.strip()[-500:]}")
+    return wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024
+
+
+def warm_up_analyse(path: Path) -> None:
+    """One untimed ``analyse`` with figures: fills the page and numba caches the timed runs share."""
     with tempfile.TemporaryDirectory(prefix="qtrhlog-bench-") as d:
-        cmd = [sys.executable, "-m", "qtrhlog", "analyse", str(path), "-o", str(Path(d) / "report")]
-        if not figures:
-            cmd.append("--no-figures")
-        env = {**CHILD_ENV, "MPLBACKEND": "Agg"}
+        _analyse_once(_analyse_command(path, Path(d) / "report", True))
+
+
+def run_analyse_cli(
+    paths: dict[float, Path], repeats: int, variants: tuple[bool, ...] = (True, False)
+) -> list[dict[str, Any]]:
+    """``python -m qtrhlog analyse LOG -o TMP [--no-figures]`` as a child per run, for every log length.
+
+    One job (one lane), so no two ``analyse`` runs ever overlap, and the runs are interleaved --
+    round r runs every (length, variant) once -- so a change of background load during the suite
+    falls on every length alike instead of on whichever length happened to run then. The growth
+    from 1 to 60 minutes is judged on these runs; measured one length after the other (or two at
+    a time, next to each other) it would mix the load's drift, and the memory-bandwidth contention of
+    two large runs, into the scaling.
+    """
+    keys = [(m, figures) for m in sorted(paths) for figures in variants]
+    walls: dict[tuple[float, bool], list[float]] = {k: [] for k in keys}
+    cpus: dict[tuple[float, bool], list[float]] = {k: [] for k in keys}
+    peaks: dict[tuple[float, bool], list[float]] = {k: [] for k in keys}
+    with tempfile.TemporaryDirectory(prefix="qtrhlog-bench-") as d:
         for _ in range(repeats):
-            t0 = time.perf_counter()
-            p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT, env=env)
-            _, status, ru = os.wait4(p.pid, 0)
-            wall = time.perf_counter() - t0
-            err = p.stderr.read().decode() if p.stderr else ""
-            p.returncode = os.waitstatus_to_exitcode(status)
-            if p.returncode != 0:
-                raise RuntimeError(f"analyse failed ({p.returncode}): {err.strip()[-500:]}")
-            if warm_up_only:
-                return []
-            walls.append(wall)
-            cpus.append(ru.ru_utime + ru.ru_stime)
-            peaks.append(ru.ru_maxrss / 1024)
-    row = {
-        "group": "analyse", "label": label, "case": "analyse-cli", "minutes": minutes, "peer_of": None,
-        "wall_s": walls, "cpu_s": cpus, "peak_rss_mb": max(peaks), "n": int(minutes * 60_000),
-        "unit": "samples", "what": "whole command, start-up included",
-    }  # fmt: skip
-    _summarise(row)
-    _print_row(row)
-    return [row]
+            for m, figures in keys:
+                wall, cpu, peak = _analyse_once(_analyse_command(paths[m], Path(d) / "report", figures))
+                walls[m, figures].append(wall)
+                cpus[m, figures].append(cpu)
+                peaks[m, figures].append(peak)
+    rows = []
+    for m, figures in keys:
+        row = {
+            "group": "analyse", "label": "analyse (figures)" if figures else "analyse (--no-figures)",
+            "case": "analyse-cli", "minutes": m, "peer_of": None,
+            "wall_s": walls[m, figures], "cpu_s": cpus[m, figures], "peak_rss_mb": max(peaks[m, figures]),
+            "n": int(m * 60_000), "unit": "samples",
+            "what": "whole command, start-up included; lengths interleaved, one run at a time",
+        }  # fmt: skip
+        _summarise(row)
+        _print_row(row)
+        rows.append(row)
+    return rows
 
 
 WARM_PATHS: dict[Path, Path] = {}
@@ -694,6 +722,8 @@ def suite(
     def job(fn: Callable[..., list[dict[str, Any]]], *a: Any, **kw: Any) -> None:
         jobs.append(functools.partial(fn, *a, **kw))
         mins = next((x for x in a if isinstance(x, float)), 1.0) or 1.0
+        if fn is run_analyse_cli:  # the lane: every length, both variants
+            mins = 2.0 * sum(a[0])
         per_min = 15.0 if fn is run_analyse_cli or "pipeline" in a else 1.0
         cost.append(
             per_min * mins * (2.0 if fn is run_cases else 1.0) + (30.0 if "filterpy" in str(a) else 0.0)
@@ -758,15 +788,14 @@ def suite(
                     m,
                     reps(m),
                 )
-        for m in minutes:
-            for figures in (True, False):
-                job(run_analyse_cli, log_path(m), m, reps(m), figures)
+        # one lane for every length: no two analyse runs overlap, lengths interleaved
+        job(run_analyse_cli, {m: log_path(m) for m in minutes}, max(reps(m) for m in minutes))
     done: dict[int, list[dict[str, Any]]] = {}
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     print(f"{len(jobs)} jobs, {args.jobs} at a time", flush=True)
     with LoadSampler() as load, ThreadPoolExecutor(max_workers=args.jobs) as pool:
         if want("analyse"):  # untimed: fills the page and numba caches the timed analyse runs share
-            run_analyse_cli(log_path(1.0), 1.0, 1, True, warm_up_only=True)
+            warm_up_analyse(log_path(1.0))
         order = sorted(range(len(jobs)), key=lambda k: -cost[k]) if args.jobs > 1 else range(len(jobs))
         futures = {pool.submit(jobs[k]): k for k in order}
         for fut in as_completed(futures):
