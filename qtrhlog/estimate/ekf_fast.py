@@ -790,20 +790,45 @@ def ekf_kernel(
     ``k_offset`` and alarm kind) are updated in place; ``P0`` is what ``P`` is reset to on an
     alarm; ``k0`` the initialisation sample (-1 for a continuation chunk). Outputs per sample: rows
     ``[r21, r22, r23, r31, r32, r33]`` (ekf7: r22, r23 as used by the step), bias (3), diag(P)
-    (7 or 9), NIS ``[acc, mag]`` (NaN when not fused). ``stats``: empty, or a :func:`new_stats`
-    vector to fill. Returns the local divergence index or -1.
+    (7 or 9), NIS ``[acc, mag, acc for the monitor]`` (NaN when not fused). ``stats``: empty, or a
+    :func:`new_stats` vector to fill. Returns the local divergence index or -1.
 
     One function (not one per filter built by a factory): numba caches a function by its
     qualified name and line, so two closures of one factory overwrite each other's cache entry and
     every new process compiled both filters again (~20 s).
+
+    This allocates the step's scratch and calls :func:`_ekf_loop`, which is compiled without
+    numba's reference counting (see there).
+    """
+    nx = x.shape[0]
+    return _ekf_loop(
+        t_s, gyro, acc, mag, prm, nis_prm, x, P, r2, clock, P0, k0, ring, mon, events, k_offset,
+        out_rows, out_bias, out_pdiag, out_nis, stats,
+        np.empty(3), np.empty(nx), np.zeros((nx, nx)), np.empty(3), np.zeros(3),
+    )  # fmt: skip
+
+
+@nb.njit(**{**KJIT, "_nrt": False})
+def _ekf_loop(
+    t_s: np.ndarray, gyro: np.ndarray, acc: np.ndarray, mag: np.ndarray,
+    prm: np.ndarray, nis_prm: np.ndarray,
+    x: np.ndarray, P: np.ndarray, r2: np.ndarray, clock: np.ndarray, P0: np.ndarray, k0: int,
+    ring: np.ndarray, mon: np.ndarray, events: np.ndarray, k_offset: int,
+    out_rows: np.ndarray, out_bias: np.ndarray, out_pdiag: np.ndarray, out_nis: np.ndarray,
+    stats: np.ndarray,
+    r2n: np.ndarray, xn: np.ndarray, L: np.ndarray, nis: np.ndarray, dvar: np.ndarray,
+) -> int:  # fmt: skip
+    """The loop of :func:`ekf_kernel` (same arguments, then the scratch ``r2n`` (3), ``xn`` (nx),
+    ``L`` (nx, nx), ``nis`` (3), ``dvar`` (3) zeroed).
+
+    Compiled with ``_nrt=False``: no reference counting. With it, every array view taken per
+    step (``gyro[k]``) and every array argument of the inlined step helpers became an atomic
+    increment/decrement of the array's reference count (~30 per step, each a locked instruction
+    that also drains the store buffer: measured ~40 % of the ekf7 kernel); this loop allocates
+    nothing and never outlives its arguments, so the counts serve no purpose here.
     """
     n = t_s.shape[0]
     nx = x.shape[0]  # 7 or 9: one compiled kernel for both filters (the branch is loop-invariant)
-    r2n = np.empty(3)
-    xn = np.empty(nx)
-    L = np.zeros((nx, nx))
-    nis = np.empty(3)
-    dvar = np.zeros(3)
     r_acc = prm[P_ACC] ** 2
     g = prm[P_G]
     tau = nis_prm[N_NOISE_TAU]
