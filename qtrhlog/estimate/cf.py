@@ -411,10 +411,7 @@ def run_cf_rows(
             start,
             planes,
         )
-        block = out[start : start + m]
-        np.arctan2(planes[0, :m], planes[1, :m], out=block[:, 0])
-        np.arcsin(planes[2, :m], out=block[:, 1])
-        np.arctan2(planes[3, :m], planes[4, :m], out=block[:, 2])
+        euler_from_planes_into(planes, out[start : start + m])
         skipped += sk
         smax = max(smax, sm)
         start += m
@@ -578,3 +575,49 @@ def euler_from_rows_into(
     np.subtract(t, s, out=t)
     np.arctan2(r21, t, out=out[:, 2])
     return 0.0 if smax != smax else smax
+
+
+@nb.njit(**NJIT)
+def angle_planes_from_rows(rows: np.ndarray, gyro: np.ndarray, planes: np.ndarray) -> tuple[float, int]:
+    """The planes of :func:`cf_fast_kernel` from rows (m, 6) = ``[rho2, rho3]``, for
+    :func:`euler_from_planes_into`: ``planes[:, :m]`` = ``[r32, r33, clip(-r31, -1, 1), r21,
+    r22 r33 - r23 r32]`` (eq. 2.9; ``r11`` by eq. 4.7 corrected), in one compiled pass over a block
+    that is in cache, so numpy's ``arctan2``/``arcsin`` then read contiguous planes (on the rows'
+    strided columns they cost ~2x). The values are those :func:`euler_from_rows_into` computes
+    (the same IEEE operations, no fast-math): the angles are identical bit for bit (tested).
+
+    Also returns ``max |clip(-r31, -1, 1)|`` over the finite rows (0.0 if none; the gimbal-lock
+    note's shortcut, as :func:`euler_from_rows_into`) and the number of rows of ``gyro`` (m, 3)
+    with a non-finite entry (the runner's skip note).
+    """
+    m = rows.shape[0]
+    smax = 0.0
+    bad = 0
+    for j in range(m):
+        s = -rows[j, 3]
+        if s > 1.0:
+            s = 1.0
+        elif s < -1.0:
+            s = -1.0
+        a = abs(s)
+        if a > smax:
+            smax = a
+        planes[0, j] = rows[j, 4]
+        planes[1, j] = rows[j, 5]
+        planes[2, j] = s
+        planes[3, j] = rows[j, 0]
+        planes[4, j] = rows[j, 1] * rows[j, 5] - rows[j, 2] * rows[j, 4]
+        if not (math.isfinite(gyro[j, 0]) and math.isfinite(gyro[j, 1]) and math.isfinite(gyro[j, 2])):
+            bad += 1
+    return smax, bad
+
+
+def euler_from_planes_into(planes: NDArray[np.float64], out: NDArray[np.float64]) -> None:
+    """ZYX angles (m, 3) into ``out`` from the planes (5, >= m) of :func:`cf_fast_kernel` /
+    :func:`angle_planes_from_rows`: ``roll = arctan2(r32, r33)``, ``pitch = arcsin(clip(-r31))``,
+    ``yaw = arctan2(r21, r11)`` (eq. 2.9; eq. 4.7 corrected), numpy's vectorised calls on
+    contiguous inputs (the calls :func:`euler_from_rows` makes)."""
+    m = out.shape[0]
+    np.arctan2(planes[0, :m], planes[1, :m], out=out[:, 0])
+    np.arcsin(planes[2, :m], out=out[:, 1])
+    np.arctan2(planes[3, :m], planes[4, :m], out=out[:, 2])

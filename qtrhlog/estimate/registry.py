@@ -30,9 +30,10 @@ from qtrhlog.errors import MissingStreamError, UsageError
 from qtrhlog.estimate.accel import AccelParams, accel_kernel
 from qtrhlog.estimate.cf import (
     CfParams,
+    angle_planes_from_rows,
     cf_crossover_hz,
     cf_time_constant_s,
-    euler_from_rows_into,
+    euler_from_planes_into,
     run_cf_rows,
     thermopile_rows,
 )
@@ -73,6 +74,9 @@ class EstimatorSpec:
     summary: str
     engines: tuple[Engine, ...] = (Engine.FAST,)
     requires: tuple[str, ...] = ()  #: importable modules (optional comparators)
+    #: extras returned only when asked (``run_estimator(..., diagnostics=True)``; ``run`` then
+    #: takes the keyword ``diagnostics``)
+    diagnostic_extras: tuple[str, ...] = ()
 
     def installed(self) -> bool:
         return all(importlib.util.find_spec(m) is not None for m in self.requires)
@@ -325,6 +329,9 @@ def _run_kf1d(inp: EstimatorInputs, p: Kf1dParams, engine: Engine) -> AttitudeEs
     )
 
 
+#: the EKFs' per-sample NIS series (extras), returned with ``run_estimator(..., diagnostics=True)``
+EKF_NIS_EXTRAS = ("nis_accel", "nis_mag", "nis_accel_monitor")
+
 #: alarms recorded per run in ``inconsistent_at_s``, and written out as notes (more are counted)
 EKF_MAX_ALARMS, EKF_NOTED_ALARMS = 64, 3
 
@@ -380,33 +387,29 @@ def _initial_rows_head(inp: EstimatorInputs, init_samples: int) -> tuple[Any, An
 EKF_CHUNK = 8192
 
 
-def _n_nonfinite_rows(v: NDArray[np.float64], tmp: NDArray[np.float64]) -> int:
-    """Rows of ``v`` (m, 3) with a non-finite entry (the count :func:`_skip_note` makes), from one
-    sum per row: a finite sum means three finite entries (NaN and inf propagate; only an overflow
-    of three finite values makes a finite row's sum infinite, and a block with any non-finite sum
-    is counted exactly). ``tmp`` (>= m) scratch."""
-    m = v.shape[0]
-    s = tmp[:m]
-    with np.errstate(over="ignore", invalid="ignore"):
-        np.add(v[:, 0], v[:, 1], out=s)
-        np.add(s, v[:, 2], out=s)
-    if np.isfinite(s).all():
-        return 0
-    return int(np.count_nonzero(~np.all(np.isfinite(v), axis=1)))
-
-
-def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> AttitudeEstimate:
+def _run_ekf(
+    nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine, diagnostics: bool = False
+) -> AttitudeEstimate:
     """Runs the engine's kernel block by block (:data:`EKF_CHUNK` samples; the kernels carry
     their state in the arrays passed, so this equals one call over the log), and after each block
-    turns its rows into angles (:func:`euler_from_rows_into`, identical to
-    :func:`euler_from_rows`) and counts the non-finite gyro samples and ``max |sin(pitch)|`` for
-    the notes while the block is in cache."""
+    turns its rows into angles (:func:`angle_planes_from_rows` then :func:`euler_from_planes_into`,
+    identical to :func:`euler_from_rows`) and counts the non-finite gyro samples and
+    ``max |sin(pitch)|`` for the notes while the block is in cache.
+
+    The NIS series (extras ``nis_accel``, ``nis_mag``, ``nis_accel_monitor``; 3 columns of the
+    log's length) are returned only with ``diagnostics``: no stage reads them (the innovation
+    monitor runs inside the kernel either way, so alarms, notes and every other output are the
+    same); without, the kernel writes them into one block's scratch.
+    """
     from qtrhlog.estimate.ekf_params import initial_noise_var, nis_monitor_setup
 
     rho2, rho3, k0 = _initial_rows_head(inp, p.init_samples)
     prm = p.vector()
     n = inp.n
-    euler, bias, pdiag, nis = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, nx)), np.empty((n, 3))
+    chunk = max(1, min(n, EKF_CHUNK))
+    euler, bias, pdiag = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, nx))
+    nis = np.empty((n, 3)) if diagnostics else None
+    nis_block = np.empty((chunk, 3))
     mag = inp.mag_or_nan()
     dt = float(np.median(np.diff(inp.t_s[: min(n, 100_001)]))) if n > 1 else 1.0
     nis_prm, n_win = nis_monitor_setup(p, dt, 1 if nx == 7 else 3)
@@ -421,32 +424,37 @@ def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> Att
     ring, mon = mod_fast.new_monitor(n_win, initial_noise_var(p, inp.accel_m_s2, dt))
     events = np.full((EKF_MAX_ALARMS, 2), -1, dtype=np.int64)
     x, P, r2, clock, no_stats = x0.copy(), P0.copy(), rho2.copy(), np.zeros(1), np.zeros(0)
-    chunk = max(1, min(n, EKF_CHUNK))
-    rows, tmp = np.empty((chunk, 6)), np.empty((2, chunk))
+    rows, planes = np.empty((chunk, 6)), np.empty((5, chunk))
     t_s, gyro, acc = inp.t_s, inp.gyro_rad_s, inp.accel_m_s2
     div, skipped, smax = -1, 0, 0.0
     for a in range(0, n, chunk):
         b = min(n, a + chunk)
         rb = rows[: b - a]
+        nb = nis_block[: b - a] if nis is None else nis[a:b]
         if b <= k0 or div >= 0:  # before the first valid sample, or after divergence: NaN
             rb[:] = np.nan
-            bias[a:b] = pdiag[a:b] = nis[a:b] = np.nan
+            bias[a:b] = pdiag[a:b] = nb[:] = np.nan
         else:
             d = run(
                 t_s[a:b], gyro[a:b], acc[a:b], mag[a:b], prm, nis_prm,
                 x, P, r2, clock, P0, k0 - a if k0 >= a else -1,
-                ring, mon, events, a, rb, bias[a:b], pdiag[a:b], nis[a:b], no_stats,
+                ring, mon, events, a, rb, bias[a:b], pdiag[a:b], nb, no_stats,
             )  # fmt: skip
             if d >= 0:
                 div = a + int(d)
-        smax = max(smax, euler_from_rows_into(rb, euler[a:b], tmp))
-        skipped += _n_nonfinite_rows(gyro[a:b], tmp[0])
+        sm, bad = angle_planes_from_rows(rb, gyro[a:b], planes)
+        euler_from_planes_into(planes, euler[a:b])
+        smax = max(smax, sm)
+        skipped += bad
     names = EKF7_STATE_NAMES if nx == 7 else EKF9_STATE_NAMES
     n_alarms = int(mon[4])
     what = {1: "accelerometer", 2: "magnetometer"}
     alarms = [(float(inp.t_s[k]), what[int(kind)]) for k, kind in events[: min(n_alarms, EKF_MAX_ALARMS)]]
     notes, at = _ekf_notes(p, inp, div, alarms, n_alarms)
     notes.insert(0, f"engine: {engine.value}")
+    extras = {}
+    if nis is not None:
+        extras = {"nis_accel": nis[:, 0], "nis_mag": nis[:, 1], "nis_accel_monitor": nis[:, 2]}
     return _estimate(
         f"ekf{nx}",
         inp,
@@ -460,16 +468,20 @@ def _run_ekf(nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine) -> Att
         state_names=names,
         diverged_at_s=at,
         inconsistent_at_s=tuple(t for t, _ in alarms),
-        extras={"nis_accel": nis[:, 0], "nis_mag": nis[:, 1], "nis_accel_monitor": nis[:, 2]},
+        extras=extras,
     )
 
 
-def _run_ekf7(inp: EstimatorInputs, p: EkfParams, engine: Engine) -> AttitudeEstimate:
-    return _run_ekf(7, inp, p, engine)
+def _run_ekf7(
+    inp: EstimatorInputs, p: EkfParams, engine: Engine, diagnostics: bool = False
+) -> AttitudeEstimate:
+    return _run_ekf(7, inp, p, engine, diagnostics)
 
 
-def _run_ekf9(inp: EstimatorInputs, p: EkfParams, engine: Engine) -> AttitudeEstimate:
-    return _run_ekf(9, inp, p, engine)
+def _run_ekf9(
+    inp: EstimatorInputs, p: EkfParams, engine: Engine, diagnostics: bool = False
+) -> AttitudeEstimate:
+    return _run_ekf(9, inp, p, engine, diagnostics)
 
 
 def _comparator(name: str) -> RunFn:
@@ -507,6 +519,7 @@ ESTIMATORS: Mapping[str, EstimatorSpec] = MappingProxyType(
                 _run_ekf7,
                 "7-state EKF (eqs. 4.22-4.26 corrected)",
                 engines=(Engine.FAST, Engine.REFERENCE),
+                diagnostic_extras=EKF_NIS_EXTRAS,
             ),
             EstimatorSpec(
                 "ekf9",
@@ -514,6 +527,7 @@ ESTIMATORS: Mapping[str, EstimatorSpec] = MappingProxyType(
                 _run_ekf9,
                 "9-state EKF (ERRATA option 3)",
                 engines=(Engine.FAST, Engine.REFERENCE),
+                diagnostic_extras=EKF_NIS_EXTRAS,
             ),
             EstimatorSpec(
                 "cf-thermopile", CfParams, _run_cf_thermopile, "complementary filter on thermopile tilt"
@@ -564,12 +578,18 @@ def run_estimator(
     params: Mapping[str, Any] | Any | None = None,
     *,
     engine: Engine | str = Engine.FAST,
+    diagnostics: bool = False,
 ) -> AttitudeEstimate:
     """Run estimator ``name`` over the whole ``log`` and return its :class:`AttitudeEstimate`.
 
     ``params`` is a mapping of parameter names to values (strings are coerced) or an instance of the
     estimator's parameters class; missing names take the documented defaults. Only the IMU,
     magnetometer and thermopile streams are passed on (never truth or reference).
+
+    ``diagnostics``: also return the per-sample diagnostic series no stage reads (the EKFs' NIS,
+    extras ``nis_accel``, ``nis_mag``, ``nis_accel_monitor``: :data:`EKF_NIS_EXTRAS`); off by
+    default, as they cost memory (3 columns of the log's length) and time. Every other output is
+    the same either way.
     """
     spec = get_estimator(name)
     try:
@@ -582,4 +602,6 @@ def run_estimator(
         )
     p = make_params(spec.params_cls, params)
     inp = log if isinstance(log, EstimatorInputs) else inputs_from_log(log)
+    if diagnostics and spec.diagnostic_extras:
+        return spec.run(inp, p, eng, diagnostics=True)  # type: ignore[call-arg]
     return spec.run(inp, p, eng)

@@ -46,7 +46,7 @@ def test_health_checks_and_chunks_do_not_change_the_kernel(nx: int, rng) -> None
     t, gyro, acc, mag = adversarial_chunk(rng, 5_000, 0.0)
     p = EkfParams()
     inp = inputs_from_arrays(ns_from_seconds(t), gyro, acc, mag)
-    est = run_estimator(f"ekf{nx}", inp, p)
+    est = run_estimator(f"ekf{nx}", inp, p, diagnostics=True)
     rho2, rho3, k0 = initial_rows(inp, p.init_samples)
     x, P0 = (ekf7_initial if nx == 7 else ekf9_initial)(p, rho2, rho3)
     dt = float(np.median(np.diff(inp.t_s)))

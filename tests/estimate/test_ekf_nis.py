@@ -96,8 +96,8 @@ def test_engines_give_the_same_nis(name: str, rng) -> None:
     )
     log = s.log()
     p = {"accel_gate_m_s2": 1.0}  # some updates gated: NaN in both
-    fast = run_estimator(name, log, p)
-    ref = run_estimator(name, log, p, engine="reference")
+    fast = run_estimator(name, log, p, diagnostics=True)
+    ref = run_estimator(name, log, p, engine="reference", diagnostics=True)
     for key in ("nis_accel", "nis_mag", "nis_accel_monitor"):
         a, b = fast.extras[key], ref.extras[key]
         assert np.array_equal(np.isnan(a), np.isnan(b)), key
@@ -143,7 +143,7 @@ def test_no_alarm_on_normal_simulated_flights(fname: str, name: str) -> None:
 
     log = read_log(DATASETS / fname)
     inp = inputs_from_log(log)
-    est = run_estimator(name, inp)
+    est = run_estimator(name, inp, diagnostics=True)
     _assert_quiet(est, inp.nominal_dt_s(), int(name[3:]))
 
 
@@ -154,7 +154,7 @@ def test_no_alarm_on_px4_logs(shared_data, fname: str, name: str) -> None:
     from qtrhlog.io import read_log
 
     inp = inputs_from_log(read_log(shared_data / fname))
-    est = run_estimator(name, inp)
+    est = run_estimator(name, inp, diagnostics=True)
     _assert_quiet(est, inp.nominal_dt_s(), int(name[3:]))
 
 
