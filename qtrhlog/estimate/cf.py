@@ -132,7 +132,7 @@ def cf_kernel(
     Writes the rows ``[rho2, rho3]`` (n, 6) of every step; angles are computed from them
     vectorised (:func:`euler_from_rows`; numpy's atan2 is ~4x faster than a scalar libm call).
     This is the reference form, written for reading: ``run_estimator("cf")`` runs
-    :func:`run_cf_rows` (:func:`cf_fast_kernel`), tested equal to it.
+    :func:`run_cf_rows` (:func:`cf_fast_kernel`), tested equal to it to rounding.
 
     ``meas`` (n, 3) is the gravity-row measurement times ``1/meas_scale`` (``acc`` with
     ``meas_scale = 1/g``, or unit rows with ``meas_scale = 1``); the gate compares
@@ -207,7 +207,23 @@ def cf_kernel(
 CF_CHUNK = 8192
 
 
-@nb.njit(**NJIT)
+#: numba options of :func:`cf_fast_kernel`: FMA contraction only (IEEE NaN/inf semantics kept;
+#: the kernel is a chain of multiply-adds from one step to the next, see there)
+CF_FAST_JIT = {**NJIT, "fastmath": {"contract"}}
+
+#: exponent bounds of ``|v|^2`` inside which :func:`cf_fast_kernel` leaves the carried rows' scale
+#: alone (outside: an exact power-of-two rescale, so neither can overflow or underflow)
+_SCALE_HI, _SCALE_LO = 2.0**200, 2.0**-200
+
+
+@nb.njit(**{**NJIT, "inline": "always"})
+def _pow2_toward_one(nn: float) -> float:
+    """An exact power of two ``c`` with ``c^2 nn`` in [0.25, 4) (``nn`` a squared norm > 0, finite):
+    multiplying a vector by ``c`` rounds nothing."""
+    return math.ldexp(1.0, -(math.frexp(nn)[1] // 2))
+
+
+@nb.njit(**CF_FAST_JIT)
 def cf_fast_kernel(
     t_s: np.ndarray,
     gyro: np.ndarray,
@@ -227,20 +243,33 @@ def cf_fast_kernel(
     """:func:`cf_kernel` over samples ``start .. start + m - 1``, with the state in registers and the
     angle inputs written out directly (``m = min(planes.shape[1], n - start)``, returned first).
 
-    The gravity row ``rho3`` is computed with the same operations in the same order as
-    :func:`cf_kernel` (roll and pitch are bit-identical; tested). The heading row is carried as
-    ``u = |u| rho2`` without normalising it each step (the normalisation is a square root and a
-    division on the step-to-step dependency chain): every step of it is invariant to the scale
-    except the magnetometer fusion, which is written for the scaled row,
-    ``alpha_mag q + (1 - alpha_mag) |u| m2`` = ``|u|`` times ``alpha_mag q/|u| + (1 - alpha_mag) m2``
-    (ERRATA's fusion on the unit row), and yaw ``atan2(r21, r11)`` is scale-free. So the heading
-    direction is the one of :func:`cf_kernel` up to rounding (a few ulp per step, contracted by
-    ``alpha_mag`` when the magnetometer fuses; tested to 1e-12 rad). ``|u|`` changes only by
-    ``sqrt(1 + |omega dt|^2)`` per prediction; each call first rescales ``u`` by an exact power of
-    two (no rounding), so it can neither overflow nor underflow.
+    Both rows are carried unnormalised, as vectors along the rows of :func:`cf_kernel`: the
+    gravity row as ``v = |v| rho3`` and the heading row as ``u = |u| rho2``. Each step needs the
+    previous one, so the loop is bounded by its step-to-step dependency chain, and normalising a
+    row every step puts a square root *and* a division on that chain. Every operation of a step is
+    invariant to the rows' scales except the fusions, which are written for the scaled rows: the
+    gravity row's ``alpha p + (1 - alpha) meas`` (eq. 4.13 corrected, ERRATA; ``p`` the prediction
+    of the unit row) times ``|v|`` is ``alpha p(v) + |v| (1 - alpha) meas``, and the heading row's
+    ``alpha_mag q/|u| + (1 - alpha_mag) m2`` times ``|u|`` likewise. The chain of ``v`` is then
+    one square root (``|v|``, needed for the normalisation anyway) and a multiply-add long; the
+    normalised row ``rho3 = v |v| / |v|^2`` (ERRATA: normalise the third row; the division runs
+    alongside the square root) is for the angles only, and the projections onto it (the
+    magnetometer's tilt compensation, the heading row's orthogonalisation) are taken along ``v``
+    with ``1/|v|^2``: ``rho3 (x . rho3) = v (x . v) / |v|^2``. ``|u|^2`` after the
+    orthogonalisation ``u = q - (q . v) v / |v|^2`` is ``|q|^2 - (q . v)^2 / |v|^2``, computed
+    alongside ``u``; yaw ``atan2(r21, r11)`` is scale-free. Multiply-adds are contracted to FMAs.
+    So both rows are the directions of :func:`cf_kernel` up to rounding (a few ulp per step,
+    contracted by ``alpha`` / ``alpha_mag`` when the measurements fuse; all three angles tested to
+    1e-12 rad). Measured (kernel alone, 8192-sample blocks, best of 300): 19.5 -> 13.2 ns/sample
+    without magnetometer, 24.8 -> 20.9 with, against the form that normalised the gravity row
+    each step. The scales change only by the measurement's norm and ``sqrt(1 + |omega dt|^2)``
+    per step; each call first brings them near 1 by an exact power of two, and a step that takes
+    ``|v|^2`` or ``|u|^2`` outside ``[2^-200, 2^200]`` does the same (exact scalings round nothing,
+    so the result is the same bit for bit whatever the block size; tested).
 
-    ``state`` (7,) carries ``[rho3, u, t_last]`` from one call to the next (``t_last`` = time of
-    the last integrated sample; start with the initial rows and ``t_s[k0]``). Instead of the rows
+    ``state`` (8,) carries ``[v, u, t_last, |u|^2]`` from one call to the next (``t_last`` = time
+    of the last integrated sample; start with the initial rows, ``t_s[k0]`` and ``|rho2_0|^2``).
+    Instead of the rows
     it writes the five planes ``[r32, r33, clip(-r31, -1, 1), u1, u2 r33 - u3 r32]`` (the last is
     ``|u| r11``, ``r11 = r22 r33 - r23 r32``, eq. 4.7 corrected) into ``planes[:, :m]``, so that
     numpy's vectorised ``arctan2``/``arcsin`` finish the angles of eq. 2.9 as
@@ -253,21 +282,33 @@ def cf_fast_kernel(
     """
     n = t_s.shape[0]
     m = min(planes.shape[1], n - start)
-    r0 = state[0]
-    r1 = state[1]
-    r2 = state[2]
+    v0 = state[0]
+    v1 = state[1]
+    v2 = state[2]
     u0 = state[3]
     u1 = state[4]
     u2 = state[5]
     t_last = state[6]
-    # the heading row is carried at any scale (see the docstring); bring its norm near 1 by an
-    # exact power of two (no rounding: every later operation scales exactly with it)
-    nu2 = u0 * u0 + u1 * u1 + u2 * u2
-    if nu2 > 0.0 and math.isfinite(nu2):
-        sc = math.ldexp(1.0, -(math.frexp(nu2)[1] // 2))
+    uu = state[7]
+    # bring both carried rows' norms near 1 by exact powers of two (see the docstring)
+    vv = v0 * v0 + v1 * v1 + v2 * v2
+    if vv > 0.0 and math.isfinite(vv):
+        sc = _pow2_toward_one(vv)
+        v0 *= sc
+        v1 *= sc
+        v2 *= sc
+    if uu > 0.0 and math.isfinite(uu):
+        sc = _pow2_toward_one(uu)
         u0 *= sc
         u1 *= sc
         u2 *= sc
+        uu *= sc * sc
+    vv = v0 * v0 + v1 * v1 + v2 * v2
+    nv = math.sqrt(vv)
+    inv = nv * (1.0 / vv)  # 1/|v|: the division runs alongside the square root
+    r0 = v0 * inv
+    r1 = v1 * inv
+    r2 = v2 * inv
     b = 1.0 - alpha
     bm = 1.0 - alpha_mag
     skipped = 0
@@ -290,10 +331,10 @@ def cf_fast_kernel(
             wx = w0 * dt
             wy = w1 * dt
             wz = w2 * dt
-            # prediction from the fused estimate (eq. 4.15 / ERRATA)
-            p0 = r0 + r1 * wz - r2 * wy
-            p1 = r1 - r0 * wz + r2 * wx
-            p2 = r2 + r0 * wy - r1 * wx
+            # prediction from the fused estimate (eq. 4.15 / ERRATA), of the scaled rows
+            p0 = v0 + v1 * wz - v2 * wy
+            p1 = v1 - v0 * wz + v2 * wx
+            p2 = v2 + v0 * wy - v1 * wx
             q0 = u0 + u1 * wz - u2 * wy
             q1 = u1 - u0 * wz + u2 * wx
             q2 = u2 + u0 * wy - u1 * wx
@@ -304,36 +345,61 @@ def cf_fast_kernel(
             if use and gate_m_s2 > 0.0:
                 nm = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2) * meas_scale
                 use = abs(nm - 1.0) * g <= gate_m_s2
-            if use:  # fusion (eq. 4.13 corrected): alpha * prediction + (1 - alpha) * measurement
-                p0 = alpha * p0 + b * m0 * meas_scale
-                p1 = alpha * p1 + b * m1 * meas_scale
-                p2 = alpha * p2 + b * m2 * meas_scale
-            # normalise the third row (ERRATA)
-            inv = 1.0 / math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-            r0 = p0 * inv
-            r1 = p1 * inv
-            r2 = p2 * inv
+            if use:  # fusion (eq. 4.13 corrected) on the unit row, times |v|
+                c = b * nv
+                p0 = alpha * p0 + c * (m0 * meas_scale)
+                p1 = alpha * p1 + c * (m1 * meas_scale)
+                p2 = alpha * p2 + c * (m2 * meas_scale)
+            v0 = p0
+            v1 = p1
+            v2 = p2
+            vv = v0 * v0 + v1 * v1 + v2 * v2
+            if not (_SCALE_LO < vv < _SCALE_HI) and vv > 0.0 and math.isfinite(vv):
+                sc = _pow2_toward_one(vv)
+                v0 *= sc
+                v1 *= sc
+                v2 *= sc
+                vv *= sc * sc
+            # the normalised third row (ERRATA), off the chain of v; the projections below are
+            # taken along v itself (v (x.v)/|v|^2 = rho3 (x.rho3)), so they need not wait for the
+            # square root: only for the reciprocal, shared with the normalisation
+            nv = math.sqrt(vv)
+            ivv = 1.0 / vv
+            inv = nv * ivv  # 1/|v|
+            r0 = v0 * inv
+            r1 = v1 * inv
+            r2 = v2 * inv
             if use_mag:  # the magnetometer's horizontal direction against the new gravity row
                 h0 = mag[k, 0]
                 h1 = mag[k, 1]
                 h2 = mag[k, 2]
                 if math.isfinite(h0) and math.isfinite(h1) and math.isfinite(h2):
-                    d = h0 * r0 + h1 * r1 + h2 * r2
-                    h0 = h0 - d * r0
-                    h1 = h1 - d * r1
-                    h2 = h2 - d * r2
+                    d = (h0 * v0 + h1 * v1 + h2 * v2) * ivv
+                    h0 = h0 - d * v0
+                    h1 = h1 - d * v1
+                    h2 = h2 - d * v2
                     nh = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
                     if nh > 0.0:  # (mag_row's rule: no horizontal component, no fusion)
-                        # alpha_mag u/|u| + (1 - alpha_mag) h/|h|, times |u|
-                        c = bm * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2) / nh
+                        # alpha_mag u/|u| + (1 - alpha_mag) h/|h|, times |u|; (1 - alpha_mag)/|h|
+                        # first: it does not depend on u, so the division is off u's chain
+                        c = math.sqrt(uu) * (bm / nh)
                         q0 = alpha_mag * q0 + c * h0
                         q1 = alpha_mag * q1 + c * h1
                         q2 = alpha_mag * q2 + c * h2
-            # the heading row orthogonal to the gravity row (its length is left as it is)
-            d = q0 * r0 + q1 * r1 + q2 * r2
-            u0 = q0 - d * r0
-            u1 = q1 - d * r1
-            u2 = q2 - d * r2
+            # the heading row orthogonal to the gravity row (its length is left as it is), and
+            # its squared length |q|^2 - (q.v)^2/|v|^2 alongside it
+            e = q0 * v0 + q1 * v1 + q2 * v2
+            d = e * ivv
+            uu = (q0 * q0 + q1 * q1 + q2 * q2) - d * e
+            u0 = q0 - d * v0
+            u1 = q1 - d * v1
+            u2 = q2 - d * v2
+            if not (_SCALE_LO < uu < _SCALE_HI) and uu > 0.0 and math.isfinite(uu):
+                sc = _pow2_toward_one(uu)
+                u0 *= sc
+                u1 *= sc
+                u2 *= sc
+                uu *= sc * sc
         s = -r0
         if s > 1.0:
             s = 1.0
@@ -346,13 +412,14 @@ def cf_fast_kernel(
         planes[2, j] = s
         planes[3, j] = u0
         planes[4, j] = u1 * r2 - u2 * r1
-    state[0] = r0
-    state[1] = r1
-    state[2] = r2
+    state[0] = v0
+    state[1] = v1
+    state[2] = v2
     state[3] = u0
     state[4] = u1
     state[5] = u2
     state[6] = t_last
+    state[7] = uu
     return m, skipped, smax
 
 
@@ -376,18 +443,19 @@ def run_cf_rows(
 
     :func:`cf_fast_kernel` runs over blocks of ``chunk`` samples; after each block numpy's
     vectorised ``arctan2``/``arcsin`` turn its planes into the block's angles (eq. 2.9; yaw by
-    eq. 4.7 corrected): the same calls as :func:`euler_from_rows`, so roll and pitch are
-    bit-identical to ``euler_from_rows(cf_kernel(...))`` and yaw equal to rounding (see
-    :func:`cf_fast_kernel`), whatever the block size. The planes buffer is reused
+    eq. 4.7 corrected): the same calls as :func:`euler_from_rows`, so the angles equal
+    ``euler_from_rows(cf_kernel(...))`` to rounding (see :func:`cf_fast_kernel`) and are the same
+    bit for bit whatever the block size. The planes buffer is reused
     (it stays in cache; no temporary of the log's size besides the result).
     """
     n = t_s.shape[0]
     out = np.empty((n, 3))
     planes = np.empty((5, max(1, min(int(chunk), n))))
-    state = np.empty(7)
+    state = np.empty(8)
     state[0:3] = rho3_0
     state[3:6] = rho2_0
     state[6] = t_s[k0]
+    state[7] = float(np.dot(rho2_0, rho2_0))
     use_mag = mag is not None
     if mag is None:
         mag = np.full((1, 3), np.nan)

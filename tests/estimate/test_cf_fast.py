@@ -1,21 +1,18 @@
 """The fast cf path (``cf_fast_kernel`` in blocks + numpy angles) against the reference form
 (``cf_kernel`` rows + ``euler_from_rows``), and the exact shortcuts of the runner.
 
-Roll and pitch: the fast kernel computes the gravity row with the same floating-point operations
-in the same order as the reference kernel (only the state moves from small arrays to registers)
-and the angles are the same numpy calls on the same values, so they must be equal to the last bit
-(``array_equal``, NaN included) -- on every invalid-sample path: non-finite gyro (state held),
-non-finite accelerometer (prediction only), the acceleration gate, magnetometer gaps, a late first
-valid sample (NaN before it), the thermopile's unit rows, and block boundaries anywhere.
-
-Yaw: the fast kernel carries the heading row unnormalised (mathematically the same direction;
-see its docstring), so yaw differs by rounding only. Tolerance: each step's rounding differs by a
-few ulp (~1e-16 rad); with the magnetometer fusing, an error decays by alpha_mag per step, so it
-stays below ~1e-16 / (1 - alpha_mag) = 4e-15 at alpha_mag = 0.97; gyro-only yaw (no magnetometer)
-keeps every step's difference, a random walk of ~1e-16 sqrt(n) = 6e-15 for n = 3000. 1e-12 rad
-is far above both and far below any real difference (a wrong formula moves yaw by > 1e-6 here).
-The rescaling of the heading row by powers of two is exact, so the result is the same bit for bit
-whatever the block size.
+The fast kernel carries both rows unnormalised (mathematically the same directions; see its
+docstring) and contracts multiply-adds to FMAs, so all three angles differ from the reference
+by rounding only -- on every invalid-sample path: non-finite gyro (state held), non-finite
+accelerometer (prediction only), the acceleration gate, magnetometer gaps, a late first valid
+sample (NaN before it, the same NaN pattern exactly), the thermopile's unit rows, and block
+boundaries anywhere. Tolerance: each step's rounding differs by a few ulp (~1e-16 rad); an error
+of the gravity row decays by alpha per fused step and one of the heading row by alpha_mag, so
+they stay below ~1e-16 / (1 - alpha) = 4e-15 at alpha = 0.97; gyro-only yaw (no magnetometer) and
+prediction-only stretches keep every step's difference, a random walk of ~1e-16 sqrt(n) = 6e-15
+for n = 3000. 1e-12 rad is far above both and far below any real difference (a wrong formula
+moves the angles by > 1e-6 here). The rescaling of the rows by powers of two is exact, so the
+result is the same bit for bit whatever the block size (``array_equal``).
 """
 
 from __future__ import annotations
@@ -77,8 +74,8 @@ def test_fast_equals_reference(rng, with_mag, gate, chunk):
         *rows0,
         chunk=chunk,
     )
-    assert np.array_equal(got[:, :2], expect[:, :2], equal_nan=True)
-    np.testing.assert_allclose(got[:, 2], expect[:, 2], rtol=0, atol=1e-12)
+    assert np.array_equal(np.isnan(got), np.isnan(expect))
+    np.testing.assert_allclose(got, expect, rtol=0, atol=1e-12)
     one_block, _, _ = run_cf_rows(
         inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, 1 / 9.81, inp.mag_T, 0.97, 0.97, 9.81, gate, *rows0
     )
@@ -86,6 +83,30 @@ def test_fast_equals_reference(rng, with_mag, gate, chunk):
     assert np.isnan(got[:37]).all() and np.isfinite(got[37:]).all()
     assert skipped == 37 + 10
     assert smax == pytest.approx(np.nanmax(np.abs(np.sin(expect[:, 1]))), abs=1e-12)
+
+
+@pytest.mark.parametrize("factor", [1e6, 1e-30])
+def test_carried_scale_cannot_overflow_or_underflow(rng, factor):
+    """A stretch of huge or tiny accelerometer samples (no gate) makes the unnormalised gravity row
+    grow ~5000x (or shrink by alpha = 0.9) per fused step: without the in-loop power-of-two
+    rescale it would overflow (underflow) within a block; with it the angles still equal the
+    reference's (which normalises every step) and do not depend on the block size."""
+    s = synth(6000, rng=rng, gyro_noise=0.01, acc_noise=0.2)
+    a = s.acc.copy()
+    a[1000:5000] *= factor
+    inp = inputs_from_arrays(s.t_ns, s.gyro, a, s.mag)
+    rows0 = initial_rows(inp, 50)
+    expect = _reference(inp, inp.accel_m_s2, 1 / 9.81, 0.9, 0.0, rows0)
+    outs = [
+        run_cf_rows(
+            inp.t_s, inp.gyro_rad_s, inp.accel_m_s2, 1 / 9.81, inp.mag_T, 0.9, 0.9, 9.81, 0.0, *rows0,
+            chunk=chunk,
+        )[0]
+        for chunk in (8192, 777)
+    ]  # fmt: skip
+    assert np.isfinite(outs[0]).all()
+    np.testing.assert_allclose(outs[0], expect, rtol=0, atol=1e-12)
+    assert np.array_equal(outs[0], outs[1])
 
 
 def test_thermopile_rows(rng):
@@ -98,8 +119,8 @@ def test_thermopile_rows(rng):
     got, _, _ = run_cf_rows(
         inp.t_s, inp.gyro_rad_s, meas, 1.0, inp.mag_T, 0.99, 0.99, 9.81, 0.0, *rows0, chunk=333
     )
-    assert np.array_equal(got[:, :2], expect[:, :2], equal_nan=True)
-    np.testing.assert_allclose(got[:, 2], expect[:, 2], rtol=0, atol=1e-12)
+    assert np.array_equal(np.isnan(got), np.isnan(expect))
+    np.testing.assert_allclose(got, expect, rtol=0, atol=1e-12)
 
 
 def test_runner_notes_use_the_kernel_counts(rng):
