@@ -5,7 +5,8 @@ Public API::
 
     available_estimators() -> list[str]
     get_estimator(name) -> EstimatorSpec
-    run_estimator(name, log, params=None, *, engine="fast", diagnostics=False) -> AttitudeEstimate
+    run_estimator(name, log, params=None, *, engine="fast", diagnostics=False, covariance=True)
+        -> AttitudeEstimate
     run_cf_sweep(log, alphas, params=None, *, t_out_ns=None, keep=None) -> CfSweep
     iter_cf_sweep(log, alphas, params=None, *, t_out_ns=None) -> iterator of (j0, roll, pitch) blocks
     sweep_summary(log, alphas, params=None) -> CfSweep without series (crossover, time constants)

@@ -74,9 +74,10 @@ class EstimatorSpec:
     summary: str
     engines: tuple[Engine, ...] = (Engine.FAST,)
     requires: tuple[str, ...] = ()  #: importable modules (optional comparators)
-    #: extras returned only when asked (``run_estimator(..., diagnostics=True)``; ``run`` then
-    #: takes the keyword ``diagnostics``)
+    #: extras returned only when asked (``run_estimator(..., diagnostics=True)``)
     diagnostic_extras: tuple[str, ...] = ()
+    #: ``run`` takes the keywords ``diagnostics`` and ``covariance`` (see :func:`run_estimator`)
+    lean: bool = False
 
     def installed(self) -> bool:
         return all(importlib.util.find_spec(m) is not None for m in self.requires)
@@ -388,7 +389,12 @@ EKF_CHUNK = 8192
 
 
 def _run_ekf(
-    nx: int, inp: EstimatorInputs, p: EkfParams, engine: Engine, diagnostics: bool = False
+    nx: int,
+    inp: EstimatorInputs,
+    p: EkfParams,
+    engine: Engine,
+    diagnostics: bool = False,
+    covariance: bool = True,
 ) -> AttitudeEstimate:
     """Runs the engine's kernel block by block (:data:`EKF_CHUNK` samples; the kernels carry
     their state in the arrays passed, so this equals one call over the log), and after each block
@@ -399,7 +405,8 @@ def _run_ekf(
     The NIS series (extras ``nis_accel``, ``nis_mag``, ``nis_accel_monitor``; 3 columns of the
     log's length) are returned only with ``diagnostics``: no stage reads them (the innovation
     monitor runs inside the kernel either way, so alarms, notes and every other output are the
-    same); without, the kernel writes them into one block's scratch.
+    same); without, the kernel writes them into one block's scratch. Likewise the covariance
+    diagonal (``state_cov_diag``, 7 or 9 columns) without ``covariance``.
     """
     from qtrhlog.estimate.ekf_params import initial_noise_var, nis_monitor_setup
 
@@ -407,9 +414,10 @@ def _run_ekf(
     prm = p.vector()
     n = inp.n
     chunk = max(1, min(n, EKF_CHUNK))
-    euler, bias, pdiag = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, nx))
+    euler, bias = np.empty((n, 3)), np.empty((n, 3))
+    pdiag = np.empty((n, nx)) if covariance else None
     nis = np.empty((n, 3)) if diagnostics else None
-    nis_block = np.empty((chunk, 3))
+    nis_block, pdiag_block = np.empty((chunk, 3)), np.empty((chunk, nx))
     mag = inp.mag_or_nan()
     dt = float(np.median(np.diff(inp.t_s[: min(n, 100_001)]))) if n > 1 else 1.0
     nis_prm, n_win = nis_monitor_setup(p, dt, 1 if nx == 7 else 3)
@@ -431,14 +439,15 @@ def _run_ekf(
         b = min(n, a + chunk)
         rb = rows[: b - a]
         nb = nis_block[: b - a] if nis is None else nis[a:b]
+        pb = pdiag_block[: b - a] if pdiag is None else pdiag[a:b]
         if b <= k0 or div >= 0:  # before the first valid sample, or after divergence: NaN
             rb[:] = np.nan
-            bias[a:b] = pdiag[a:b] = nb[:] = np.nan
+            bias[a:b] = pb[:] = nb[:] = np.nan
         else:
             d = run(
                 t_s[a:b], gyro[a:b], acc[a:b], mag[a:b], prm, nis_prm,
                 x, P, r2, clock, P0, k0 - a if k0 >= a else -1,
-                ring, mon, events, a, rb, bias[a:b], pdiag[a:b], nb, no_stats,
+                ring, mon, events, a, rb, bias[a:b], pb, nb, no_stats,
             )  # fmt: skip
             if d >= 0:
                 div = a + int(d)
@@ -472,16 +481,12 @@ def _run_ekf(
     )
 
 
-def _run_ekf7(
-    inp: EstimatorInputs, p: EkfParams, engine: Engine, diagnostics: bool = False
-) -> AttitudeEstimate:
-    return _run_ekf(7, inp, p, engine, diagnostics)
+def _run_ekf7(inp: EstimatorInputs, p: EkfParams, engine: Engine, **lean: bool) -> AttitudeEstimate:
+    return _run_ekf(7, inp, p, engine, **lean)
 
 
-def _run_ekf9(
-    inp: EstimatorInputs, p: EkfParams, engine: Engine, diagnostics: bool = False
-) -> AttitudeEstimate:
-    return _run_ekf(9, inp, p, engine, diagnostics)
+def _run_ekf9(inp: EstimatorInputs, p: EkfParams, engine: Engine, **lean: bool) -> AttitudeEstimate:
+    return _run_ekf(9, inp, p, engine, **lean)
 
 
 def _comparator(name: str) -> RunFn:
@@ -520,6 +525,7 @@ ESTIMATORS: Mapping[str, EstimatorSpec] = MappingProxyType(
                 "7-state EKF (eqs. 4.22-4.26 corrected)",
                 engines=(Engine.FAST, Engine.REFERENCE),
                 diagnostic_extras=EKF_NIS_EXTRAS,
+                lean=True,
             ),
             EstimatorSpec(
                 "ekf9",
@@ -528,6 +534,7 @@ ESTIMATORS: Mapping[str, EstimatorSpec] = MappingProxyType(
                 "9-state EKF (ERRATA option 3)",
                 engines=(Engine.FAST, Engine.REFERENCE),
                 diagnostic_extras=EKF_NIS_EXTRAS,
+                lean=True,
             ),
             EstimatorSpec(
                 "cf-thermopile", CfParams, _run_cf_thermopile, "complementary filter on thermopile tilt"
@@ -579,6 +586,7 @@ def run_estimator(
     *,
     engine: Engine | str = Engine.FAST,
     diagnostics: bool = False,
+    covariance: bool = True,
 ) -> AttitudeEstimate:
     """Run estimator ``name`` over the whole ``log`` and return its :class:`AttitudeEstimate`.
 
@@ -590,6 +598,10 @@ def run_estimator(
     extras ``nis_accel``, ``nis_mag``, ``nis_accel_monitor``: :data:`EKF_NIS_EXTRAS`); off by
     default, as they cost memory (3 columns of the log's length) and time. Every other output is
     the same either way.
+
+    ``covariance=False``: leave out ``state_cov_diag`` (the Kalman filters' covariance diagonal;
+    only the NEES against truth reads it): the EKFs then never hold it (7 or 9 columns of the
+    log's length), other estimators drop it after the run. Every other output is the same.
     """
     spec = get_estimator(name)
     try:
@@ -602,6 +614,9 @@ def run_estimator(
         )
     p = make_params(spec.params_cls, params)
     inp = log if isinstance(log, EstimatorInputs) else inputs_from_log(log)
-    if diagnostics and spec.diagnostic_extras:
-        return spec.run(inp, p, eng, diagnostics=True)  # type: ignore[call-arg]
-    return spec.run(inp, p, eng)
+    if spec.lean and (diagnostics or not covariance):
+        return spec.run(inp, p, eng, diagnostics=diagnostics, covariance=covariance)  # type: ignore[call-arg]
+    est = spec.run(inp, p, eng)
+    if not covariance and est.state_cov_diag is not None:
+        est = dataclasses.replace(est, state_cov_diag=None)
+    return est

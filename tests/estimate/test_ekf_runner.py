@@ -94,6 +94,27 @@ def test_nis_series_only_when_asked(rng) -> None:
     assert run_estimator("cf", inp, diagnostics=True).extras.keys() == run_estimator("cf", inp).extras.keys()
 
 
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+def test_covariance_only_when_asked(rng, engine) -> None:
+    """``covariance=False`` leaves out ``state_cov_diag`` (the EKF kernel writes it into a block's
+    scratch) and changes nothing else, with or without the NIS series; kf1d drops it after the run."""
+    inp = _damaged(rng, n=3000 if engine == "fast" else 400)
+    for name in ("ekf7", "ekf9"):
+        full = run_estimator(name, inp, engine=engine, diagnostics=True)
+        for diag in (False, True):
+            lean = run_estimator(name, inp, engine=engine, diagnostics=diag, covariance=False)
+            assert lean.state_cov_diag is None and lean.state_names == full.state_names
+            for f in ("euler_rad", "gyro_bias_rad_s"):
+                assert np.array_equal(getattr(lean, f), getattr(full, f), equal_nan=True), f
+            assert lean.notes == full.notes and lean.inconsistent_at_s == full.inconsistent_at_s
+            assert lean.extras.keys() == (full.extras.keys() if diag else set())
+            for k in lean.extras:
+                assert np.array_equal(lean.extras[k], full.extras[k], equal_nan=True), k
+    k = run_estimator("kf1d", inp, covariance=False)
+    assert k.state_cov_diag is None
+    assert np.array_equal(k.euler_rad, run_estimator("kf1d", inp).euler_rad, equal_nan=True)
+
+
 def _damaged(rng, n=3000):
     s = synth(n, rng=rng, motion=Motion(amp=(0.6, 1.53, 1.0)), gyro_noise=0.02, acc_noise=0.5)
     g, a, m = s.gyro.copy(), s.acc.copy(), s.mag.copy()
