@@ -13,6 +13,9 @@ ns/sample and M samples/s, with the monitor's alarms (``inconsistent_at_s``) and
 output arrays, as the runner's inputs; no angles, notes or record), three ways to attribute its
 cost: as run, with the innovation monitor off (alarm count 0) and without the magnetometer (all
 NaN: ekf7 takes r22, r23 from orthonormality, ekf9 fuses no heading row).
+
+``run_estimator`` runs with its defaults (the NIS series left out); ``--diagnostics`` asks for
+them, ``--no-covariance`` leaves out the covariance diagonal too.
 """
 
 from __future__ import annotations
@@ -90,16 +93,19 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--estimators", nargs="+", default=["ekf7", "ekf9"])
     ap.add_argument("--kernel", action="store_true", help="also time the fast kernel alone (3 ways)")
+    ap.add_argument("--diagnostics", action="store_true", help="also return the NIS series")
+    ap.add_argument("--no-covariance", action="store_true", help="leave out state_cov_diag")
     a = ap.parse_args()
+    opts = {"diagnostics": a.diagnostics, "covariance": not a.no_covariance}
     log = read_log(a.log)
     inp = inputs_from_log(log)
     head = inputs_from_log(log.between(log.t_start_ns, log.t_start_ns + 2 * 10**9))
     for name in a.estimators:
-        run_estimator(name, head)
+        run_estimator(name, head, **opts)
         best = float("inf")
         for _ in range(a.repeat):
             c0 = time.process_time()
-            est = run_estimator(name, inp)
+            est = run_estimator(name, inp, **opts)
             best = min(best, time.process_time() - c0)
         print(
             f"{name}: {inp.n:,} samples, best CPU {best:.3f} s of {a.repeat} = "

@@ -16,7 +16,8 @@ scaled linearly to the full log (said in the table): filterpy's EKF on 20,000 st
 Hz reference rate, collected into full arrays (``run_cf_sweep``) and, as the command does, scored
 block by block (``iter_cf_sweep`` into ``AlphaSweepScorer``: memory independent of alphas x
 samples); at the full 1 kHz with ``--full-sweep`` (full arrays: 2 x 8 x 100 x n bytes, ~1 GB for 10
-minutes).
+minutes). The EKF rows run ``run_estimator``'s defaults (no NIS series: ``diagnostics=False``);
+``covariance=False`` also leaves out the covariance diagonal (what only the NEES against truth reads).
 """
 
 from __future__ import annotations
@@ -131,6 +132,7 @@ def main() -> None:
     add("cf (alpha 0.995, mag yaw)", est("cf"))
     add("kf1d (roll + pitch)", est("kf1d"))
     cpu_fast = add("ekf7 fast (numba)", est("ekf7"))
+    add("ekf7 fast, covariance=False", est("ekf7", covariance=False), note="no state_cov_diag (7 columns)")
     cpu_ref = add("ekf7 reference (filterpy)", est("ekf7", engine="reference"), n_run=20_000)
     add("ekf9 fast (numba)", est("ekf9"))
     alphas = np.linspace(0.9, 0.999, 100)

@@ -822,10 +822,13 @@ def _ekf_loop(
     ``L`` (nx, nx), ``nis`` (3), ``dvar`` (3) zeroed).
 
     Compiled with ``_nrt=False``: no reference counting. With it, every array view taken per
-    step (``gyro[k]``) and every array argument of the inlined step helpers became an atomic
-    increment/decrement of the array's reference count (~30 per step, each a locked instruction
-    that also drains the store buffer: measured ~40 % of the ekf7 kernel); this loop allocates
-    nothing and never outlives its arguments, so the counts serve no purpose here.
+    step (``gyro[k]``) and every array argument of the inlined step helpers became a call to an
+    atomic increment/decrement of the array's reference count (~30 per step in the compiled loop,
+    each a locked instruction that also drains the store buffer; numba's reference-count pruning
+    leaves pairs that span branches). Measured without them (``bench/ekf_speed.py --kernel``'s
+    kernel alone, synthetic 10-minute log): ekf7 461 -> 151 ns/sample, ekf9 646 -> 308. This loop
+    allocates nothing and never outlives its arguments, so the counts serve no purpose here; the
+    helpers it calls that are not inlined (:func:`health_check`) count as usual.
     """
     n = t_s.shape[0]
     nx = x.shape[0]  # 7 or 9: one compiled kernel for both filters (the branch is loop-invariant)
