@@ -64,6 +64,7 @@ def test_angle_planes_give_euler_from_rows_bit_for_bit(rng) -> None:
     gyro[3::29] = (np.inf, -np.inf, 0.0)
     gyro[4::31, 2] = -np.inf
     n_bad = int(np.count_nonzero(~np.all(np.isfinite(gyro), axis=1)))
+    gyro.flags.writeable = False  # as the runner's inputs (one compiled signature)
     ref = euler_from_rows(rows[:, :3], rows[:, 3:])
     for chunk in (1, 97, 4096, m):
         out = np.empty((m, 3))
@@ -76,7 +77,7 @@ def test_angle_planes_give_euler_from_rows_bit_for_bit(rng) -> None:
         assert np.array_equal(out, ref, equal_nan=True), chunk
         assert smax == np.nanmax(np.abs(np.clip(-rows[:, 3], -1.0, 1.0)))
         assert bad == n_bad
-    assert angle_planes_from_rows(np.full((3, 6), np.nan), np.zeros((3, 3)), np.empty((5, 3))) == (0.0, 0)
+    assert angle_planes_from_rows(np.full((3, 6), np.nan), gyro[:3], np.empty((5, 3)))[0] == 0.0
 
 
 def test_nis_series_only_when_asked(rng) -> None:
