@@ -96,20 +96,23 @@ def analyse_path(
     command_line: Sequence[str] | None = None,
     read_options: Mapping[str, Any] | None = None,
     full_precision_estimates: bool = False,
+    keep_log: bool = False,
 ) -> Analysis:
-    """Read ``path`` with :func:`qtrhlog.io.read_log` and run :func:`analyse_log` on it."""
+    """Read ``path`` with :func:`qtrhlog.io.read_log` and run :func:`analyse_log` on it.
+
+    The log read is not held here, so what :func:`analyse_log` releases of it is freed."""
     from qtrhlog.io import read_log
 
     config = config or AnalysisConfig()
     progress = progress or _noop
     progress("read log", 0, _n_steps(config))
-    log = read_log(path, **dict(read_options or {}))
     return analyse_log(
-        log,
+        read_log(path, **dict(read_options or {})),
         config,
         progress=progress,
         command_line=command_line,
         full_precision_estimates=full_precision_estimates,
+        keep_log=keep_log,
         _step0=1,
     )
 
@@ -121,14 +124,18 @@ def analyse_log(
     progress: ProgressCallback | None = None,
     command_line: Sequence[str] | None = None,
     full_precision_estimates: bool = False,
+    keep_log: bool = False,
     _step0: int = 0,
 ) -> Analysis:
     """Run every stage on ``log`` and return the :class:`Analysis` (deterministic).
 
-    The products keep each scored estimate as a float32 :class:`KeptEstimate` (what the figures
+    The products keep each scored estimate as a :class:`KeptEstimate` (the envelopes the figures
     draw); ``full_precision_estimates`` keeps the float64 :class:`~qtrhlog.records.AttitudeEstimate`
-    instead (without covariance and extras, :func:`for_report`), for ``--write-estimates``. The
-    metrics are the same either way (computed before the estimate is shrunk).
+    instead (without covariance and extras, :func:`for_report`), for ``--write-estimates``. Unless
+    ``keep_log``, the stream fields no step reads are released once the log statistics are taken
+    (:func:`release_unread`) and the raw IMU is cut to the take-off window once the vibration
+    analysis has run (:func:`keep_takeoff_window`); ``keep_log`` keeps ``products.log`` as read,
+    for ``--write-estimates``, which writes it. The metrics are the same either way.
     """
     config = config or AnalysisConfig()
     progress = progress or _noop
@@ -144,15 +151,32 @@ def analyse_log(
         step += 1
 
     # 1. info ----------------------------------------------------------------------------------
+    # The statistics describe every field as read; then the fields no later step reads are released
+    # (memory, see the module docstring). The motors-on time and the position statistics are taken
+    # here too, from the log as read (the same numbers as at the end; position may be released).
     tick("log statistics")
     metrics["log"] = log_metrics(log)
+    motors_on = motors_on_s(log)
+    position = position_metrics(log)
+    if not keep_log:
+        log = release_unread(log)
 
     # 2. calibrate ------------------------------------------------------------------------------
     tick("calibrate")
     calibration, calibrated, calib_metrics, calib_skip = _calibrate(log, config, warnings)
     metrics["calibration"] = calib_metrics
 
-    # 3. estimate and evaluate, one estimator at a time ---------------------------------------------
+    # 3. vibration (of the raw IMU), before the estimators so that the raw IMU can be cut to the
+    # take-off window fig. 7.6 draws while they run (memory). Its warnings join the others where the
+    # step used to run (after the evaluation's), so the warnings' order is unchanged.
+    tick("vibration")
+    vib_warnings: list[str] = []
+    vibration, vib_metrics, vib_skip = _vibration(log, vib_warnings)
+    metrics["vibration"] = vib_metrics
+    if not keep_log:
+        log = keep_takeoff_window(log, motors_on)
+
+    # 4. estimate and evaluate, one estimator at a time ---------------------------------------------
     # What scoring needs from the targets alone is prepared once; then each estimate is scored as soon
     # as it exists and shrunk to what the report keeps (KeptEstimate or for_report), before the next
     # one runs, so at most one full-rate estimate with its covariance and extras is alive (memory, see
@@ -182,13 +206,12 @@ def analyse_log(
     estimates = {name: estimates[name] for name in names if name in estimates}
     evaluations, error_series, eval_skip = scoring.finish(bool(estimates), warnings)
     del scoring
+    error_series = {key: kept_error_series(t, err) for key, (t, err) in error_series.items()}
     metrics["estimators"] = est_metrics
     metrics["best_estimator"] = best_estimator(est_metrics)
 
-    # 5. vibration and absorber ---------------------------------------------------------------------
-    tick("vibration")
-    vibration, vib_metrics, vib_skip = _vibration(log, warnings)
-    metrics["vibration"] = vib_metrics
+    # 5. absorber (on the vibration analysis of step 3) -------------------------------------------
+    warnings.extend(vib_warnings)
     tick("absorber suggestion")
     absorber, abs_metrics, abs_skip = _absorber(vibration, warnings)
     metrics["absorber"] = abs_metrics
@@ -200,9 +223,9 @@ def analyse_log(
 
     # 7. chapter-7 derived series, take-off, position ------------------------------------------------
     tick("derived series")
-    derived, derived_t_ns, takeoff = _derived(log, calibrated, calibration)
+    derived, derived_t_ns, takeoff = _derived(motors_on, calibrated)
     metrics["flight"] = takeoff
-    metrics["position"] = position_metrics(log)
+    metrics["position"] = position
 
     products = AnalysisProducts(
         log=log,
@@ -246,6 +269,64 @@ def default_report_dir(log_path: str | Path) -> Path:
 
 
 # -- steps ---------------------------------------------------------------------------------------
+
+
+def release_unread(log: FlightLog) -> FlightLog:
+    """``log`` without the stream fields no step after the log statistics reads (memory).
+
+    Released: the truth velocity and body rates (no analysis step or figure reads them); the truth
+    position unless the log is a position-regulator simulation (only :func:`position_metrics`,
+    taken before, and the position figure read it); the motor commands (``effort``) when rotor
+    speeds are logged (the static-window detector, the phase masks and the vibration analysis use
+    the commands only when no rotor speed is finite). The arrays are the reader's own, one per
+    field, so releasing one frees its memory (60 minutes of 1 kHz: 86 MB per (n, 3) field,
+    115 MB for the commands of four rotors). ``log`` itself is not modified.
+    """
+    changes: dict[str, Any] = {}
+    tr = log.truth
+    if tr is not None:
+        drop = {"velocity_W_m_s": None, "angular_velocity_B_rad_s": None}
+        if _metadata_value(log, "scenario") != POSITION_SCENARIO:
+            drop["position_W_m"] = None
+        if any(getattr(tr, k) is not None for k in drop):
+            changes["truth"] = dataclasses.replace(tr, **drop)
+    mo = log.motors
+    if mo is not None and mo.effort is not None and _any_finite(mo.rotor_speed_rad_s):
+        changes["motors"] = dataclasses.replace(mo, effort=None)
+    return log.replace(**changes) if changes else log
+
+
+def _any_finite(a: np.ndarray) -> bool:
+    return any(bool(np.isfinite(a[:, k]).any()) for k in range(a.shape[1]))
+
+
+def keep_takeoff_window(log: FlightLog, motors_on: float | None) -> FlightLog:
+    """``log`` with its (raw) IMU cut to the samples fig. 7.6 draws around the motor start.
+
+    After the log statistics, the calibration and the vibration analysis, the raw IMU is drawn only
+    there (:func:`qtrhlog.report.drawn.takeoff_selection`); everything else uses the calibrated
+    IMU, which keeps every timestamp. Kept whole when there is no motor start or the window holds
+    fewer than two samples. (60 minutes of 1 kHz: 172 MB of gyro and accelerometer released while
+    the estimators run, when the calibration made its own copy.)
+    """
+    if motors_on is None:
+        return log
+    from qtrhlog.report.drawn import takeoff_selection
+
+    sel = np.flatnonzero(takeoff_selection(log.imu.t_ns, log.t_start_ns, motors_on))
+    if sel.size < 2:
+        return log
+    # an index array, not a slice: the window gets its own arrays (a slice would be a view that
+    # keeps the whole raw IMU alive)
+    return log.replace(imu=log.imu.select(np.arange(int(sel[0]), int(sel[-1]) + 1)))
+
+
+def kept_error_series(t_ns: np.ndarray, error_rad: np.ndarray) -> tuple[None, tuple[Any, ...]]:
+    """An error series as the products keep it: ``(None, envelopes)``, the min/max envelope of each
+    float32 column (what the error figure draws; :class:`qtrhlog.report.drawn.Envelope`)."""
+    from qtrhlog.report.drawn import column_envelopes
+
+    return None, column_envelopes(t_ns, error_rad)
 
 
 def _n_steps(config: AnalysisConfig) -> int:
@@ -409,22 +490,25 @@ def _for_scoring(estimate: AttitudeEstimate) -> AttitudeEstimate:
 
 @dataclass(frozen=True, eq=False)
 class KeptEstimate:
-    """A scored estimate as the report keeps it: its series in float32, read like an
-    :class:`~qtrhlog.records.AttitudeEstimate` without covariance and extras.
+    """A scored estimate as the report keeps it: the min/max envelopes its figures draw, read like
+    an :class:`~qtrhlog.records.AttitudeEstimate` without series, covariance and extras.
 
-    The figures draw the attitude and bias series through a min/max envelope of ~1600 points;
-    float32 resolves an angle to ~1e-7 rad (6e-6 deg), far below a pixel, and halves what 60
-    minutes of 1 kHz estimates cost (an (n, 3) float64 series is 86 MB). The metrics are computed on
-    the float64 estimate before it is kept. ``attitude`` builds a float64
-    :class:`~qtrhlog.records.AttitudeStream` of the rounded angles on demand (not stored).
+    The figures draw an estimate's attitude and bias series only through their min/max envelopes
+    (~1600 points each, :class:`qtrhlog.report.drawn.Envelope`, figs. 7.8, 7.10 and the bias
+    figure, all over the whole flight); ``envelopes`` holds exactly those, per column, of the series
+    rounded to float32 (what the figures drew before: float32 resolves an angle to ~1e-7 rad, far
+    below a pixel), so the figures are the same and 60 minutes of 1 kHz cost ~40 kB per estimator
+    instead of 43-86 MB. ``envelopes`` maps ``"euler_rad"`` (and ``"gyro_bias_rad_s"`` when the
+    filter estimates the bias) to one envelope per column. The metrics are computed on the
+    float64 estimate before it is kept; ``--write-estimates`` keeps the float64 estimate instead
+    (``full_precision_estimates``).
     """
 
     estimator: str
     params: Mapping[str, float | int | str | bool]
-    t_ns: np.ndarray
-    euler_rad: np.ndarray
+    n_samples: int
     source: str
-    gyro_bias_rad_s: np.ndarray | None = None
+    envelopes: Mapping[str, tuple[Any, ...]]
     state_names: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
     diverged_at_s: float | None = None
@@ -438,36 +522,43 @@ class KeptEstimate:
     def extras(self) -> Mapping[str, np.ndarray]:
         return {}
 
+    @property
+    def has_gyro_bias(self) -> bool:
+        return "gyro_bias_rad_s" in self.envelopes
+
     @classmethod
     def of(cls, e: AttitudeEstimate) -> KeptEstimate:
-        def f32(a: np.ndarray | None) -> np.ndarray | None:
-            if a is None:
-                return None
-            out = a.astype(np.float32)
-            out.flags.writeable = False
-            return out
+        from qtrhlog.report.drawn import Envelope
 
+        def env(a: np.ndarray) -> tuple[Any, ...]:
+            # one column at a time: the transient is one float32 column, not a (n, 3) copy
+            return tuple(Envelope.of(e.t_ns, a[:, k].astype(np.float32)) for k in range(a.shape[1]))
+
+        envelopes = {"euler_rad": env(e.euler_rad)}
+        if e.gyro_bias_rad_s is not None:
+            envelopes["gyro_bias_rad_s"] = env(e.gyro_bias_rad_s)
         return cls(
             estimator=e.estimator,
             params=e.params,
-            t_ns=e.t_ns,
-            euler_rad=f32(e.euler_rad),
+            n_samples=len(e.attitude),
             source=e.attitude.source,
-            gyro_bias_rad_s=f32(e.gyro_bias_rad_s),
+            envelopes=envelopes,
             state_names=e.state_names,
             notes=e.notes,
             diverged_at_s=e.diverged_at_s,
             inconsistent_at_s=e.inconsistent_at_s,
         )
 
-    @property
-    def attitude(self) -> Any:
-        from qtrhlog.records import AttitudeStream
-
-        return AttitudeStream(t_ns=self.t_ns, euler_rad=self.euler_rad, source=self.source)
-
     def __len__(self) -> int:
-        return int(self.t_ns.size)
+        return self.n_samples
+
+
+def has_gyro_bias(estimate: Any) -> bool:
+    """Whether a kept estimate (:class:`KeptEstimate` or :class:`~qtrhlog.records.AttitudeEstimate`)
+    carries a gyro-bias series."""
+    if isinstance(estimate, KeptEstimate):
+        return estimate.has_gyro_bias
+    return estimate.gyro_bias_rad_s is not None
 
 
 def canonical_params(params: Mapping[str, Any]) -> dict[str, Any]:
@@ -613,14 +704,23 @@ def best_estimator(est_metrics: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _vibration(log: FlightLog, warnings: list[str]) -> tuple[Any, dict[str, Any], str]:
-    """Spectra and levels of the IMU as logged (before calibration: what the sensor felt)."""
+    """Spectra and levels of the IMU as logged (before calibration: what the sensor felt).
+
+    The record kept holds the spectrogram as its figure draws it (frames power-averaged in blocks,
+    :func:`qtrhlog.report.drawn.display_spectrogram`: ~5 MB instead of 87 MB at 60 minutes of
+    1 kHz); every number (dominant frequencies, rotor indexing, harmonic bands) is computed from
+    the full spectrogram before, and the absorber design does not read it.
+    """
+    from qtrhlog.report.drawn import display_spectrogram
+
     vib = _stage("qtrhlog.vibration")
     try:
         v = vib.analyse_vibration(log)
     except QtrhlogError as exc:
         warnings.append(f"vibration analysis failed: {exc.one_line()}")
         return None, {}, f"vibration analysis failed: {exc.problem}"
-    return v, record_scalars(v), ""
+    m = record_scalars(v)
+    return dataclasses.replace(v, spectrogram=display_spectrogram(v.spectrogram)), m, ""
 
 
 def _absorber(vibration: Any, warnings: list[str]) -> tuple[Any, dict[str, Any], str]:
@@ -675,34 +775,41 @@ def _alpha_sweep(log: FlightLog, calibration: Any, warnings: list[str]) -> tuple
 
 
 def _derived(
-    log: FlightLog, calibrated: FlightLog, calibration: Any
-) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, Any]]:
-    """The chapter-7 series no stage returns (see the module docstring), and the motors-on time."""
+    motors_on: float | None, calibrated: FlightLog
+) -> tuple[dict[str, tuple[Any, ...]], np.ndarray, dict[str, Any]]:
+    """The chapter-7 series no stage returns (see the module docstring), and the motors-on time.
+
+    The figures draw these series only through their min/max envelopes over the whole flight
+    (figs. 7.9, 7.10), so the products keep, per column, the envelope of the series rounded to
+    float32 (:class:`qtrhlog.report.drawn.Envelope`; float32's 7 digits are far below a pixel) on
+    ``calibrated.imu.t_ns``: ``{"accel_lpf_m_s2": (x, y, z), "accel_tilt_rad": (roll, pitch)}``.
+    """
     from scipy.signal import lfilter, lfilter_zi
 
+    from qtrhlog.report.drawn import Envelope
+
+    t_ns = calibrated.imu.t_ns
     acc = calibrated.imu.accel_m_s2
     a = FIG79_LPF_ALPHA
     b_coef, a_coef = np.array([1.0 - a]), np.array([1.0, -a])  # H_lpf, eq. 4.13
     zi = lfilter_zi(b_coef, a_coef)
-    # Kept as float32 (the figures draw them decimated; float32's 7 digits are far below a pixel),
-    # computed in float64 one axis at a time so the full-rate transient is a few columns.
-    n = acc.shape[0]
-    acc_lpf = np.empty((n, 3), dtype=np.float32)
-    tilt = np.empty((n, 2), dtype=np.float32)
 
+    # Computed in float64 one axis at a time, so the full-rate transient is a few columns.
     def lpf(k: int) -> np.ndarray:
         return lfilter(b_coef, a_coef, acc[:, k], zi=zi * acc[0, k])[0]
 
+    def env(v: np.ndarray) -> Any:
+        return Envelope.of(t_ns, v.astype(np.float32))
+
     x = lpf(0)
-    acc_lpf[:, 0] = x
-    tilt[:, 1] = np.arcsin(np.clip(-x / G_M_S2, -1.0, 1.0))  # pitch, eq. 4.3 (eq. 4.21 corrected)
+    pitch = env(np.arcsin(np.clip(-x / G_M_S2, -1.0, 1.0)))  # eq. 4.3 (eq. 4.21 corrected)
+    env_x = env(x)
     del x
     y, z = lpf(1), lpf(2)
-    acc_lpf[:, 1], acc_lpf[:, 2] = y, z
-    tilt[:, 0] = np.arctan2(y, z)  # roll, eq. 4.2
-    derived = {"accel_lpf_m_s2": acc_lpf, "accel_tilt_rad": tilt}
-    flight = {"motors_on_s": motors_on_s(log), "fig79_lpf_alpha": a}
-    return derived, calibrated.imu.t_ns, flight
+    roll = env(np.arctan2(y, z))  # eq. 4.2
+    derived = {"accel_lpf_m_s2": (env_x, env(y), env(z)), "accel_tilt_rad": (roll, pitch)}
+    flight = {"motors_on_s": motors_on, "fig79_lpf_alpha": a}
+    return derived, t_ns, flight
 
 
 def motors_on_s(log: FlightLog) -> float | None:
@@ -793,7 +900,7 @@ def plan_sections(
         reasons["accel_pitch"] = "no estimator produced an estimate"
     if not products.evaluations:
         reasons["estimator_error"] = skips["evaluation"] or "no evaluation"
-    if not any(e.gyro_bias_rad_s is not None for e in products.estimates.values()):
+    if not any(has_gyro_bias(e) for e in products.estimates.values()):
         reasons["bias"] = "no estimator in this run estimates the gyro bias"
     if products.alpha_sweep is None:
         reasons["alpha_sweep"] = skips["alpha_sweep"]

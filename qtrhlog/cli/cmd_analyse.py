@@ -128,6 +128,7 @@ def analyse(
             command_line=["qtrhlog", *sys.argv[1:]],
             read_options=read_options,
             full_precision_estimates=write_estimates is not None,  # the MCAP gets float64 angles
+            keep_log=write_estimates is not None,  # ... and every stream field as read
         )
         bar.update(task, description="write report")
         write_report(analysis, out_dir, figures=config.figures)

@@ -149,6 +149,17 @@ def _plans(log: FlightLog, estimates: Mapping[str, AttitudeStream] | None) -> li
         )
     if log.truth is not None:
         tr = log.truth
+        released = [
+            name
+            for name in ("position_W_m", "velocity_W_m_s", "angular_velocity_B_rad_s")
+            if getattr(tr, name) is None
+        ]
+        if released:  # an Odometry message needs them all; writing NaN would invent a lossy log
+            raise UsageError(
+                f"the truth stream lacks {', '.join(released)} (released after analysis); "
+                "write the log as read",
+                stream="truth",
+            )
         v_B = rm.rotate_by_quat(tr.quat_WB_xyzw, tr.velocity_W_m_s, inverse=True)
         plans.append(
             _plan(

@@ -158,11 +158,18 @@ class AnalysisResult:
 class AnalysisProducts:
     """The in-memory records the figures are drawn from (never serialised).
 
-    ``log`` is the log as read; ``calibrated`` the log after the calibration was applied (the same
-    object as ``log`` when no calibration was applied). ``calibration``, ``evaluations``,
+    ``log`` is the log as read, holding what the report draws: unless the analysis was asked to
+    keep it whole (``keep_log``, for ``--write-estimates``), the stream fields no step reads are
+    released and its raw IMU is cut to the take-off window of fig. 7.6 (see
+    :func:`qtrhlog.pipeline.release_unread` and :func:`~qtrhlog.pipeline.keep_takeoff_window`).
+    ``calibrated`` is the log after the calibration was applied (with the same streams besides the
+    IMU, whose timestamps are every IMU timestamp as read). ``calibration``, ``evaluations``,
     ``vibration``, ``absorber`` and ``alpha_sweep`` are the stages' own records (typed in their
-    ``qtrhlog.records`` modules). ``derived`` holds the small derived series of chapter 7 that no
-    stage returns (see :mod:`qtrhlog.pipeline`), by name, each an ``(n, k)`` float array on
+    ``qtrhlog.records`` modules; the vibration record's spectrogram is kept at the resolution its
+    figure draws). ``estimates`` holds each scored estimate as the figures draw it (the pipeline's
+    ``KeptEstimate``, or the float64 estimate for ``--write-estimates``). ``derived`` holds the
+    derived series of chapter 7 that no stage returns (see :mod:`qtrhlog.pipeline`), by name, each a
+    tuple of per-column min/max envelopes (:class:`qtrhlog.report.drawn.Envelope`) of series on
     ``derived_t_ns``.
     """
 
@@ -174,7 +181,7 @@ class AnalysisProducts:
     vibration: Any = None
     absorber: Any = None
     alpha_sweep: Any = None
-    derived: Mapping[str, np.ndarray] = field(default_factory=dict)
+    derived: Mapping[str, Any] = field(default_factory=dict)
     derived_t_ns: np.ndarray | None = None
     extras: Mapping[str, Any] = field(default_factory=dict)
 

@@ -277,12 +277,18 @@ class MotorStream(Stream):
 @dataclass(frozen=True, eq=False)
 class TruthStream(Stream):
     """Simulation truth: position and velocity in W, attitude ``R_WB`` as ``[x, y, z, w]``,
-    body rates in B, and the gyro bias in B (NaN where unknown)."""
+    body rates in B, and the gyro bias in B (NaN where unknown).
 
-    position_W_m: NDArray[np.float64] = field(default=None)  # type: ignore[assignment]
-    velocity_W_m_s: NDArray[np.float64] = field(default=None)  # type: ignore[assignment]
+    Readers and the simulator always fill every field. Position, velocity and body rates may be
+    None where a consumer released them because nothing it runs reads them (the analysis pipeline,
+    :func:`qtrhlog.pipeline.release_unread`, to save memory); such a stream's :meth:`columns` lists
+    only the fields it holds, and it cannot be written back to a log.
+    """
+
+    position_W_m: NDArray[np.float64] | None = None
+    velocity_W_m_s: NDArray[np.float64] | None = None
     quat_WB_xyzw: NDArray[np.float64] = field(default=None)  # type: ignore[assignment]
-    angular_velocity_B_rad_s: NDArray[np.float64] = field(default=None)  # type: ignore[assignment]
+    angular_velocity_B_rad_s: NDArray[np.float64] | None = None
     gyro_bias_rad_s: NDArray[np.float64] | None = None
     KIND: ClassVar[str] = "truth"
     VALUE_FIELDS: ClassVar[Mapping[str, int | None]] = {
@@ -294,9 +300,8 @@ class TruthStream(Stream):
     }
 
     def __post_init__(self) -> None:
-        for name in ("position_W_m", "velocity_W_m_s", "quat_WB_xyzw", "angular_velocity_B_rad_s"):
-            if getattr(self, name) is None:
-                raise InvalidStreamError(f"needs {name}", stream=self.KIND)
+        if self.quat_WB_xyzw is None:
+            raise InvalidStreamError("needs quat_WB_xyzw", stream=self.KIND)
         super().__post_init__()
 
     def euler_rad(self) -> NDArray[np.float64]:
@@ -306,9 +311,14 @@ class TruthStream(Stream):
         return euler_from_quat_xyzw(self.quat_WB_xyzw)
 
     def columns(self) -> dict[str, NDArray[np.float64]]:
-        cols = _xyz_columns("pos", "m", self.position_W_m) | _xyz_columns("vel", "m_s", self.velocity_W_m_s)
+        cols: dict[str, NDArray[np.float64]] = {}
+        if self.position_W_m is not None:
+            cols |= _xyz_columns("pos", "m", self.position_W_m)
+        if self.velocity_W_m_s is not None:
+            cols |= _xyz_columns("vel", "m_s", self.velocity_W_m_s)
         cols |= {f"quat_{a}": self.quat_WB_xyzw[:, i] for i, a in enumerate("xyzw")}
-        cols |= _xyz_columns("rate", "rad_s", self.angular_velocity_B_rad_s)
+        if self.angular_velocity_B_rad_s is not None:
+            cols |= _xyz_columns("rate", "rad_s", self.angular_velocity_B_rad_s)
         if self.gyro_bias_rad_s is not None:
             cols |= _xyz_columns("gyro_bias", "rad_s", self.gyro_bias_rad_s)
         return cols

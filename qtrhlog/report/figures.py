@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from qtrhlog.conventions import NS_PER_S
 from qtrhlog.records import FIGURE_ALPHAS, AnalysisProducts, AnalysisResult
 from qtrhlog.report.decimate import minmax_indices
+from qtrhlog.report.drawn import Envelope, rel_s, takeoff_selection
 from qtrhlog.report.figure_record import Figure, FigureSkipped
 from qtrhlog.report.style import (
     AXIS_COLOURS,
@@ -34,23 +34,58 @@ from qtrhlog.report.style import (
     styled,
 )
 
-#: Seconds shown before and after the motors start in figs. 7.6-7.7.
-TAKEOFF_BEFORE_S = 5.0
-TAKEOFF_AFTER_S = 10.0
-
-
-def _rel_s(t_ns: np.ndarray, t0_ns: int) -> np.ndarray:
-    return (np.asarray(t_ns, dtype=np.int64) - np.int64(t0_ns)).astype(np.float64) / NS_PER_S
+# The seconds shown around the motor start in figs. 7.6-7.7 (TAKEOFF_BEFORE_S, TAKEOFF_AFTER_S) are
+# defined in qtrhlog.report.drawn, where the analysis cuts the raw IMU to that window.
+_rel_s = rel_s
 
 
 def _plot(ax: Any, t_ns: np.ndarray, t0_ns: int, y: np.ndarray, *, deg: bool = False, **kw: Any) -> None:
     """Plot ``y`` (in degrees if ``deg``) against seconds since ``t0_ns``, min/max-decimated.
 
     The envelope indices are found on the raw series and only the kept samples are converted
-    (degrees and time), so the cost per full-rate sample is one comparison pass."""
+    (degrees and time), so the cost per full-rate sample is one comparison pass. Draws the same
+    line as :func:`_plot_envelope` of ``Envelope.of(t_ns, y)``."""
     idx = minmax_indices(np.asarray(y, dtype=np.float64))
     yd = np.asarray(y)[idx]
     ax.plot(_rel_s(np.asarray(t_ns)[idx], t0_ns), np.degrees(yd) if deg else yd, **kw)
+
+
+def _plot_envelope(ax: Any, env: Envelope, t0_ns: int, *, deg: bool = False, **kw: Any) -> None:
+    """Plot a kept :class:`~qtrhlog.report.drawn.Envelope` like :func:`_plot` plots the full series."""
+    ax.plot(_rel_s(env.t_ns, t0_ns), np.degrees(env.y) if deg else env.y, **kw)
+
+
+def _plot_series(ax: Any, series: Any, t0_ns: int, *, deg: bool = False, **kw: Any) -> None:
+    """Plot an :class:`Envelope` or a full-rate ``(t_ns, y)`` pair (the same line either way)."""
+    if isinstance(series, Envelope):
+        _plot_envelope(ax, series, t0_ns, deg=deg, **kw)
+    else:
+        _plot(ax, series[0], t0_ns, series[1], deg=deg, **kw)
+
+
+def _column(series: Any, t_ns: np.ndarray | None, k: int) -> Any:
+    """Column ``k`` of a kept series: an :class:`Envelope` from a tuple of them, else ``(t_ns,
+    values[:, k])`` of a full-rate ``(n, m)`` array."""
+    if isinstance(series, tuple) and series and isinstance(series[0], Envelope):
+        return series[k]
+    return t_ns, series[:, k]
+
+
+def _estimate_column(est: Any, field: str, k: int) -> Any:
+    """Column ``k`` of an estimate's ``euler_rad`` or ``gyro_bias_rad_s``: the envelope a
+    :class:`~qtrhlog.pipeline.KeptEstimate` keeps, or the full series of an
+    :class:`~qtrhlog.records.AttitudeEstimate` (``--write-estimates`` keeps those)."""
+    envelopes = getattr(est, "envelopes", None)
+    if envelopes is not None:
+        return envelopes[field][k]
+    return est.t_ns, getattr(est, field)[:, k]
+
+
+def _has_bias(est: Any) -> bool:
+    envelopes = getattr(est, "envelopes", None)
+    if envelopes is not None:
+        return "gyro_bias_rad_s" in envelopes
+    return est.gyro_bias_rad_s is not None
 
 
 #: Estimators left out of the multi-estimator time plots: the accelerometer-only baseline is
@@ -83,12 +118,11 @@ def _takeoff(result: AnalysisResult, products: AnalysisProducts, corrected: bool
     if on_s is None:
         raise FigureSkipped("no motors-on time")
     log = products.calibrated if corrected else products.log
-    t0 = products.log.t_start_ns
-    t = _rel_s(log.imu.t_ns, t0)
-    sel = (t >= on_s - TAKEOFF_BEFORE_S) & (t <= on_s + TAKEOFF_AFTER_S)
+    t0 = _t0(products)
+    sel = takeoff_selection(log.imu.t_ns, t0, on_s)
     acc = log.imu.accel_m_s2[sel]
-    ts = t[sel]
     ts_ns = log.imu.t_ns[sel]
+    ts = _rel_s(ts_ns, t0)
     with styled():
         fig = new_figure(3, fitted=True)
         for k, ax in enumerate(fig.axes):
@@ -124,6 +158,13 @@ def _takeoff(result: AnalysisResult, products: AnalysisProducts, corrected: bool
     ]
 
 
+def _t0(products: AnalysisProducts) -> int:
+    """The time origin of every figure: the log's first IMU sample. Taken from the calibrated log,
+    whose IMU keeps every timestamp (the raw IMU of ``products.log`` may be cut to the take-off
+    window; calibration never changes timestamps)."""
+    return products.calibrated.t_start_ns
+
+
 def fig_takeoff_raw(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
     return _takeoff(result, products, corrected=False)
 
@@ -149,7 +190,7 @@ def _reference(products: AnalysisProducts) -> tuple[np.ndarray, np.ndarray, str]
 def fig_attitude(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
     if not products.estimates:
         raise FigureSkipped("no estimates")
-    t0 = products.log.t_start_ns
+    t0 = _t0(products)
     ref = _reference(products)
     with styled():
         fig = new_figure(2, height_per_row_in=2.4, fitted=True)
@@ -168,11 +209,10 @@ def fig_attitude(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
                 )
             for i, est_name in enumerate(_plotted(products.estimates)):
                 est = products.estimates[est_name]
-                _plot(
+                _plot_series(
                     ax,
-                    est.t_ns,
+                    _estimate_column(est, "euler_rad", k),
                     t0,
-                    est.euler_rad[:, k],
                     deg=True,
                     color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
                     label=est_name,
@@ -201,12 +241,12 @@ def fig_accel_filtered(result: AnalysisResult, products: AnalysisProducts) -> li
     acc = products.derived.get("accel_lpf_m_s2")
     if acc is None or products.derived_t_ns is None:
         raise FigureSkipped("no filtered accelerometer series")
-    t_ns, t0 = products.derived_t_ns, products.log.t_start_ns
+    t_ns, t0 = products.derived_t_ns, _t0(products)
     alpha = result.metrics["flight"]["fig79_lpf_alpha"]
     with styled():
         fig = new_figure(3, fitted=True)
         for k, ax in enumerate(fig.axes):
-            _plot(ax, t_ns, t0, acc[:, k], color=AXIS_COLOURS[k])
+            _plot_series(ax, _column(acc, t_ns, k), t0, color=AXIS_COLOURS[k])
             ax.set_ylabel(f"acc_{'xyz'[k]} LPF [m/s²]")
         fig.axes[-1].set_xlabel("time since log start [s]")
         fig.suptitle(f"Accelerometer after the complementary filter's low-pass (α = {alpha:g})")
@@ -229,24 +269,22 @@ def fig_accel_pitch(result: AnalysisResult, products: AnalysisProducts) -> list[
         raise FigureSkipped("no estimate or accelerometer tilt")
     name = _imu_estimator(result, products)
     est = products.estimates[name]
-    t0 = products.log.t_start_ns
+    t0 = _t0(products)
     with styled():
         fig = new_figure(1, height_per_row_in=2.8, fitted=True)
         ax = fig.axes[0]
-        _plot(
+        _plot_series(
             ax,
-            products.derived_t_ns,
+            _column(tilt, products.derived_t_ns, 1),
             t0,
-            tilt[:, 1],
             deg=True,
             color=AXIS_COLOURS[1],
             label="accelerometer only (filtered, eq. 4.3)",
         )
-        _plot(
+        _plot_series(
             ax,
-            est.t_ns,
+            _estimate_column(est, "euler_rad", 1),
             t0,
-            est.euler_rad[:, 1],
             deg=True,
             color=AXIS_COLOURS[0],
             label=f"IMU ({name})",
@@ -277,19 +315,19 @@ def fig_estimator_error(result: AnalysisResult, products: AnalysisProducts) -> l
     series = {k: all_series[k] for k in _plotted(all_series)}
     if not series:
         raise FigureSkipped("no error series from the evaluate stage")
-    t0 = products.log.t_start_ns
+    t0 = _t0(products)
     figs = []
     targets = sorted({k.split("/")[1] for k in series})
     for target in targets:
         with styled():
             fig = new_figure(3, fitted=True)
+            # each series is (t_ns, (n, 3) errors), or (None, three Envelopes) as the analysis keeps it
             for i, (key, (t, e)) in enumerate(x for x in series.items() if x[0].endswith("/" + target)):
                 for k, ax in enumerate(fig.axes):
-                    _plot(
+                    _plot_series(
                         ax,
-                        t,
+                        _column(e, t, k),
                         t0,
-                        e[:, k],
                         deg=True,
                         color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
                         label=key.split("/")[0],
@@ -315,10 +353,10 @@ def fig_estimator_error(result: AnalysisResult, products: AnalysisProducts) -> l
 
 
 def fig_bias(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
-    with_bias = {n: e for n, e in products.estimates.items() if e.gyro_bias_rad_s is not None}
+    with_bias = {n: e for n, e in products.estimates.items() if _has_bias(e)}
     if not with_bias:
         raise FigureSkipped("no bias estimates")
-    t0 = products.log.t_start_ns
+    t0 = _t0(products)
     truth = products.log.truth
     with styled():
         fig = new_figure(3, fitted=True)
@@ -336,11 +374,10 @@ def fig_bias(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]
                     label="truth",
                 )
             for i, (name, e) in enumerate(with_bias.items()):
-                _plot(
+                _plot_series(
                     ax,
-                    e.t_ns,
+                    _estimate_column(e, "gyro_bias_rad_s", k),
                     t0,
-                    e.gyro_bias_rad_s[:, k],
                     deg=True,
                     color=SERIES_COLOURS[i % len(SERIES_COLOURS)],
                     label=name,
@@ -372,7 +409,7 @@ def fig_position(result: AnalysisResult, products: AnalysisProducts) -> list[Fig
         raise FigureSkipped("no truth")
     pos = result.metrics.get("position", {})
     sp = pos.get("setpoint_W_m", [0.0, 0.0, 0.0])
-    t0 = products.log.t_start_ns
+    t0 = _t0(products)
     vehicle = result.metrics["log"].get("vehicle") or "vehicle"
     scenario = result.metrics["log"].get("scenario") or "simulation"
     with styled():

@@ -10,7 +10,8 @@ Each returns ``[(key, title, caption, matplotlib Figure), ...]`` in the fitted l
 :func:`qtrhlog.report.style.fitted_figure` (fixed margins checked after the draw; colorbars in
 their own grid column); :func:`write_pngs` saves them
 atomically. Spectrogram frames beyond :data:`MAX_FRAMES` are averaged in blocks for display (power
-averages, never every-Nth sampling).
+averages, never every-Nth sampling; :func:`qtrhlog.report.drawn.display_spectrogram`, which the
+analysis applies to the record it keeps, so the figure is the same from either).
 """
 
 from __future__ import annotations
@@ -22,10 +23,11 @@ from matplotlib.figure import Figure
 
 from qtrhlog.io.atomic import atomic_file
 from qtrhlog.records.vibration import AbsorberDesign, VibrationReport
+from qtrhlog.report.drawn import MAX_SPECTROGRAM_FRAMES, display_spectrogram
 from qtrhlog.report.style import AXIS_COLOURS, fitted_figure, png_bytes, styled
 
 AXES = ("x", "y", "z")
-MAX_FRAMES = 1500
+MAX_FRAMES = MAX_SPECTROGRAM_FRAMES
 GUIDANCE_M_S2 = ((15.0, "normal < 15"), (30.0, "acceptable < 30"), (60.0, "problem > 60"))
 
 FigureItem = tuple[str, str, str, Figure]
@@ -33,15 +35,6 @@ FigureItem = tuple[str, str, str, Figure]
 
 def _db(p: np.ndarray) -> np.ndarray:
     return 10.0 * np.log10(np.maximum(p, 1e-20))
-
-
-def _block_mean(t: np.ndarray, s: np.ndarray, max_frames: int) -> tuple[np.ndarray, np.ndarray]:
-    n = t.size
-    if n <= max_frames:
-        return t, s
-    k = -(-n // max_frames)
-    m = n // k
-    return t[: m * k].reshape(m, k).mean(axis=1), s[: m * k].reshape(m, k, *s.shape[1:]).mean(axis=1)
 
 
 def fig_psd(rep: VibrationReport) -> FigureItem:
@@ -67,9 +60,8 @@ def fig_psd(rep: VibrationReport) -> FigureItem:
 
 
 def fig_spectrogram(rep: VibrationReport) -> FigureItem:
-    sp = rep.spectrogram
-    t, acc = _block_mean(sp.t_s, sp.accel.sum(axis=2), MAX_FRAMES)
-    _, gyr = _block_mean(sp.t_s, sp.gyro.sum(axis=2), MAX_FRAMES)
+    sp = display_spectrogram(rep.spectrogram, MAX_FRAMES)  # block power averages per axis
+    t, acc, gyr = sp.t_s, sp.accel.sum(axis=2), sp.gyro.sum(axis=2)
     fig = fitted_figure(8.0, 5.2, n_rows=2, n_cols=2, margins_in=(0.8, 0.72, 0.5, 0.12), wgap_in=0.15)
     gs = fig.add_gridspec(2, 2, width_ratios=(1.0, 0.025))
     ax_a = fig.add_subplot(gs[0, 0])
