@@ -2,8 +2,9 @@
 
 ::
 
-    read -> info stats -> calibrate -> every chosen estimator -> evaluate (reference, truth)
-         -> vibration -> absorber suggestion -> chapter-7 derived series -> AnalysisResult -> report
+    read -> info stats -> calibrate -> vibration -> every chosen estimator -> evaluate (reference,
+         truth) -> absorber suggestion -> alpha sweep -> chapter-7 derived series -> AnalysisResult
+         -> report
 
 :func:`analyse_log` runs the stages on a :class:`~qtrhlog.records.FlightLog` and returns an
 :class:`Analysis`: the serialisable :class:`~qtrhlog.records.AnalysisResult` (``metrics.json``)
@@ -15,12 +16,23 @@ Choices written down here:
 * **Deterministic.** No clocks, no global RNG, no absolute paths in the result; the input path is
   recorded as given. Seeds come from the log's metadata (the simulator writes them).
 * **Memory.** Streams are read-only arrays shared by every stage; the only whole-log copy is the
-  calibrated IMU stream (the calibration's output). Estimators return their own (n, 3) outputs.
-  Estimators run one at a time and each estimate is scored against every target as soon as it
-  exists, so at most one full estimate with its covariance and extras is alive. The products keep
-  what the report draws: once scored, an estimate loses its covariance and extras and its series
-  are kept as float32 (:class:`KeptEstimate`; float64 with ``full_precision_estimates``, for
-  ``--write-estimates``); the error series and the derived series are float32.
+  calibrated IMU stream (the calibration's output). Once the log statistics are taken (they
+  describe every field as read), the fields no later step reads are released
+  (:func:`release_unread`: truth velocity and body rates, truth position outside position-regulator
+  runs, motor commands where rotor speeds are logged); the vibration analysis runs before the
+  estimators, on the raw IMU, which is then cut to the take-off window fig. 7.6 draws
+  (:func:`keep_takeoff_window`; the calibrated IMU serves everything else). ``keep_log`` keeps the
+  log as read (``--write-estimates`` writes it). Estimators run one at a time and each estimate is
+  scored against every target as soon as it exists, so at most one full estimate with its
+  covariance and extras is alive. The products keep what the report draws, at the resolution it
+  draws it: once scored, an estimate is kept as the min/max envelopes of its series
+  (:class:`KeptEstimate`; the float64 estimate with ``full_precision_estimates``, for
+  ``--write-estimates``); the error series and the derived series likewise
+  (:mod:`qtrhlog.report.drawn`), and the spectrogram as its figure's block averages. Every number
+  is computed from the full series before they are reduced; the stages' order changes none, and
+  warnings keep the order of the stages as listed before the vibration moved (vibration after the
+  evaluation). 60 minutes of 1 kHz (``bench/analyse.py --steps``): peak RSS 2.7 -> 2.1 GB (the
+  first Kalman filter's run and scoring), 2.2 -> 1.0 GB at the end.
 * **Honest sections.** A step whose input the log lacks (no reference, no motors, no truth) is
   listed as skipped with the reason; a stage that raises a :class:`~qtrhlog.errors.QtrhlogError`
   is skipped with the error's message and a warning, so one bad estimator does not lose the
@@ -147,6 +159,7 @@ def analyse_log(
 
     def tick(what: str) -> None:
         nonlocal step
+        _release_free_heap()
         progress(what, step, total)
         step += 1
 
@@ -274,7 +287,8 @@ def default_report_dir(log_path: str | Path) -> Path:
 def release_unread(log: FlightLog) -> FlightLog:
     """``log`` without the stream fields no step after the log statistics reads (memory).
 
-    Released: the truth velocity and body rates (no analysis step or figure reads them); the truth
+    Released: equal copies of the IMU's timestamps (a stream logged on the IMU's clock shares its
+    array); the truth velocity and body rates (no analysis step or figure reads them); the truth
     position unless the log is a position-regulator simulation (only :func:`position_metrics`,
     taken before, and the position figure read it); the motor commands (``effort``) when rotor
     speeds are logged (the static-window detector, the phase masks and the vibration analysis use
@@ -293,6 +307,13 @@ def release_unread(log: FlightLog) -> FlightLog:
     mo = log.motors
     if mo is not None and mo.effort is not None and _any_finite(mo.rotor_speed_rad_s):
         changes["motors"] = dataclasses.replace(mo, effort=None)
+    # Streams logged on the IMU's clock (the simulator logs motors and truth with every IMU sample)
+    # share its timestamp array instead of holding an equal copy (29 MB each at 60 minutes of 1 kHz).
+    t_imu = log.imu.t_ns
+    for name in ("motors", "truth"):
+        st = changes.get(name, getattr(log, name))
+        if st is not None and st.t_ns is not t_imu and np.array_equal(st.t_ns, t_imu):
+            changes[name] = dataclasses.replace(st, t_ns=t_imu)
     return log.replace(**changes) if changes else log
 
 
@@ -327,6 +348,14 @@ def kept_error_series(t_ns: np.ndarray, error_rad: np.ndarray) -> tuple[None, tu
     from qtrhlog.report.drawn import column_envelopes
 
     return None, column_envelopes(t_ns, error_rad)
+
+
+def _release_free_heap() -> None:
+    """Give the heap's free pages back to the OS between steps (glibc ``malloc_trim``; see
+    :func:`qtrhlog.io.mcap_reader.release_free_heap`)."""
+    from qtrhlog.io.mcap_reader import release_free_heap
+
+    release_free_heap()
 
 
 def _n_steps(config: AnalysisConfig) -> int:

@@ -769,11 +769,11 @@ def read_mcap(
 ) -> FlightLog:
     """Read an MCAP file into a :class:`~qtrhlog.records.FlightLog` (see the module docstring)."""
     log = _read_mcap(Path(path), imu_topic, mag_topic, reference_topic)
-    _release_free_heap()  # the scan's buffers and the channels' spare columns are garbage now
+    release_free_heap()  # the scan's buffers and the channels' spare columns are garbage now
     return log
 
 
-def _release_free_heap() -> None:
+def release_free_heap() -> None:
     """Give the heap's free pages back to the OS (glibc ``malloc_trim(0)``; elsewhere nothing).
 
     Decoding leaves freed, mid-heap blocks that glibc keeps; on the 60-minute benchmark log that is

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.signal import lfilter, lfilter_zi
@@ -178,6 +180,17 @@ def test_release_unread_keeps_what_a_log_needs():
     assert pos.truth.position_W_m is not None and pos.truth.velocity_W_m_s is None
     cmd = release_unread(_truth_log("hover", rotor_speed=False))  # commands stand in for speeds
     assert cmd.motors.effort is not None
+
+
+def test_release_unread_shares_the_imu_timestamps_with_streams_on_its_clock():
+    from qtrhlog.pipeline import release_unread
+
+    log = _truth_log("hover")
+    log = log.replace(truth=dataclasses.replace(log.truth, t_ns=log.imu.t_ns.copy()))
+    assert log.truth.t_ns is not log.imu.t_ns
+    slim = release_unread(log)
+    assert slim.truth.t_ns is slim.imu.t_ns  # equal values: one array
+    assert slim.motors.t_ns is log.motors.t_ns  # other clock (every 10th sample): its own
 
 
 def test_a_released_truth_is_not_written_back(tmp_path):
