@@ -182,6 +182,7 @@ def analyse_log(
     # 3. vibration (of the raw IMU), before the estimators so that the raw IMU can be cut to the
     # take-off window fig. 7.6 draws while they run (memory). Its warnings join the others where the
     # step used to run (after the evaluation's), so the warnings' order is unchanged.
+    names = _estimator_names(log, config, warnings)  # an unknown name fails before the long stages
     tick("vibration")
     vib_warnings: list[str] = []
     vibration, vib_metrics, vib_skip = _vibration(log, vib_warnings)
@@ -198,7 +199,6 @@ def analyse_log(
     # estimators are independent, so the order changes no number; records, metrics and warnings come
     # out in the order of ``names`` as if every estimate had been scored at the end (targets outer,
     # estimators inner).
-    names = _estimator_names(log, config, warnings)
     tick("prepare evaluation")
     scoring = _Scoring.prepare(calibrated, calibration, names)
     estimates: dict[str, Any] = {}
