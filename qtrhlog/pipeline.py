@@ -31,8 +31,8 @@ Choices written down here:
   (:mod:`qtrhlog.report.drawn`), and the spectrogram as its figure's block averages. Every number
   is computed from the full series before they are reduced; the stages' order changes none, and
   warnings keep the order of the stages as listed before the vibration moved (vibration after the
-  evaluation). 60 minutes of 1 kHz (``bench/analyse.py --steps``): peak RSS 2.7 -> 2.1 GB (the
-  first Kalman filter's run and scoring), 2.2 -> 1.0 GB at the end.
+  evaluation). 60 minutes of 1 kHz (``bench/analyse.py --steps``): peak RSS 2.65 -> 2.05 GB (the
+  first Kalman filter's scoring), 2.05 -> 0.99 GB at the end.
 * **Honest sections.** A step whose input the log lacks (no reference, no motors, no truth) is
   listed as skipped with the reason; a stage that raises a :class:`~qtrhlog.errors.QtrhlogError`
   is skipped with the error's message and a warning, so one bad estimator does not lose the
