@@ -478,7 +478,9 @@ def _estimate(
     if config.alpha is not None and name.startswith("cf"):
         params["alpha"] = config.alpha
     try:
-        e = est.run_estimator(name, log, params or None)
+        # The covariance diagonal serves only the NEES against simulation truth: without truth the
+        # Kalman filters need not hold their 7-9 covariance columns (covariance=False; same angles).
+        e = est.run_estimator(name, log, params or None, covariance=log.truth is not None)
     except QtrhlogError as exc:
         warnings.append(f"estimator {name} did not run: {exc.one_line()}")
         return None, {"ran": False, "failure": exc.problem}
