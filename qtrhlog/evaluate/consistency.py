@@ -16,7 +16,8 @@ near-singular in one direction anyway. Bounds: two-sided 95 % interval of ``chi2
 and for the time average the interval of ``chi2(K dof)/K`` that would hold for independent steps
 (optimistic: consecutive steps are correlated).
 
-Memory: NEES is computed over blocks of :data:`NEES_CHUNK` steps (truth rotations, state and truth
+Memory: the bias error is formed one axis at a time (one column of the estimate's length and one
+scratch); NEES is computed over blocks of :data:`NEES_CHUNK` steps (truth rotations, state and truth
 columns per block), keeping only the per-step NEES; the numbers do not depend on the block size.
 """
 
@@ -30,7 +31,6 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
 from qtrhlog.conventions import EULER_NAMES, euler_from_R_WB, wrap_angle_rad
-from qtrhlog.evaluate.metrics import axis_metrics
 from qtrhlog.records.calibration import CALIBRATION_METADATA_KEY
 from qtrhlog.records.estimate import AttitudeEstimate
 from qtrhlog.records.evaluation import BIAS_AXES, BiasError, NeesResult
@@ -53,47 +53,46 @@ def _truth_bias_known(log: FlightLog) -> bool:
 
 
 def truth_bias_on(log: FlightLog, t_ns: NDArray[np.int64]) -> NDArray[np.float64] | None:
-    """Truth gyro bias minus the calibration-subtracted bias at ``t_ns``; None when unknown."""
+    """Truth gyro bias minus the calibration-subtracted bias at ``t_ns`` (non-decreasing); None when
+    unknown."""
     if not _truth_bias_known(log):
         return None
     return _TruthBias(log).on(t_ns)
 
 
 class _TruthBias:
-    """:func:`truth_bias_on` for many blocks of times: the truth columns prepared once.
+    """:func:`truth_bias_on` for many blocks of times.
 
     The same floats as :func:`~qtrhlog.records.interpolate_onto` per column (linear interpolation
     on offsets from the first finite sample, NaN outside the finite span), minus the
-    calibration-subtracted bias.
+    calibration-subtracted bias; one compiled merge walk per column (:mod:`._score_kernel`), so
+    nothing of the truth's length is prepared or copied.
     """
 
     def __init__(self, log: FlightLog) -> None:
+        from qtrhlog.evaluate import _score_kernel as kern
+
         tr = log.truth
         assert tr is not None and tr.gyro_bias_rad_s is not None
         self.sub = subtracted_bias_rad_s(log)
-        self.cols: list[tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]] | None] = []
-        for i in range(3):
-            v = tr.gyro_bias_rad_s[:, i]
-            ok = np.isfinite(v)
-            if not ok.any():
-                self.cols.append(None)
-                continue
-            # contiguous: np.interp would copy a strided column on every call
-            ts, vs = (tr.t_ns, np.ascontiguousarray(v)) if ok.all() else (tr.t_ns[ok], v[ok])
-            self.cols.append((ts, (ts - ts[0]).astype(np.float64), vs))
+        self.t_ns = kern.ro(tr.t_ns, np.int64)
+        self.bias = kern.ro(tr.gyro_bias_rad_s)
+
+    def column(self, t_ns: NDArray[np.int64], i: int, out: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Axis ``i`` of the truth bias at the (non-decreasing) ``t_ns`` into ``out``, minus the
+        subtracted bias (``interpolate_onto(...) - sub[i]``)."""
+        from qtrhlog.evaluate import _score_kernel as kern
+
+        kern.interp_column(kern.ro(t_ns, np.int64), self.t_ns, self.bias, i, out)
+        out -= self.sub[i]
+        return out
 
     def on(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
-        b = np.full((t_ns.size, 3), np.nan)
-        for i, col in enumerate(self.cols):
-            if col is None:
-                continue
-            ts, xp, vs = col
-            inside = (t_ns >= ts[0]) & (t_ns <= ts[-1])
-            if inside.all():
-                b[:, i] = np.interp((t_ns - ts[0]).astype(np.float64), xp, vs)
-            else:
-                b[inside, i] = np.interp((t_ns[inside] - ts[0]).astype(np.float64), xp, vs)
-        return b - self.sub[None, :]
+        b = np.empty((t_ns.size, 3))
+        col = np.empty(t_ns.size)
+        for i in range(3):
+            b[:, i] = self.column(t_ns, i, col)
+        return b
 
 
 class _TruthRotations:
@@ -106,7 +105,14 @@ class _TruthRotations:
     def on(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
         """``R_WB`` (n, 3, 3) at ``t_ns``; NaN outside the truth's span (see :func:`truth_R_on`)."""
         truth = self.truth
-        out = np.full((t_ns.size, 3, 3), np.nan)
+        m = t_ns.size
+        if m and truth.t_ns[0] <= t_ns[0]:
+            # The usual case: the times are a run of truth samples (truth logged on the IMU clock);
+            # then the key rotations themselves, without a search per time.
+            i0 = int(np.searchsorted(truth.t_ns, t_ns[0]))
+            if i0 + m <= len(truth.t_ns) and np.array_equal(truth.t_ns[i0 : i0 + m], t_ns):
+                return Rotation.from_quat(truth.quat_WB_xyzw[i0 : i0 + m]).as_matrix()
+        out = np.full((m, 3, 3), np.nan)
         inside = (t_ns >= truth.t_ns[0]) & (t_ns <= truth.t_ns[-1])
         if not np.any(inside):
             return out
@@ -138,14 +144,26 @@ def bias_error(estimate: AttitudeEstimate, log: FlightLog, final_fraction: float
     """Score the estimated gyro bias against truth (None without either)."""
     if estimate.gyro_bias_rad_s is None:
         return None
-    b_true = truth_bias_on(log, estimate.t_ns)
-    if b_true is None:
+    if not _truth_bias_known(log):
         return None
-    err = estimate.gyro_bias_rad_s - b_true
-    del b_true
-    k0 = int(round((1.0 - final_fraction) * err.shape[0]))
-    overall = {a: axis_metrics(err[:, i], unit="rad_s") for i, a in enumerate(BIAS_AXES)}
-    final = {a: axis_metrics(err[k0:, i], unit="rad_s") for i, a in enumerate(BIAS_AXES)}
+    from qtrhlog.evaluate.metrics import column_metrics
+
+    truth = _TruthBias(log)
+    t = estimate.t_ns
+    n = t.size
+    k0 = int(round((1.0 - final_fraction) * n))
+    # Per axis: err = b_hat - (b_true - b_subtracted) into one column (the floats of the (n, 3)
+    # form), then the statistics of it and of its final part (column_metrics reuses one scratch).
+    col = np.empty((n, 1))
+    buf = np.empty(n)
+    overall: dict[str, object] = {}
+    final: dict[str, object] = {}
+    for i, a in enumerate(BIAS_AXES):
+        truth.column(t, i, col[:, 0])
+        np.subtract(estimate.gyro_bias_rad_s[:, i], col[:, 0], out=col[:, 0])
+        final[a] = column_metrics(col[k0:], 0, buf, unit="rad_s")
+        overall[a] = column_metrics(col, 0, buf, unit="rad_s")
+    del col, buf
     sub = subtracted_bias_rad_s(log)
     note = "error = estimated bias - (truth bias - bias subtracted by calibration)"
     if np.any(sub != 0):

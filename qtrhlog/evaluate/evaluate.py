@@ -29,12 +29,11 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from qtrhlog.conventions import EULER_NAMES, NS_PER_S, wrap_angle_rad
+from qtrhlog.conventions import EULER_NAMES, NS_PER_S
 from qtrhlog.errors import MissingStreamError, UsageError
-from qtrhlog.evaluate.associate import estimate_on_reference
 from qtrhlog.evaluate.consistency import bias_error, nees
 from qtrhlog.evaluate.latency import LatencyReference, estimate_latency
-from qtrhlog.evaluate.metrics import angle_errors_rad, axis_metrics
+from qtrhlog.evaluate.metrics import column_metrics
 from qtrhlog.evaluate.phases import phase_masks
 from qtrhlog.records.calibration import StaticWindow
 from qtrhlog.records.estimate import AttitudeEstimate
@@ -140,6 +139,8 @@ def evaluate_prepared(
     reference's timestamps as associated (after latency compensation when asked, before the yaw
     offset is removed). Per-phase errors need ``reference.phases`` (and ``phases``).
     """
+    from qtrhlog.evaluate import _score_kernel as kern
+
     ref = reference.stream
     notes: list[str] = list(estimate.notes)
     latency = estimate_latency(estimate.attitude, ref, max_lag_s=max_lag_s, prepared=reference.latency)
@@ -148,26 +149,38 @@ def evaluate_prepared(
         shift_ns = int(round(latency.latency_s * NS_PER_S))
         latency = dataclasses.replace(latency, compensated=True)
         notes.append(f"errors computed after compensating a latency of {latency.latency_s:.4f} s")
-    est = estimate_on_reference(estimate.attitude, ref, shift_ns=shift_ns)
-    err = angle_errors_rad(est, ref.euler_rad)
+    # One compiled pass: the estimate interpolated onto the reference times (as
+    # estimate_on_reference) and the wrapped errors (as angle_errors_rad), written once.
+    err = np.empty((len(ref), len(EULER_NAMES)))
+    kern.errors_on_reference(
+        kern.ro(ref.t_ns, np.int64),
+        shift_ns,
+        kern.ro(ref.euler_rad),
+        kern.ro(estimate.attitude.t_ns, np.int64),
+        kern.ro(estimate.attitude.euler_rad),
+        err,
+    )
     yaw_offset = None
-    yaw_raw = None
-    if (log.mag is None if align_yaw is None else align_yaw) and np.any(np.isfinite(err[:, 2])):
-        ok = np.flatnonzero(np.isfinite(err[:, 2]))
-        t_first = ref.t_ns[ok[0]]
-        head = ok[ref.t_ns[ok] <= t_first + int(yaw_align_s * NS_PER_S)]
+    finite_yaw = np.isfinite(err[:, 2])
+    if (log.mag is None if align_yaw is None else align_yaw) and finite_yaw.any():
+        k0 = int(np.argmax(finite_yaw))
+        t_first = ref.t_ns[k0]
+        k1 = int(np.searchsorted(ref.t_ns, t_first + int(yaw_align_s * NS_PER_S), side="right"))
+        head = k0 + np.flatnonzero(finite_yaw[k0:k1])  # the finite samples up to t_first + yaw_align_s
         yaw_offset = float(np.angle(np.mean(np.exp(1j * err[head, 2]))))
-        yaw_raw = err[:, 2].copy()
-        err[:, 2] = wrap_angle_rad(err[:, 2] - yaw_offset)
         notes.append(
             f"yaw: no magnetometer, so no absolute heading; the initial offset {yaw_offset:+.4f} rad "
             f"(mean over the first {yaw_align_s:g} s) was removed before scoring"
         )
-    axes = {name: axis_metrics(err[:, i]) for i, name in enumerate(EULER_NAMES)}
+    del finite_yaw
+    # Yaw is scored as wrap(error - offset) when an offset was removed; err keeps the raw error.
+    offsets = [None, None, yaw_offset]
+    buf = np.empty(len(ref))  # scratch of the per-axis statistics, reused
+    axes = {name: column_metrics(err, i, buf, offset_rad=offsets[i]) for i, name in enumerate(EULER_NAMES)}
     for name, m in axes.items():
         if m is None:
             notes.append(f"{name}: no reference (not measured) - reported absent")
-    used = np.any(np.isfinite(err), axis=1)
+    used = np.isfinite(err).any(axis=1)
     phase_list: list[PhaseMetrics] = []
     if phases and reference.phases is not None:
         for pname, (mask, how) in reference.phases.items():
@@ -179,17 +192,23 @@ def evaluate_prepared(
                     name=pname,
                     how=how,
                     n_samples=int(np.count_nonzero(sel)),
-                    axes={name: axis_metrics(err[sel, i]) for i, name in enumerate(EULER_NAMES)},
+                    axes={
+                        name: column_metrics(err, i, buf, mask=sel, offset_rad=offsets[i])
+                        for i, name in enumerate(EULER_NAMES)
+                    },
                 )
             )
-    t_used = ref.t_ns[used]
+    del buf
+    n_used = int(np.count_nonzero(used))
+    first_used = int(np.argmax(used))
+    last_used = len(used) - 1 - int(np.argmax(used[::-1]))
     evaluation = AttitudeEvaluation(
         estimator=estimate.estimator,
         params=dict(estimate.params),
         reference_source=ref.source,
-        n_samples=int(np.count_nonzero(used)),
-        t_start_s=float(t_used[0]) / NS_PER_S if t_used.size else float("nan"),
-        t_end_s=float(t_used[-1]) / NS_PER_S if t_used.size else float("nan"),
+        n_samples=n_used,
+        t_start_s=float(ref.t_ns[first_used]) / NS_PER_S if n_used else float("nan"),
+        t_end_s=float(ref.t_ns[last_used]) / NS_PER_S if n_used else float("nan"),
         axes=axes,
         phases=tuple(phase_list),
         latency=latency,
@@ -198,6 +217,4 @@ def evaluate_prepared(
         notes=tuple(notes),
         yaw_offset_removed_rad=yaw_offset,
     )
-    if yaw_raw is not None:
-        err[:, 2] = yaw_raw
     return evaluation, err

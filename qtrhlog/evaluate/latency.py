@@ -10,6 +10,16 @@ manoeuvres that do carry timing. The cross-correlations of all axes that have a 
 maximum within ``+-max_lag_s``; a parabola through the peak and its neighbours refines the lag
 below one grid step.
 
+Computation. The rates come from one compiled pass per axis (:mod:`._score_kernel`, the same floats
+as ``numpy.gradient(numpy.interp(grid, t, unwrap(v)), dt) - mean``). The correlation over the
+``2 K + 1`` searched lags is computed blockwise (overlap-save): the estimate's rate is cut into
+blocks of ``M`` samples, each correlated by FFT of length ``N = M + 2 K`` with the reference's
+rate over the block widened by ``K`` on both sides (zeros beyond the ends); the products of the
+spectra of all blocks and axes are summed and transformed back once. That is the linear correlation
+at those lags exactly (no circular wrap-around), the same sums as one FFT over the whole series up
+to rounding (~1e-16 of the peak), while the transient memory is the two rates of one axis and a
+batch of blocks rather than complex spectra of the whole series.
+
 Sign. ``latency_s > 0`` means the estimate lags: ``est(t) ~ ref(t - latency_s)``.
 
 Decision: the latency is *reported only* by default. A filter's phase lag is part of its error
@@ -20,94 +30,113 @@ Decision: the latency is *reported only* by default. A filter's phase lag is par
 Not estimable (``latency_s = None``) when the reference barely moves (rate RMS below
 ``min_rate_rms_rad_s``) or the overlap is shorter than ``4 * max_lag_s``.
 
-Scoring many estimates against one reference: :class:`LatencyReference` keeps the reference's side
-(its rates on the grid, their spectra and energies) per overlap span, so it is computed once rather
-than once per estimate; the results are the same floats as without it.
+Scoring many estimates against one reference: :class:`LatencyReference` carries the settings and
+the reference's median sample interval. The reference's rates are recomputed for each estimate (one
+compiled pass per axis): keeping them, 8 bytes per grid sample per axis, over an estimator loop would
+cost more memory than recomputing costs time. The results are the same floats with or without it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy import fft as sp_fft
 
 from qtrhlog.conventions import EULER_NAMES, NS_PER_S
 from qtrhlog.records.evaluation import LatencyEstimate
-from qtrhlog.records.flightlog import AttitudeStream, unwrap_angle_rad
+from qtrhlog.records.flightlog import AttitudeStream
 
 METHOD = "cross-correlation of angular rates on a uniform grid, parabolic peak refinement"
 
 
+#: FFT length of the blockwise correlation: about 16 x the searched lags (rounded up to a power of
+#: two), so the 2 K samples each block overlaps its neighbours cost ~6 % extra work.
+_BLOCK_OVER_LAGS = 16
+#: Blocks transformed per batch (bounds the batch's memory at ~2^20 samples, 8 MB real).
+_BATCH_SAMPLES = 1 << 20
+
+
 @dataclass(frozen=True)
 class _Grid:
-    """The uniform grid of one overlap span: start [ns], step [s], samples, searched lags, FFT size."""
+    """The uniform grid of one overlap span: start [ns], step [s], samples, searched lags."""
 
     t0_ns: int
     dt_s: float
     n: int
     max_k: int
-    nfft: int
-
-    @cached_property
-    def t_s(self) -> np.ndarray:
-        return np.arange(self.n, dtype=np.float64) * self.dt_s  # seconds from t0
 
 
-def _rate_on_grid(
-    s: AttitudeStream, i: int, g: _Grid, times: dict[str, np.ndarray] | None = None
-) -> np.ndarray | None:
+def _rate_on_grid(s: AttitudeStream, i: int, g: _Grid) -> np.ndarray | None:
     """Axis ``i`` of ``s`` unwrapped, interpolated onto the grid, differentiated, mean removed.
 
-    ``times`` keeps the stream's sample times on the grid's clock between the axes of one call
-    (used when an axis is finite throughout).
+    None when the axis has fewer than two finite samples.
     """
-    v = s.euler_rad[:, i]
-    ok = np.isfinite(v)
-    if v.size >= 2 and ok.all():
-        ts = None if times is None else times.get("all")
-        if ts is None:
-            ts = (s.t_ns - g.t0_ns).astype(np.float64) / NS_PER_S
-            if times is not None:
-                times["all"] = ts
-    elif np.count_nonzero(ok) < 2:
-        return None
-    else:
-        ts, v = (s.t_ns[ok] - g.t0_ns).astype(np.float64) / NS_PER_S, v[ok]
-    r = np.gradient(np.interp(g.t_s, ts, unwrap_angle_rad(v)), g.dt_s)
-    return r - r.mean()
+    from qtrhlog.evaluate import _score_kernel as kern
+
+    out = np.empty(g.n)
+    ok = kern.rate_on_grid(kern.ro(s.t_ns, np.int64), kern.ro(s.euler_rad), i, g.t0_ns, g.dt_s, out)
+    return out if ok else None
+
+
+def _block_lengths(n: int, max_k: int) -> tuple[int, int]:
+    """``(M, N)``: samples per block and FFT length ``N = M + 2 max_k`` of the blockwise correlation."""
+    n_fft = 1 << max(10, int(np.ceil(np.log2(_BLOCK_OVER_LAGS * (2 * max_k + 1)))))
+    if n + 2 * max_k <= n_fft:  # one block holds the whole series
+        n_fft = sp_fft.next_fast_len(n + 2 * max_k, real=True)
+        return n, n_fft
+    return n_fft - 2 * max_k, n_fft
+
+
+def _correlation_spectrum(r_est: np.ndarray, r_ref: np.ndarray, max_k: int, m: int, n_fft: int) -> np.ndarray:
+    """``sum_b conj(F(est block b)) F(ref block b widened by max_k))`` (length ``n_fft // 2 + 1``).
+
+    Its inverse FFT at ``j = 0 .. 2 max_k`` is ``sum_i r_est[i] r_ref[i - (max_k - j)]``: the linear
+    correlation at lag ``max_k - j`` (blocks tile the estimate; each sees the reference ``max_k``
+    samples beyond its ends, zeros outside the series, and ``i + j < n_fft`` so nothing wraps).
+    """
+    n = r_est.size
+    n_blocks = -(-n // m)
+    per_batch = max(1, _BATCH_SAMPLES // n_fft)
+    total = np.zeros(n_fft // 2 + 1, dtype=np.complex128)
+    for b0 in range(0, n_blocks, per_batch):
+        g = min(per_batch, n_blocks - b0)
+        s0, s1 = b0 * m, min(n, (b0 + g) * m)
+        est = np.zeros((g, n_fft))  # block r of the estimate in est[r, :m], zeros after
+        flat = np.zeros(g * m)
+        flat[: s1 - s0] = r_est[s0:s1]
+        est[:, :m] = flat.reshape(g, m)
+        del flat
+        ref = np.zeros((g - 1) * m + n_fft)  # the reference from s0 - max_k, zeros outside [0, n)
+        lo, hi = max(0, s0 - max_k), min(n, s0 + g * m + max_k)
+        ref[lo - (s0 - max_k) : hi - (s0 - max_k)] = r_ref[lo:hi]
+        windows = sliding_window_view(ref, n_fft)[::m][:g]
+        prod = np.conj(sp_fft.rfft(est, axis=1))
+        prod *= sp_fft.rfft(windows, axis=1)
+        total += prod.sum(axis=0)
+    return total
 
 
 @dataclass(frozen=True, eq=False)
 class LatencyReference:
-    """The reference side of :func:`estimate_latency`, computed once per overlap span and reused.
-
-    Per axis: the spectrum ``rfft(r_ref, nfft)`` and energy ``sum r_ref^2`` of the reference rate,
-    or None when the axis has no reference or it barely moves. Memory: one complex spectrum per
-    axis per span (~16 bytes per grid sample per axis).
+    """The reference side of :func:`estimate_latency` for several estimates: settings and the
+    reference's median sample interval (computed once); see the module docstring.
     """
 
     reference: AttitudeStream
     min_grid_dt_s: float = 1e-3
     min_rate_rms_rad_s: float = 1e-3
-    _cache: dict[tuple[int, int, int], list[tuple[np.ndarray, float] | None]] = field(
-        default_factory=dict, repr=False
-    )
+    _cache: dict[str, float] = field(default_factory=dict, repr=False)
 
-    def axes(self, g: _Grid) -> list[tuple[np.ndarray, float] | None]:
-        key = (g.t0_ns, g.n, g.nfft)
-        if key not in self._cache:
-            out: list[tuple[np.ndarray, float] | None] = []
-            times: dict[str, np.ndarray] = {}
-            for i in range(len(EULER_NAMES)):
-                r_ref = _rate_on_grid(self.reference, i, g, times)
-                if r_ref is None or np.sqrt(np.mean(r_ref * r_ref)) < self.min_rate_rms_rad_s:
-                    out.append(None)
-                    continue
-                out.append((np.conj(sp_fft.rfft(r_ref, g.nfft)), float(np.dot(r_ref, r_ref))))
-            self._cache[key] = out
-        return self._cache[key]
+    def median_dt_s(self) -> float:
+        """The reference's median sample interval [s] (NaN with fewer than two samples)."""
+        if "dt" not in self._cache:
+            t = self.reference.t_ns
+            self._cache["dt"] = (
+                float(np.median(np.diff(t), overwrite_input=True)) / NS_PER_S if len(t) > 1 else np.nan
+            )
+        return self._cache["dt"]
 
 
 def estimate_latency(
@@ -124,13 +153,15 @@ def estimate_latency(
     ``prepared``: the reference side computed once for several estimates (a
     :class:`LatencyReference` of the same ``reference``; its grid settings then apply).
     """
+    from qtrhlog.evaluate import _score_kernel as kern
+
     if prepared is None:
         prepared = LatencyReference(reference, min_grid_dt_s, min_rate_rms_rad_s)
     elif prepared.reference is not reference:
         raise ValueError("prepared is a LatencyReference of another reference stream")
     t0 = max(int(estimate.t_ns[0]), int(reference.t_ns[0]))
     t1 = min(int(estimate.t_ns[-1]), int(reference.t_ns[-1]))
-    dt_ref = float(np.median(np.diff(reference.t_ns))) / NS_PER_S if len(reference) > 1 else np.nan
+    dt_ref = prepared.median_dt_s()
     dt = max(dt_ref, prepared.min_grid_dt_s) if np.isfinite(dt_ref) else prepared.min_grid_dt_s
     min_rms = prepared.min_rate_rms_rad_s
 
@@ -142,32 +173,32 @@ def estimate_latency(
         return none(f"overlap {span_s:.3g} s is shorter than 4 x max lag ({4 * max_lag_s:g} s)")
     n = int(span_s / dt) + 1
     max_k = min(int(round(max_lag_s / dt)), n - 1)
-    # Only lags |k| <= max_k are searched: a circular correlation over nfft >= n + max_k zero-padded
-    # samples equals the linear one there, and the axes are summed before the one inverse FFT.
-    g = _Grid(t0, dt, n, max_k, sp_fft.next_fast_len(n + max_k, real=True))
+    g = _Grid(t0, dt, n, max_k)
+    m, n_fft = _block_lengths(n, max_k)
     total = None
     e_est = e_ref = 0.0
     axes: list[str] = []
-    times: dict[str, np.ndarray] = {}
-    for i, (name, ref_side) in enumerate(zip(EULER_NAMES, prepared.axes(g), strict=True)):
-        if ref_side is None:  # no reference on this axis, or it does not move (rate RMS < min_rms)
+    for i, name in enumerate(EULER_NAMES):
+        r_ref = _rate_on_grid(reference, i, g)
+        # no reference on this axis, or it does not move (rate RMS < min_rms)
+        if r_ref is None or np.sqrt(kern.pairwise_sum(r_ref, n, True) / n) < min_rms:
             continue
-        r_est = _rate_on_grid(estimate, i, g, times)
+        r_est = _rate_on_grid(estimate, i, g)
         if r_est is None:
             continue
-        c = sp_fft.rfft(r_est, g.nfft) * ref_side[0]
+        c = _correlation_spectrum(r_est, r_ref, max_k, m, n_fft)
         total = c if total is None else total + c
         e_est += float(np.dot(r_est, r_est))
-        e_ref += ref_side[1]
+        e_ref += float(np.dot(r_ref, r_ref))
         axes.append(name)
+        del r_est, r_ref
     if total is None or e_est <= 0 or e_ref <= 0:
         return none(
             "the reference does not move enough to correlate (rate RMS below "
             f"{min_rms:g} rad/s on every axis)"
         )
-    nfft = g.nfft
-    circ = sp_fft.irfft(total, nfft)  # circ[k] = sum_j r_est[j] r_ref[j - k] (k mod nfft)
-    c = np.concatenate([circ[nfft - max_k :], circ[: max_k + 1]]) / np.sqrt(e_est * e_ref)
+    corr = sp_fft.irfft(total, n_fft)  # corr[j] = sum_i r_est[i] r_ref[i - (max_k - j)], j <= 2 max_k
+    c = corr[2 * max_k :: -1] / np.sqrt(e_est * e_ref)  # lags -max_k .. max_k
     lg = np.arange(-max_k, max_k + 1)
     k = int(np.argmax(c))
     frac = 0.0

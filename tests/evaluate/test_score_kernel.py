@@ -1,0 +1,232 @@
+"""The compiled scoring kernels against the numpy formulations they replace.
+
+Association, interpolation, rates, pairwise sums and statistics are exact rewrites (same operations
+in the same order), so they are compared bit for bit (``tobytes``) against a small numpy reference
+written here: ``interpolate_onto`` per axis + ``wrap_angle_rad``, ``numpy.gradient(numpy.interp(...))``,
+``numpy.sum``, :func:`axis_metrics` of the masked column. The blockwise latency correlation sums the
+same products in another order, so it is compared to the direct sum with a derived tolerance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qtrhlog.conventions import NS_PER_S, ns_from_seconds, wrap_angle_rad
+from qtrhlog.evaluate import _score_kernel as kern
+from qtrhlog.evaluate import axis_metrics, estimate_latency, evaluate_prepared, prepare_reference
+from qtrhlog.evaluate.latency import LatencyReference, _block_lengths, _Grid, _rate_on_grid
+from qtrhlog.evaluate.metrics import column_metrics
+from qtrhlog.records import AttitudeEstimate, AttitudeStream, FlightLog, ImuStream, MotorStream
+from qtrhlog.records.flightlog import interpolate_onto, unwrap_angle_rad
+
+
+def _errors_numpy(t_ref, shift, ref, t_est, est):
+    """The formulation the kernel replaces: interpolate_onto(angular) per axis, then wrap(est - ref)."""
+    on_ref = np.column_stack(
+        [interpolate_onto(t_ref + np.int64(shift), t_est, est[:, i], angular=True) for i in range(3)]
+    )
+    return wrap_angle_rad(on_ref - ref)
+
+
+def _random_case(rng, nan_frac):
+    n_est = int(rng.integers(1, 300))
+    t_est = np.cumsum(rng.integers(900_000, 1_100_000, n_est)).astype(np.int64)
+    # yaw-like series that cross +-pi often; occasional exact +-pi and large jumps
+    est = wrap_angle_rad(np.cumsum(rng.normal(0, 0.8, (n_est, 3)), axis=0))
+    est[rng.random((n_est, 3)) < 0.02] = np.pi
+    est[rng.random((n_est, 3)) < nan_frac] = np.nan
+    # reference times reach 5 ms beyond the estimate at both ends (out of span -> NaN) and hit a third
+    # of the estimate's samples exactly
+    lo, hi = int(t_est[0]) - 5_000_000, int(t_est[-1]) + 5_000_000
+    t_ref = rng.integers(lo, hi, int(rng.integers(1, 300)))
+    t_ref = np.unique(np.concatenate([t_ref, rng.choice(t_est, max(1, n_est // 3))])).astype(np.int64)
+    ref = wrap_angle_rad(np.cumsum(rng.normal(0, 0.8, (t_ref.size, 3)), axis=0))
+    ref[rng.random(ref.shape) < nan_frac] = np.nan
+    return t_ref, ref, t_est, est
+
+
+@pytest.mark.parametrize("nan_frac", [0.0, 0.1, 0.6, 1.0])
+def test_errors_on_reference_equal_interpolate_then_wrap_bit_for_bit(rng, nan_frac):
+    for _ in range(60):
+        t_ref, ref, t_est, est = _random_case(rng, nan_frac)
+        shift = int(rng.choice([0, 250_000, -1_000_000, 3]))
+        out = np.empty_like(ref)
+        kern.errors_on_reference(
+            kern.ro(t_ref, np.int64), shift, kern.ro(ref), kern.ro(t_est, np.int64), kern.ro(est), out
+        )
+        assert out.tobytes() == _errors_numpy(t_ref, shift, ref, t_est, est).tobytes()
+
+
+def test_interp_column_equals_interpolate_onto_in_blocks(rng):
+    # Blocks of targets starting anywhere inside the source (the binary-search start of the walk).
+    for _ in range(40):
+        _, _, t_src, src = _random_case(rng, float(rng.choice([0.0, 0.3])))
+        t_tgt = np.sort(rng.integers(int(t_src[0]) - 3_000_000, int(t_src[-1]) + 3_000_000, 200)).astype(
+            np.int64
+        )
+        for i in range(3):
+            want = interpolate_onto(t_tgt, t_src, src[:, i])
+            for a, b in ((0, t_tgt.size), (50, 120), (199, 200)):
+                got = np.empty(b - a)
+                kern.interp_column(
+                    kern.ro(t_tgt[a:b], np.int64), kern.ro(t_src, np.int64), kern.ro(src), i, got
+                )
+                assert got.tobytes() == want[a:b].tobytes()
+
+
+def _rate_numpy(s, i, g):
+    """The latency rate as formulated with numpy (before the kernel)."""
+    v = s.euler_rad[:, i]
+    ok = np.isfinite(v)
+    if np.count_nonzero(ok) < 2:
+        return None
+    ts = (s.t_ns[ok] - g.t0_ns).astype(np.float64) / NS_PER_S
+    grid = np.arange(g.n, dtype=np.float64) * g.dt_s
+    r = np.gradient(np.interp(grid, ts, unwrap_angle_rad(v[ok])), g.dt_s)
+    return r - r.mean()
+
+
+def test_rate_on_grid_equals_gradient_of_interp_bit_for_bit(rng):
+    for _ in range(60):
+        _, _, t, e = _random_case(rng, float(rng.choice([0.0, 0.2, 0.95])))
+        s = AttitudeStream(t_ns=t, euler_rad=e)
+        # grids starting before / after the data, shorter or longer than it (clamped ends)
+        g = _Grid(
+            int(t[0]) + int(rng.integers(-4_000_000, 4_000_000)),
+            float(rng.choice([1e-3, 2.5e-3])),
+            int(rng.integers(2, 400)),
+            1,
+        )
+        for i in range(3):
+            want, got = _rate_numpy(s, i, g), _rate_on_grid(s, i, g)
+            assert (want is None) == (got is None)
+            if want is not None:
+                assert got.tobytes() == want.tobytes()
+
+
+def test_pairwise_sum_is_numpy_sum_bit_for_bit(rng):
+    # numpy's pairwise summation: leaves of <= 128 with eight running sums, splits at multiples of 8
+    for n in [*range(0, 300), 1023, 1024, 1025, 4097, 65_537, 1_000_003]:
+        a = rng.normal(0, 1, n) * 10.0 ** rng.integers(-5, 5)
+        assert kern.pairwise_sum(a, n, False) == (np.sum(a) if n else 0.0)
+        assert kern.pairwise_sum(a, n, True) == (np.sum(a * a) if n else 0.0)
+
+
+def test_column_metrics_equal_axis_metrics_of_the_masked_column(rng):
+    n = 5000
+    err = wrap_angle_rad(rng.normal(0, 1.5, (n, 3)))
+    err[rng.random((n, 3)) < 0.1] = np.nan
+    err[:, 1] = np.nan  # an absent axis
+    mask = rng.random(n) < 0.4
+    buf = np.empty(n)
+    for i in range(3):
+        for m in (None, mask):
+            for off in (None, 0.0, 2.9):
+                e = err[:, i] if m is None else err[m, i]
+                if off is not None:
+                    e = wrap_angle_rad(e - off)
+                assert column_metrics(err, i, buf, mask=m, offset_rad=off) == axis_metrics(e)
+
+
+def test_evaluate_prepared_equals_the_numpy_scoring(rng):
+    # No magnetometer (the yaw offset is removed), motors (a flight phase), yaw crossing +-pi,
+    # a reference at 200 Hz with NaN gaps and reaching past the estimate: every statistic equal to
+    # axis_metrics of the errors formed with numpy.
+    t = np.arange(0, 40, 0.001)
+    yaw = wrap_angle_rad(0.4 * t + 3.0)
+    truth = np.column_stack([0.2 * np.sin(1.3 * t), 0.1 * np.cos(0.7 * t), yaw])
+    est = wrap_angle_rad(truth + rng.normal(0, 0.02, truth.shape) + [0.0, 0.0, 1.0])
+    tr = np.arange(-0.5, 40.5, 0.005)
+    ref = np.column_stack([0.2 * np.sin(1.3 * tr), 0.1 * np.cos(0.7 * tr), wrap_angle_rad(0.4 * tr + 3.0)])
+    ref[(tr > 10) & (tr < 11), 0] = np.nan
+    n = t.size
+    imu = ImuStream(
+        t_ns=ns_from_seconds(t), gyro_rad_s=np.zeros((n, 3)), accel_m_s2=np.tile([0, 0, 9.81], (n, 1))
+    )
+    tm = np.arange(0, 40, 0.1)
+    motors = MotorStream(
+        t_ns=ns_from_seconds(tm), rotor_speed_rad_s=np.where(tm >= 5.0, 500.0, 0.0)[:, None] * [1, 1, 1, 1]
+    )
+    log = FlightLog(imu=imu, reference=AttitudeStream(t_ns=ns_from_seconds(tr), euler_rad=ref), motors=motors)
+    estimate = AttitudeEstimate(
+        estimator="t", params={}, attitude=AttitudeStream(t_ns=imu.t_ns, euler_rad=est)
+    )
+    prepared = prepare_reference(log)
+    assert prepared.phases  # the flight phase at least
+    r, err = evaluate_prepared(estimate, log, prepared)
+    want = _errors_numpy(prepared.stream.t_ns, 0, prepared.stream.euler_rad, imu.t_ns, est)
+    assert err.tobytes() == want.tobytes()  # the raw errors (yaw offset not removed)
+    off = r.yaw_offset_removed_rad
+    assert off is not None and abs(off - 1.0) < 0.01
+    scored = want.copy()
+    scored[:, 2] = wrap_angle_rad(scored[:, 2] - off)
+    for i, name in enumerate(("roll", "pitch", "yaw")):
+        assert r.axes[name] == axis_metrics(scored[:, i])
+    used = np.isfinite(scored).any(axis=1)
+    assert r.n_samples == np.count_nonzero(used)
+    assert r.t_start_s == prepared.stream.t_ns[used][0] / NS_PER_S
+    assert r.t_end_s == prepared.stream.t_ns[used][-1] / NS_PER_S
+    for ph in r.phases:
+        sel = prepared.phases[ph.name][0] & used
+        assert ph.n_samples == np.count_nonzero(sel)
+        for i, name in enumerate(("roll", "pitch", "yaw")):
+            assert ph.axes[name] == axis_metrics(scored[sel, i])
+
+
+def _direct_correlation(r_est, r_ref, max_k):
+    """c[k + max_k] = sum_j r_est[j] r_ref[j - k] for |k| <= max_k, by direct dot products."""
+    n = r_est.size
+    c = np.empty(2 * max_k + 1)
+    for k in range(-max_k, max_k + 1):
+        c[k + max_k] = np.dot(r_est[max(0, k) : n + min(0, k)], r_ref[max(0, -k) : n - max(0, k)])
+    return c
+
+
+def test_blockwise_latency_equals_the_direct_correlation(rng):
+    # 50 s at 1 kHz, max lag 0.5 s: blocks of 15 384 samples + 2 x 500 overlap (FFT 16 384), i.e. four
+    # blocks, so block boundaries fall inside the series. The estimate is the reference delayed by
+    # 23.4 ms plus noise (yaw wrapping at +-pi).
+    #
+    # Tolerance. Each normalised correlation value is a sum of products; by FFT the rounding error
+    # is bounded by ~ c_fft * eps * log2(N) * ||e_b|| ||r_b|| per block (c_fft a small constant,
+    # ~5 for pocketfft), and sum_b ||e_b|| ||r_b|| <= ||e|| ||r|| (Cauchy-Schwarz), so relative to
+    # the normalisation ||e|| ||r|| the error is ~ 5 * 2.2e-16 * 14 ~ 1.5e-14; the direct dot
+    # products add ~ n eps worst case (1e-11 for 5e4 terms; BLAS blocking makes it far smaller).
+    # We allow 1e-10. The latency's parabolic refinement frac = (y0 - y2) / (2 den) then moves by at
+    # most ~ 2 * 1e-10 / |den| steps (first order in the three values); with the curvature |den|
+    # of this ~0.1 s wide peak (checked > 1e-4 below) that is < 2e-6 grid steps, which bounds the
+    # latency difference allowed.
+    dt = 0.001
+    t = np.arange(0, 50, dt)
+    base = np.cumsum(rng.normal(0, 1, (t.size + 2000, 3)), axis=0)
+    kernel = np.exp(-0.5 * (np.arange(-300, 301) / 60.0) ** 2)
+    smooth = np.column_stack([np.convolve(base[:, i], kernel / kernel.sum(), "same") for i in range(3)])
+    smooth /= smooth.std(axis=0)
+    motion = smooth[1000 : 1000 + t.size] * [0.3, 0.2, 2.0]
+    ref = AttitudeStream(t_ns=ns_from_seconds(t), euler_rad=wrap_angle_rad(motion))
+    delay = 0.0234
+    est_motion = np.column_stack([np.interp(t - delay, t, motion[:, i]) for i in range(3)])
+    est = AttitudeStream(
+        t_ns=ns_from_seconds(t), euler_rad=wrap_angle_rad(est_motion + rng.normal(0, 1e-3, motion.shape))
+    )
+    lat = estimate_latency(est, ref, prepared=LatencyReference(ref))
+    g = _Grid(int(ref.t_ns[0]), dt, int((t[-1] - t[0]) / dt) + 1, 500)
+    m, n_fft = _block_lengths(g.n, g.max_k)
+    assert (m, n_fft) == (15_384, 16_384) and g.n > 3 * m  # several blocks
+    c = np.zeros(2 * g.max_k + 1)
+    e_est = e_ref = 0.0
+    for i in range(3):
+        r_e, r_r = _rate_numpy(est, i, g), _rate_numpy(ref, i, g)
+        c += _direct_correlation(r_e, r_r, g.max_k)
+        e_est, e_ref = e_est + np.dot(r_e, r_e), e_ref + np.dot(r_r, r_r)
+    c /= np.sqrt(e_est * e_ref)
+    k = int(np.argmax(c))
+    y0, y1, y2 = c[k - 1 : k + 2]
+    den = y0 - 2 * y1 + y2
+    assert den < -1e-4
+    want = (k - g.max_k + 0.5 * (y0 - y2) / den) * dt
+    assert lat.peak_correlation == pytest.approx(c[k], abs=1e-10)
+    assert abs(lat.latency_s - want) <= 2 * 1e-10 / abs(den) * dt
+    # and it is the injected delay (to well within a grid step: a wide, clean peak)
+    assert lat.latency_s == pytest.approx(delay, abs=0.1 * dt)
