@@ -402,3 +402,33 @@ def stats(buf: np.ndarray, n: int) -> tuple[float, float, float]:  # pragma: no 
         if a > mx:
             mx = a
     return s, s2, mx
+
+
+@nb.njit(cache=True, nogil=True)
+def nees_rows(
+    x_hat: np.ndarray, x_true: np.ndarray, p: np.ndarray, wrap_cols: np.ndarray, out: np.ndarray, k: int
+) -> int:  # pragma: no cover - compiled
+    """Per row of the (m, d) blocks: ``sum_c e_c^2 / p_c`` with ``e = x_hat - x_true`` (wrapped where
+    ``wrap_cols``), written to ``out[k], out[k + 1], ...`` for the rows where every entry is finite
+    with ``p > 0`` (the others are skipped). The sum is numpy's pairwise sum of the row (as
+    ``numpy.sum(q, axis=1)``). Returns the next ``k``.
+    """
+    m, d = x_hat.shape
+    q = np.empty(d)
+    for r in range(m):
+        ok = True
+        for c in range(d):
+            xh = x_hat[r, c]
+            xt = x_true[r, c]
+            pc = p[r, c]
+            if not (math.isfinite(xh) and math.isfinite(xt) and pc > 0):
+                ok = False
+                break
+            e = xh - xt
+            if wrap_cols[c]:
+                e = _wrap(e)
+            q[c] = e * e / pc
+        if ok:
+            out[k] = _pairwise(q, 0, d, False)
+            k += 1
+    return k

@@ -19,6 +19,7 @@ and for the time average the interval of ``chi2(K dof)/K`` that would hold for i
 Memory: the bias error is formed one axis at a time (one column of the estimate's length and one
 scratch); NEES is computed over blocks of :data:`NEES_CHUNK` steps (truth rotations, state and truth
 columns per block), keeping only the per-step NEES; the numbers do not depend on the block size.
+The per-entry ``e^2 / P`` and the row sums are one compiled pass per block (:mod:`._score_kernel`).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from qtrhlog.conventions import EULER_NAMES, euler_from_R_WB, wrap_angle_rad
+from qtrhlog.conventions import EULER_NAMES, euler_from_R_WB
 from qtrhlog.records.calibration import CALIBRATION_METADATA_KEY
 from qtrhlog.records.estimate import AttitudeEstimate
 from qtrhlog.records.evaluation import BIAS_AXES, BiasError, NeesResult
@@ -213,7 +214,12 @@ def nees(
     t = estimate.t_ns
     cov = estimate.state_cov_diag
     step_n = max(1, chunk)
-    pieces: list[NDArray[np.float64]] = []
+    from qtrhlog.evaluate import _score_kernel as kern
+
+    d = len(specs)
+    wrap_cols = np.array([sp[2] == "euler" for sp in specs])
+    nees_all = np.empty(t.size)  # per-step NEES of the steps where every state is usable
+    k = 0
     for a in range(0, t.size, step_n):
         b = min(a + step_n, t.size)
         tc = t[a:b]
@@ -222,34 +228,28 @@ def nees(
         b_true = bias.on(tc) if bias is not None else None
         e_hat = estimate.euler_rad[a:b]
         R_hat = _R_WB_entries_from_euler(e_hat, r_entries) if st is None and r_entries else {}
-        # Column by column into a C-ordered (m, d) block: the same elementwise values and the same
-        # row sums as stacking the state and truth columns first, without the strided copies.
-        q = np.empty((b - a, len(specs)))
-        ok = np.ones(b - a, dtype=bool)
+        # The state, truth and variance columns side by side in C-ordered (m, d) blocks; the kernel
+        # forms e^2 / P per entry (e wrapped for angles) and each usable row's sum (numpy's pairwise
+        # order, as np.sum(q, axis=1)): the floats of the elementwise numpy form.
+        x_hat = np.empty((b - a, d))
+        x_true = np.empty((b - a, d))
         for c, (j, _, kind, where) in enumerate(specs):
             if kind == "euler":
-                x_true = E[:, where]  # type: ignore[index]
-                x_hat = e_hat[:, where] if st is None else st[a:b, j]
+                x_true[:, c] = E[:, where]  # type: ignore[index]
+                x_hat[:, c] = e_hat[:, where] if st is None else st[a:b, j]
             elif kind == "R":
-                x_true = R[:, where[0], where[1]]  # type: ignore[index]
-                x_hat = R_hat[where] if st is None else st[a:b, j]  # type: ignore[index]
+                x_true[:, c] = R[:, where[0], where[1]]  # type: ignore[index]
+                x_hat[:, c] = R_hat[where] if st is None else st[a:b, j]  # type: ignore[index]
             else:
-                x_true = b_true[:, where]  # type: ignore[index]
-                x_hat = estimate.gyro_bias_rad_s[a:b, where] if st is None else st[a:b, j]  # type: ignore[index]
-            p = cov[a:b, j]
-            ok &= np.isfinite(x_hat) & np.isfinite(x_true) & (p > 0)
-            with np.errstate(invalid="ignore", divide="ignore"):  # rows not ok are dropped below
-                e = x_hat - x_true
-                if kind == "euler":
-                    e = wrap_angle_rad(e)
-                q[:, c] = e * e / p
-        pieces.append(np.sum(q if ok.all() else q[ok], axis=1))
-    nees_k = np.concatenate(pieces) if pieces else np.empty(0)
+                x_true[:, c] = b_true[:, where]  # type: ignore[index]
+                x_hat[:, c] = estimate.gyro_bias_rad_s[a:b, where] if st is None else st[a:b, j]  # type: ignore[index]
+        p = np.ascontiguousarray(cov[a:b, cols])
+        k = int(kern.nees_rows(x_hat, x_true, p, wrap_cols, nees_all, k))
+        del R, E, b_true, R_hat, x_hat, x_true, p
+    nees_k = nees_all[:k]
     if nees_k.size == 0:
         return None
     names = [sp[1] for sp in specs]
-    d = len(cols)
-    k = int(nees_k.size)
     lo_q, hi_q = (1 - confidence) / 2, 1 - (1 - confidence) / 2
     step = (float(chdtri(d, 1.0 - lo_q)), float(chdtri(d, 1.0 - hi_q)))
     mean_b = (float(chdtri(k * d, 1.0 - lo_q)) / k, float(chdtri(k * d, 1.0 - hi_q)) / k)

@@ -230,3 +230,25 @@ def test_blockwise_latency_equals_the_direct_correlation(rng):
     assert abs(lat.latency_s - want) <= 2 * 1e-10 / abs(den) * dt
     # and it is the injected delay (to well within a grid step: a wide, clean peak)
     assert lat.latency_s == pytest.approx(delay, abs=0.1 * dt)
+
+
+@pytest.mark.parametrize("d", [1, 7, 9, 12])
+def test_nees_rows_equal_the_numpy_form(rng, d):
+    # 7 states (ekf7) sum sequentially, 9 (ekf9) and more in numpy's pairwise order: both as
+    # np.sum(q, axis=1); rows with a NaN, an infinite truth or a non-positive variance are dropped.
+    m = 3000
+    x_hat, x_true = rng.normal(0, 2.0, (m, d)), rng.normal(0, 2.0, (m, d))
+    p = rng.uniform(1e-6, 1.0, (m, d)) * 10.0 ** rng.integers(-3, 3, (m, d))
+    x_hat[rng.random((m, d)) < 0.01] = np.nan
+    x_true[rng.random((m, d)) < 0.01] = np.inf
+    p[rng.random((m, d)) < 0.01] = 0.0
+    wrap_cols = rng.random(d) < 0.5
+    e = x_hat - x_true
+    with np.errstate(invalid="ignore"):
+        e[:, wrap_cols] = wrap_angle_rad(e[:, wrap_cols])
+        q = e * e / np.where(p > 0, p, 1.0)
+    ok = np.all(np.isfinite(x_hat) & np.isfinite(x_true) & (p > 0), axis=1)
+    want = np.sum(q[ok], axis=1)
+    out = np.full(m + 5, -1.0)
+    k = kern.nees_rows(x_hat, x_true, p, wrap_cols, out, 5)
+    assert k == 5 + want.size and out[5:k].tobytes() == want.tobytes()
