@@ -3,10 +3,13 @@
 Reads LOG, runs ``ekf7`` on it once (the estimate is cached as a pickle under ``--cache``, default
 the system temporary directory, keyed by the log's name and size) and then scores it against truth
 ``--runs`` times the way ``qtrhlog analyse`` does (:func:`qtrhlog.evaluate.prepare_reference` once,
-then per score a fresh latency reference and :func:`qtrhlog.evaluate.evaluate_prepared`). Prints,
-per part and for the whole score, the best CPU seconds over the runs, ns per reference sample, and
-the peak RSS above the RSS before the part (VmHWM reset before each part; Linux only):
-the part's transient memory, the kept error series included.
+then per score :func:`qtrhlog.evaluate.evaluate_prepared`, with a fresh latency reference each time:
+what analyse did while that held spectra, the conservative case now). Prints, per part and for the
+whole score, the best CPU seconds over the runs, ns per reference sample, and the peak RSS above the
+RSS before the part (VmHWM reset before each part; Linux only): the part's transient memory, the
+kept error series included. glibc keeps freed blocks below its (dynamic) mmap threshold for reuse,
+which hides transient memory after the first run; for the memory column run with
+``MALLOC_MMAP_THRESHOLD_=65536`` (then CPU includes page faults).
 
 Run: python bench/evaluate_log.py LOG [--runs 3] [--parts]
 """

@@ -538,11 +538,8 @@ class _Scoring:
             if target not in self.prepared:
                 continue
             on, prepared = self.prepared[target]
-            # A fresh reference side of the latency correlation for each score: it is cached lazily
-            # (one complex spectrum per axis, ~64 MB per axis at 60 minutes of 1 kHz), so kept over
-            # the estimator loop it would hold every target's spectra while the next filter runs.
-            # Recomputing it costs an FFT per axis and gives the same numbers.
-            prepared = dataclasses.replace(prepared, latency=type(prepared.latency)(prepared.stream))
+            # The prepared reference is kept over the estimator loop: its latency side holds only
+            # settings and the reference's median sample interval (the rates are recomputed per score).
             primary = target == self.targets[0]
             try:
                 r, err = ev.evaluate_prepared(estimate, on, prepared, phases=primary)

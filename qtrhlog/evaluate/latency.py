@@ -54,8 +54,8 @@ METHOD = "cross-correlation of angular rates on a uniform grid, parabolic peak r
 #: FFT length of the blockwise correlation: about 16 x the searched lags (rounded up to a power of
 #: two), so the 2 K samples each block overlaps its neighbours cost ~6 % extra work.
 _BLOCK_OVER_LAGS = 16
-#: Blocks transformed per batch (bounds the batch's memory at ~2^20 samples, 8 MB real).
-_BATCH_SAMPLES = 1 << 20
+#: Blocks transformed per batch (bounds the batch's memory: ~2^19 samples, 4 MB real, 4 MB complex).
+_BATCH_SAMPLES = 1 << 19
 
 
 @dataclass(frozen=True)
