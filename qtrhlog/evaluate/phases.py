@@ -67,14 +67,22 @@ def vibration_mask(imu: ImuStream, params: VibrationParams | None = None) -> NDA
     p = params or VibrationParams()
     dt = float(np.median(np.diff(imu.t_ns))) / NS_PER_S
     fs = 1.0 / dt
-    a = np.nan_to_num(np.asarray(imu.accel_m_s2), nan=0.0)
-    n = a.shape[0]
+    n = len(imu)
     sos = signal.butter(4, min(p.highpass_hz, 0.4 * fs), "highpass", fs=fs, output="sos")
     if n <= 3 * (2 * sos.shape[0] + 1):
         return np.zeros(n, dtype=bool)
-    hp = signal.sosfiltfilt(sos, a, axis=0)
     w = max(3, int(round(p.window_s / dt)))
-    spread = np.sqrt(np.sum(_centred_mean(hp * hp, w) - _centred_mean(hp, w) ** 2, axis=1).clip(0))
+    # One axis at a time (the filter and the running means are per column, and the sum over the
+    # three axes is sequential either way): the floats of the (n, 3) form, a third of its memory.
+    var = None
+    for i in range(imu.accel_m_s2.shape[1]):
+        hp = signal.sosfiltfilt(sos, np.nan_to_num(np.asarray(imu.accel_m_s2[:, i]), nan=0.0))
+        v = _centred_mean(hp * hp, w) - _centred_mean(hp, w) ** 2
+        del hp
+        var = v if var is None else var + v
+        del v
+    spread = np.sqrt(var.clip(0))
+    del var
     floor = float(np.percentile(spread, 10.0))
     m = (spread > p.k_vibration * floor) & (spread > p.min_spread_m_s2)
     d = np.diff(np.concatenate([[0], m.astype(np.int8), [0]]))
