@@ -538,8 +538,8 @@ class _Scoring:
             if target not in self.prepared:
                 continue
             on, prepared = self.prepared[target]
-            # The prepared reference is kept over the estimator loop: its latency side holds only
-            # settings and the reference's median sample interval (the rates are recomputed per score).
+            # The prepared reference is kept over the estimator loop: its latency side holds settings,
+            # the median sample interval and, within its cache_bytes (32 MB), the reference's rates.
             primary = target == self.targets[0]
             try:
                 r, err = ev.evaluate_prepared(estimate, on, prepared, phases=primary)

@@ -30,10 +30,11 @@ Decision: the latency is *reported only* by default. A filter's phase lag is par
 Not estimable (``latency_s = None``) when the reference barely moves (rate RMS below
 ``min_rate_rms_rad_s``) or the overlap is shorter than ``4 * max_lag_s``.
 
-Scoring many estimates against one reference: :class:`LatencyReference` carries the settings and
-the reference's median sample interval. The reference's rates are recomputed for each estimate (one
-compiled pass per axis): keeping them, 8 bytes per grid sample per axis, over an estimator loop would
-cost more memory than recomputing costs time. The results are the same floats with or without it.
+Scoring many estimates against one reference: :class:`LatencyReference` carries the settings, the
+reference's median sample interval and, on logs short enough, the reference's rates on the grid
+(on long ones they are recomputed per estimate, one compiled pass per axis: kept, 8 bytes per grid
+sample per axis, they would cost more memory than recomputing costs time). The results are the same
+floats with or without it.
 """
 
 from __future__ import annotations
@@ -120,14 +121,21 @@ def _correlation_spectrum(r_est: np.ndarray, r_ref: np.ndarray, max_k: int, m: i
 
 @dataclass(frozen=True, eq=False)
 class LatencyReference:
-    """The reference side of :func:`estimate_latency` for several estimates: settings and the
-    reference's median sample interval (computed once); see the module docstring.
+    """The reference side of :func:`estimate_latency` for several estimates: settings, the
+    reference's median sample interval, and -- while they fit in ``cache_bytes`` -- the reference's
+    rates on the grid of the last overlap span (see the module docstring).
+
+    Decision: the rates cost 8 bytes per grid sample per axis. Kept over an estimator loop they save
+    one compiled pass per axis per estimate; on long logs that memory matters more (60 minutes at
+    1 kHz: 86 MB per reference), so above ``cache_bytes`` (default 32 MB: ~22 minutes at 1 kHz)
+    they are recomputed for each estimate. The numbers are the same floats either way.
     """
 
     reference: AttitudeStream
     min_grid_dt_s: float = 1e-3
     min_rate_rms_rad_s: float = 1e-3
-    _cache: dict[str, float] = field(default_factory=dict, repr=False)
+    cache_bytes: int = 32 * 2**20
+    _cache: dict[str, object] = field(default_factory=dict, repr=False)
 
     def median_dt_s(self) -> float:
         """The reference's median sample interval [s] (NaN with fewer than two samples)."""
@@ -136,7 +144,21 @@ class LatencyReference:
             self._cache["dt"] = (
                 float(np.median(np.diff(t), overwrite_input=True)) / NS_PER_S if len(t) > 1 else np.nan
             )
-        return self._cache["dt"]
+        return self._cache["dt"]  # type: ignore[return-value]
+
+    def rate(self, i: int, g: _Grid) -> np.ndarray | None:
+        """The reference's rate of axis ``i`` on ``g`` (:func:`_rate_on_grid`), cached per grid."""
+        key = (g.t0_ns, g.dt_s, g.n)
+        if self._cache.get("grid") != key:
+            self._cache["grid"] = key
+            self._cache["rates"] = {}
+        rates: dict[int, np.ndarray | None] = self._cache["rates"]  # type: ignore[assignment]
+        if i in rates:
+            return rates[i]
+        r = _rate_on_grid(self.reference, i, g)
+        if 3 * 8 * g.n <= self.cache_bytes:
+            rates[i] = r
+        return r
 
 
 def estimate_latency(
@@ -179,7 +201,7 @@ def estimate_latency(
     e_est = e_ref = 0.0
     axes: list[str] = []
     for i, name in enumerate(EULER_NAMES):
-        r_ref = _rate_on_grid(reference, i, g)
+        r_ref = prepared.rate(i, g)
         # no reference on this axis, or it does not move (rate RMS < min_rms)
         if r_ref is None or np.sqrt(kern.pairwise_sum(r_ref, n, True) / n) < min_rms:
             continue

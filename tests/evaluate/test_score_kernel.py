@@ -252,3 +252,16 @@ def test_nees_rows_equal_the_numpy_form(rng, d):
     out = np.full(m + 5, -1.0)
     k = kern.nees_rows(x_hat, x_true, p, wrap_cols, out, 5)
     assert k == 5 + want.size and out[5:k].tobytes() == want.tobytes()
+
+
+def test_latency_reference_cache_gives_the_same_numbers(rng):
+    # The reference's rates kept between estimates (small log) or recomputed (cache_bytes=0): equal.
+    t = np.arange(0, 20, 0.002)
+    motion = np.cumsum(rng.normal(0, 0.01, (t.size, 3)), axis=0)
+    ref = AttitudeStream(t_ns=ns_from_seconds(t), euler_rad=wrap_angle_rad(motion))
+    kept, fresh = LatencyReference(ref), LatencyReference(ref, cache_bytes=0)
+    for k in range(3):
+        est = AttitudeStream(t_ns=ns_from_seconds(t + 0.004 * k), euler_rad=wrap_angle_rad(motion + 0.01 * k))
+        a = estimate_latency(est, ref, prepared=kept)
+        assert a == estimate_latency(est, ref, prepared=fresh) == estimate_latency(est, ref)
+    assert kept._cache["rates"] and not fresh._cache["rates"]
