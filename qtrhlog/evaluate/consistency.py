@@ -16,8 +16,10 @@ near-singular in one direction anyway. Bounds: two-sided 95 % interval of ``chi2
 and for the time average the interval of ``chi2(K dof)/K`` that would hold for independent steps
 (optimistic: consecutive steps are correlated).
 
-Memory: NEES is computed over blocks of :data:`NEES_CHUNK` steps (truth rotations, state and truth
+Memory: the bias error is formed one axis at a time (one column of the estimate's length and one
+scratch); NEES is computed over blocks of :data:`NEES_CHUNK` steps (truth rotations, state and truth
 columns per block), keeping only the per-step NEES; the numbers do not depend on the block size.
+The per-entry ``e^2 / P`` and the row sums are one compiled pass per block (:mod:`._score_kernel`).
 """
 
 from __future__ import annotations
@@ -29,8 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from qtrhlog.conventions import EULER_NAMES, euler_from_R_WB, wrap_angle_rad
-from qtrhlog.evaluate.metrics import axis_metrics
+from qtrhlog.conventions import EULER_NAMES, euler_from_R_WB
 from qtrhlog.records.calibration import CALIBRATION_METADATA_KEY
 from qtrhlog.records.estimate import AttitudeEstimate
 from qtrhlog.records.evaluation import BIAS_AXES, BiasError, NeesResult
@@ -53,47 +54,46 @@ def _truth_bias_known(log: FlightLog) -> bool:
 
 
 def truth_bias_on(log: FlightLog, t_ns: NDArray[np.int64]) -> NDArray[np.float64] | None:
-    """Truth gyro bias minus the calibration-subtracted bias at ``t_ns``; None when unknown."""
+    """Truth gyro bias minus the calibration-subtracted bias at ``t_ns`` (non-decreasing); None when
+    unknown."""
     if not _truth_bias_known(log):
         return None
     return _TruthBias(log).on(t_ns)
 
 
 class _TruthBias:
-    """:func:`truth_bias_on` for many blocks of times: the truth columns prepared once.
+    """:func:`truth_bias_on` for many blocks of times.
 
     The same floats as :func:`~qtrhlog.records.interpolate_onto` per column (linear interpolation
     on offsets from the first finite sample, NaN outside the finite span), minus the
-    calibration-subtracted bias.
+    calibration-subtracted bias; one compiled merge walk per column (:mod:`._score_kernel`), so
+    nothing of the truth's length is prepared or copied.
     """
 
     def __init__(self, log: FlightLog) -> None:
+        from qtrhlog.evaluate import _score_kernel as kern
+
         tr = log.truth
         assert tr is not None and tr.gyro_bias_rad_s is not None
         self.sub = subtracted_bias_rad_s(log)
-        self.cols: list[tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]] | None] = []
-        for i in range(3):
-            v = tr.gyro_bias_rad_s[:, i]
-            ok = np.isfinite(v)
-            if not ok.any():
-                self.cols.append(None)
-                continue
-            # contiguous: np.interp would copy a strided column on every call
-            ts, vs = (tr.t_ns, np.ascontiguousarray(v)) if ok.all() else (tr.t_ns[ok], v[ok])
-            self.cols.append((ts, (ts - ts[0]).astype(np.float64), vs))
+        self.t_ns = kern.ro(tr.t_ns, np.int64)
+        self.bias = kern.ro(tr.gyro_bias_rad_s)
+
+    def column(self, t_ns: NDArray[np.int64], i: int, out: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Axis ``i`` of the truth bias at the (non-decreasing) ``t_ns`` into ``out``, minus the
+        subtracted bias (``interpolate_onto(...) - sub[i]``)."""
+        from qtrhlog.evaluate import _score_kernel as kern
+
+        kern.interp_column(kern.ro(t_ns, np.int64), self.t_ns, self.bias, i, out)
+        out -= self.sub[i]
+        return out
 
     def on(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
-        b = np.full((t_ns.size, 3), np.nan)
-        for i, col in enumerate(self.cols):
-            if col is None:
-                continue
-            ts, xp, vs = col
-            inside = (t_ns >= ts[0]) & (t_ns <= ts[-1])
-            if inside.all():
-                b[:, i] = np.interp((t_ns - ts[0]).astype(np.float64), xp, vs)
-            else:
-                b[inside, i] = np.interp((t_ns[inside] - ts[0]).astype(np.float64), xp, vs)
-        return b - self.sub[None, :]
+        b = np.empty((t_ns.size, 3))
+        col = np.empty(t_ns.size)
+        for i in range(3):
+            b[:, i] = self.column(t_ns, i, col)
+        return b
 
 
 class _TruthRotations:
@@ -106,7 +106,14 @@ class _TruthRotations:
     def on(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
         """``R_WB`` (n, 3, 3) at ``t_ns``; NaN outside the truth's span (see :func:`truth_R_on`)."""
         truth = self.truth
-        out = np.full((t_ns.size, 3, 3), np.nan)
+        m = t_ns.size
+        if m and truth.t_ns[0] <= t_ns[0]:
+            # The usual case: the times are a run of truth samples (truth logged on the IMU clock);
+            # then the key rotations themselves, without a search per time.
+            i0 = int(np.searchsorted(truth.t_ns, t_ns[0]))
+            if i0 + m <= len(truth.t_ns) and np.array_equal(truth.t_ns[i0 : i0 + m], t_ns):
+                return Rotation.from_quat(truth.quat_WB_xyzw[i0 : i0 + m]).as_matrix()
+        out = np.full((m, 3, 3), np.nan)
         inside = (t_ns >= truth.t_ns[0]) & (t_ns <= truth.t_ns[-1])
         if not np.any(inside):
             return out
@@ -138,14 +145,26 @@ def bias_error(estimate: AttitudeEstimate, log: FlightLog, final_fraction: float
     """Score the estimated gyro bias against truth (None without either)."""
     if estimate.gyro_bias_rad_s is None:
         return None
-    b_true = truth_bias_on(log, estimate.t_ns)
-    if b_true is None:
+    if not _truth_bias_known(log):
         return None
-    err = estimate.gyro_bias_rad_s - b_true
-    del b_true
-    k0 = int(round((1.0 - final_fraction) * err.shape[0]))
-    overall = {a: axis_metrics(err[:, i], unit="rad_s") for i, a in enumerate(BIAS_AXES)}
-    final = {a: axis_metrics(err[k0:, i], unit="rad_s") for i, a in enumerate(BIAS_AXES)}
+    from qtrhlog.evaluate.metrics import column_metrics
+
+    truth = _TruthBias(log)
+    t = estimate.t_ns
+    n = t.size
+    k0 = int(round((1.0 - final_fraction) * n))
+    # Per axis: err = b_hat - (b_true - b_subtracted) into one column (the floats of the (n, 3)
+    # form), then the statistics of it and of its final part (column_metrics reuses one scratch).
+    col = np.empty((n, 1))
+    buf = np.empty(n)
+    overall: dict[str, object] = {}
+    final: dict[str, object] = {}
+    for i, a in enumerate(BIAS_AXES):
+        truth.column(t, i, col[:, 0])
+        np.subtract(estimate.gyro_bias_rad_s[:, i], col[:, 0], out=col[:, 0])
+        final[a] = column_metrics(col[k0:], 0, buf, unit="rad_s")
+        overall[a] = column_metrics(col, 0, buf, unit="rad_s")
+    del col, buf
     sub = subtracted_bias_rad_s(log)
     note = "error = estimated bias - (truth bias - bias subtracted by calibration)"
     if np.any(sub != 0):
@@ -195,7 +214,12 @@ def nees(
     t = estimate.t_ns
     cov = estimate.state_cov_diag
     step_n = max(1, chunk)
-    pieces: list[NDArray[np.float64]] = []
+    from qtrhlog.evaluate import _score_kernel as kern
+
+    d = len(specs)
+    wrap_cols = np.array([sp[2] == "euler" for sp in specs])
+    nees_all = np.empty(t.size)  # per-step NEES of the steps where every state is usable
+    k = 0
     for a in range(0, t.size, step_n):
         b = min(a + step_n, t.size)
         tc = t[a:b]
@@ -204,34 +228,28 @@ def nees(
         b_true = bias.on(tc) if bias is not None else None
         e_hat = estimate.euler_rad[a:b]
         R_hat = _R_WB_entries_from_euler(e_hat, r_entries) if st is None and r_entries else {}
-        # Column by column into a C-ordered (m, d) block: the same elementwise values and the same
-        # row sums as stacking the state and truth columns first, without the strided copies.
-        q = np.empty((b - a, len(specs)))
-        ok = np.ones(b - a, dtype=bool)
+        # The state, truth and variance columns side by side in C-ordered (m, d) blocks; the kernel
+        # forms e^2 / P per entry (e wrapped for angles) and each usable row's sum (numpy's pairwise
+        # order, as np.sum(q, axis=1)): the floats of the elementwise numpy form.
+        x_hat = np.empty((b - a, d))
+        x_true = np.empty((b - a, d))
         for c, (j, _, kind, where) in enumerate(specs):
             if kind == "euler":
-                x_true = E[:, where]  # type: ignore[index]
-                x_hat = e_hat[:, where] if st is None else st[a:b, j]
+                x_true[:, c] = E[:, where]  # type: ignore[index]
+                x_hat[:, c] = e_hat[:, where] if st is None else st[a:b, j]
             elif kind == "R":
-                x_true = R[:, where[0], where[1]]  # type: ignore[index]
-                x_hat = R_hat[where] if st is None else st[a:b, j]  # type: ignore[index]
+                x_true[:, c] = R[:, where[0], where[1]]  # type: ignore[index]
+                x_hat[:, c] = R_hat[where] if st is None else st[a:b, j]  # type: ignore[index]
             else:
-                x_true = b_true[:, where]  # type: ignore[index]
-                x_hat = estimate.gyro_bias_rad_s[a:b, where] if st is None else st[a:b, j]  # type: ignore[index]
-            p = cov[a:b, j]
-            ok &= np.isfinite(x_hat) & np.isfinite(x_true) & (p > 0)
-            with np.errstate(invalid="ignore", divide="ignore"):  # rows not ok are dropped below
-                e = x_hat - x_true
-                if kind == "euler":
-                    e = wrap_angle_rad(e)
-                q[:, c] = e * e / p
-        pieces.append(np.sum(q if ok.all() else q[ok], axis=1))
-    nees_k = np.concatenate(pieces) if pieces else np.empty(0)
+                x_true[:, c] = b_true[:, where]  # type: ignore[index]
+                x_hat[:, c] = estimate.gyro_bias_rad_s[a:b, where] if st is None else st[a:b, j]  # type: ignore[index]
+        p = np.ascontiguousarray(cov[a:b, cols])
+        k = int(kern.nees_rows(x_hat, x_true, p, wrap_cols, nees_all, k))
+        del R, E, b_true, R_hat, x_hat, x_true, p
+    nees_k = nees_all[:k]
     if nees_k.size == 0:
         return None
     names = [sp[1] for sp in specs]
-    d = len(cols)
-    k = int(nees_k.size)
     lo_q, hi_q = (1 - confidence) / 2, 1 - (1 - confidence) / 2
     step = (float(chdtri(d, 1.0 - lo_q)), float(chdtri(d, 1.0 - hi_q)))
     mean_b = (float(chdtri(k * d, 1.0 - lo_q)) / k, float(chdtri(k * d, 1.0 - hi_q)) / k)
