@@ -42,7 +42,9 @@ def _as_time(t_ns: ArrayLike, stream: str) -> NDArray[np.int64]:
     elif t.dtype.kind not in "iu":
         raise InvalidStreamError(f"t_ns must be integer nanoseconds, got dtype {t.dtype}", stream=stream)
     t = np.ascontiguousarray(t, dtype=np.int64)
-    if t.size > 1:
+    # One comparison pass (a boolean temporary) checks the order; the differences are formed only
+    # to describe a violation (np.diff allocates a copy of the timestamps: ~2x the cost).
+    if t.size > 1 and not np.greater(t[1:], t[:-1]).all():
         dt = np.diff(t)
         bad = np.flatnonzero(dt <= 0)
         if bad.size:
