@@ -24,7 +24,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from qtrhlog.report.decimate import minmax_envelope
-from qtrhlog.report.style import REFERENCE_COLOUR, SERIES_COLOURS, new_figure, styled
+from qtrhlog.report.style import (
+    FITTED_MARGINS_IN,
+    REFERENCE_COLOUR,
+    SERIES_COLOURS,
+    fitted_figure,
+    styled,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,9 +60,18 @@ def _longest_run(mask: NDArray[np.bool_]) -> tuple[int, int] | None:
     return int(s[i]), int(e[i])
 
 
+#: Inches added to the fitted layout's bottom margin for the one-row legend under the x label.
+LEGEND_ROW_IN = 0.3
+
+
 def _figure(data: AlphaFigureData, sl: slice, title: str):  # noqa: ANN202
+    """One two-panel figure in the fitted layout (:func:`qtrhlog.report.style.fitted_figure`) with
+    the legend in a row of its own under the x label; :func:`~qtrhlog.report.style.png_bytes` falls
+    back to constrained layout should the legend not fit there (more than one row)."""
     t = (data.t_ns[sl] - data.t_ns[0]).astype(np.float64) / 1e9
-    fig = new_figure(2)
+    left, right, bottom, top = FITTED_MARGINS_IN
+    fig = fitted_figure(8.0, 4.8, n_rows=2, margins_in=(left, right, bottom + LEGEND_ROW_IN, top))
+    fig.subplots(2, 1, sharex=True, squeeze=False)
     axes = fig.axes
     for ax, j, name, est in ((axes[0], 0, "roll", data.roll_rad), (axes[1], 1, "pitch", data.pitch_rad)):
         ref = data.reference_rad[sl, j]
@@ -77,7 +92,7 @@ def _figure(data: AlphaFigureData, sl: slice, title: str):  # noqa: ANN202
             )
         ax.set_ylabel(f"{name} [deg]")
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=min(5, len(labels)))
+    fig.legend(handles, labels, loc="lower center", ncol=min(5, len(labels)))
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(title)
     return fig

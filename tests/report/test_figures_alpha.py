@@ -55,3 +55,22 @@ def test_pipeline_product_mapping():
     out = alpha_figures({"sweep": Sweep(), "result": Result(), "vibration_mask": None, "reference": ref})
     assert [k for k, *_ in out] == ["fig7_4_alpha"]
     assert len(out[0][3].axes[0].lines) == 1 + 4  # lowest, best, 0.98, highest
+
+
+def test_figures_are_fitted_with_the_legend_under_the_x_label():
+    # the one-row legend gets a margin of its own: the fitted layout holds it (no fallback to
+    # constrained layout), nothing is clipped, and the legend sits below every axes' text
+    from qtrhlog.report import style
+
+    vib = np.arange(2000) >= 1000
+    with style.styled():
+        for *_, fig in alpha_figures(_data(vib)):
+            canvas = style._draw_fitted(fig)
+            assert canvas is not None
+            renderer = canvas.get_renderer()
+            assert style._fit_deficits(fig, renderer) == (0.0, 0.0, 0.0, 0.0)
+            (legend,) = fig.legends
+            legend_top = legend.get_window_extent(renderer).y1
+            assert all(legend_top < ax.get_tightbbox(renderer).y0 for ax in fig.axes)
+            style.png_bytes(fig)
+            assert fig.get_layout_engine() is None
