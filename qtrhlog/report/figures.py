@@ -442,48 +442,84 @@ def fig_alpha_sweep(result: AnalysisResult, products: AnalysisProducts) -> list[
 
 # -- the other helpers' figure modules ----------------------------------------------------------------
 
+Builder = Callable[[AnalysisResult, AnalysisProducts], list[Figure]]
 
-def _delegate(
-    module: str, function: str, section: str
-) -> Callable[[AnalysisResult, AnalysisProducts], list[Figure]]:
+
+def _record(section: str, products: AnalysisProducts) -> Any:
+    return {
+        "vibration": products.vibration,
+        "absorber": products.absorber,
+        "alpha_sweep": products.alpha_sweep,
+    }[section]
+
+
+def _wrap(section: str, out: Any, first: int = 0) -> list[Figure]:
+    """:class:`Figure` records of a helper's output: Figures, ``(key, title, caption, figure)``
+    tuples or bare matplotlib figures (keyed ``<section>_<n>``, ``n`` counted from ``first + 1``)."""
+    figs = []
+    for i, item in enumerate(out if isinstance(out, list | tuple) else [out]):
+        if isinstance(item, Figure):
+            figs.append(item)
+            continue
+        if isinstance(item, tuple):
+            key, title, caption, mfig = item
+        else:
+            key, title, caption, mfig = f"{section}_{first + i + 1}", section, "", item
+        figs.append(Figure(key, section, title, caption, png_bytes(mfig)))
+    return figs
+
+
+def _helper(module: str, name: str) -> Any:
+    """``qtrhlog.report.<module>.<name>``, or :class:`FigureSkipped` when this build lacks it."""
+    try:
+        mod = importlib.import_module(f"qtrhlog.report.{module}")
+    except ModuleNotFoundError as exc:
+        raise FigureSkipped(f"qtrhlog.report.{module} is not available in this build") from exc
+    got = getattr(mod, name, None)
+    if got is None:
+        raise FigureSkipped(f"qtrhlog.report.{module}.{name} is not available in this build")
+    return got
+
+
+def _delegate(module: str, function: str, section: str, parts: str | None = None) -> Builder:
     """A builder that calls ``qtrhlog.report.<module>.<function>(record)`` and wraps its figures.
 
     Those modules belong to the vibration and calibration-evaluation work; they return matplotlib
-    figures (or ``(key, title, caption, figure)`` tuples) drawn from their records.
+    figures (or ``(key, title, caption, figure)`` tuples) drawn from their records. ``parts`` names
+    the module's tuple of one-figure functions (``None`` when a figure lacks its data) drawing the
+    same figures one by one: the builder's ``parts()`` gives one builder per figure, so the figure
+    processes can share a long section out (:func:`_jobs`).
     """
 
     def build(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
-        try:
-            mod = importlib.import_module(f"qtrhlog.report.{module}")
-        except ModuleNotFoundError as exc:
-            raise FigureSkipped(f"qtrhlog.report.{module} is not available in this build") from exc
-        fn = getattr(mod, function, None)
-        if fn is None:
-            raise FigureSkipped(f"qtrhlog.report.{module}.{function} is not available in this build")
-        record = {
-            "vibration": products.vibration,
-            "absorber": products.absorber,
-            "alpha_sweep": products.alpha_sweep,
-        }[section]
+        fn = _helper(module, function)
         with styled():
-            out = fn(record)
-            figs = []
-            for i, item in enumerate(out if isinstance(out, list | tuple) else [out]):
-                if isinstance(item, Figure):
-                    figs.append(item)
-                    continue
-                if isinstance(item, tuple):
-                    key, title, caption, mfig = item
-                else:
-                    key, title, caption, mfig = f"{section}_{i + 1}", section, "", item
-                figs.append(Figure(key, section, title, caption, png_bytes(mfig)))
-        return figs
+            return _wrap(section, fn(_record(section, products)))
 
+    def part(i: int) -> Builder:
+        def build_part(result: AnalysisResult, products: AnalysisProducts) -> list[Figure]:
+            fn = _helper(module, parts)[i]
+            with styled():
+                item = fn(_record(section, products))
+                return [] if item is None else _wrap(section, [item], first=i)
+
+        build_part.__qualname__ = f"{section}/{i}"
+        return build_part
+
+    def build_parts() -> list[Builder] | None:
+        try:
+            n = len(_helper(module, parts))
+        except FigureSkipped:
+            return None  # drawn as one job, which then reports the skip
+        return [part(i) for i in range(n)]
+
+    if parts is not None:
+        build.parts = build_parts  # type: ignore[attr-defined]
     return build
 
 
 #: Section key -> figure builder, in report order.
-BUILDERS: Mapping[str, Callable[[AnalysisResult, AnalysisProducts], list[Figure]]] = {
+BUILDERS: Mapping[str, Builder] = {
     "takeoff_raw": fig_takeoff_raw,
     "takeoff_corrected": fig_takeoff_corrected,
     "attitude": fig_attitude,
@@ -492,56 +528,108 @@ BUILDERS: Mapping[str, Callable[[AnalysisResult, AnalysisProducts], list[Figure]
     "estimator_error": fig_estimator_error,
     "bias": fig_bias,
     "alpha_sweep": lambda r, p: fig_alpha_sweep(r, p),
-    "vibration": _delegate("figures_vibration", "vibration_figures", "vibration"),
+    "vibration": _delegate("figures_vibration", "vibration_figures", "vibration", parts="VIBRATION_FIGURES"),
     "absorber": _delegate("figures_vibration", "absorber_figures", "absorber"),
     "position": fig_position,
 }
 
 
-#: Processes that draw the figures by default: this one and a forked child, which split the
-#: sections (same bytes as one process). On an idle 2-core machine the 10-minute analyse went from
-#: 16.1-18.2 s to 15.2-16.2 s wall (three runs each, alternating); it costs ~10 % more CPU and gains
-#: nothing when the other core is busy. Capped by the cores; 1 inside process pools (``report
+#: Processes that draw the figures by default: this one and a forked child, which share the
+#: figures out (same bytes as one process). Capped by the cores; 1 inside process pools (``report
 #: --workers``); ``QTRHLOG_FIGURE_WORKERS=1`` draws in this process only. See :func:`_n_processes`.
 FIGURE_PROCESSES = 2
-#: Relative drawing cost of a section's figures, to split the sections evenly between processes.
-SECTION_COST = {"vibration": 5.0, "absorber": 2.5, "alpha_sweep": 2.0}
+#: Relative drawing cost of a job (a section, or one figure of a split section: ``<section>/<n>``),
+#: default 1 (~0.18 CPU s: a three-panel time series). Only the order matters: the processes take
+#: the costliest jobs first, then whatever is left as each one comes free, so they finish together
+#: however busy the cores are. From the CPU seconds measured per job on the 1- and 10-minute 1 kHz
+#: hover logs (2.9 s for all 13-14 figures).
+JOB_COST = {
+    "vibration/0": 2.8,  # the PSD: two log axes over many decades, many ticks
+    "absorber": 2.4,  # three log-log panels with twin axes
+    "alpha_sweep": 1.5,  # two figures when the log has a vibration phase
+    "vibration/1": 1.5,  # the spectrogram
+    "vibration/2": 1.2,  # the rotor-indexed spectrum
+    "vibration/3": 0.5,  # the VIBE level
+    "accel_pitch": 0.5,
+}
 
 
-def _run_sections(
-    keys: list[str], result: AnalysisResult, products: AnalysisProducts
-) -> dict[str, list[Figure] | str]:
-    """``{section: figures or the skip reason}`` for ``keys``, drawn in this process."""
-    out: dict[str, list[Figure] | str] = {}
+def _job_name(key: str, build: Builder) -> str:
+    qual = getattr(build, "__qualname__", "")
+    return qual if qual.startswith(key + "/") else key
+
+
+def _jobs(keys: list[str]) -> list[tuple[str, str, Builder]]:
+    """``(section, job name, builder)`` for the sections ``keys``, in report order; a builder with
+    ``parts()`` (:func:`_delegate`) gives one job per figure."""
+    jobs = []
     for key in keys:
-        try:
-            out[key] = BUILDERS[key](result, products)
-        except FigureSkipped as exc:
-            out[key] = str(exc)
-    return out
+        build = BUILDERS[key]
+        parts = getattr(build, "parts", None)
+        for sub in (parts() if parts is not None else None) or [build]:
+            jobs.append((key, _job_name(key, sub), sub))
+    return jobs
 
 
-#: Seconds the parent waits for a figure child before drawing its sections itself.
+def _run_job(job: tuple[str, str, Builder], result: AnalysisResult, products: AnalysisProducts) -> Any:
+    """The job's figures, or its skip reason."""
+    try:
+        return job[2](result, products)
+    except FigureSkipped as exc:
+        return str(exc)
+
+
+def _draw_claimed(
+    jobs: list[tuple[str, str, Builder]],
+    order: list[int],
+    counter: Any,
+    result: AnalysisResult,
+    products: AnalysisProducts,
+    done: dict[int, Any],
+) -> None:
+    """Take the next job of ``order`` from the shared ``counter`` and draw it, until none is left."""
+    while True:
+        with counter.get_lock():
+            i = counter.value
+            counter.value = i + 1
+        if i >= len(order):
+            return
+        done[order[i]] = _run_job(jobs[order[i]], result, products)
+
+
+#: Seconds the parent waits for a figure child, once its own share is drawn, before drawing what the
+#: child has not sent itself.
 CHILD_TIMEOUT_S = 300.0
 
 
-def _child(keys: list[str], result: AnalysisResult, products: AnalysisProducts, conn: Any) -> None:
+def _child(
+    jobs: list[tuple[str, str, Builder]],
+    order: list[int],
+    counter: Any,
+    result: AnalysisResult,
+    products: AnalysisProducts,
+    conn: Any,
+) -> None:
     import os
 
+    done: dict[int, Any] = {}
     try:
-        conn.send(_run_sections(keys, result, products))
-    except BaseException:  # noqa: BLE001 - the parent redraws these sections and sees the error
-        conn.send(None)
+        _draw_claimed(jobs, order, counter, result, products, done)
+    except BaseException:  # noqa: BLE001, S110 - the parent redraws the failed job and sees the error
+        pass
     finally:
-        conn.close()
-        # Leave at once: the child wrote nothing to stdout/stderr, and flushing them could block
-        # on a lock another thread of the parent (a progress bar) held at fork time.
-        os._exit(0)
+        try:
+            conn.send(done)
+        finally:
+            conn.close()
+            # Leave at once: the child wrote nothing to stdout/stderr, and flushing them could
+            # block on a lock another thread of the parent (a progress bar) held at fork time.
+            os._exit(0)
 
 
-def _n_processes(n_sections: int) -> int:
+def _n_processes(n_jobs: int) -> int:
     """How many processes draw the figures: ``QTRHLOG_FIGURE_WORKERS`` when set, else
-    :data:`FIGURE_PROCESSES`; never more than the cores or the sections, and 1 where fork is
+    :data:`FIGURE_PROCESSES`; never more than the cores or the jobs, and 1 where fork is
     unavailable or inside a process-pool worker (batch runs already use the cores)."""
     import multiprocessing
     import os
@@ -550,70 +638,61 @@ def _n_processes(n_sections: int) -> int:
         return 1
     env = os.environ.get("QTRHLOG_FIGURE_WORKERS", "").strip()
     wanted = int(env) if env.isdigit() else FIGURE_PROCESSES
-    return max(1, min(wanted, os.cpu_count() or 1, n_sections))
-
-
-def _split(keys: list[str], n: int) -> list[list[str]]:
-    """Greedy longest-first split of the sections into ``n`` groups of similar cost (order kept)."""
-    groups: list[list[str]] = [[] for _ in range(n)]
-    load = [0.0] * n
-    for key in sorted(keys, key=lambda k: -SECTION_COST.get(k, 1.0)):
-        i = load.index(min(load))
-        groups[i].append(key)
-        load[i] += SECTION_COST.get(key, 1.0)
-    return groups
+    return max(1, min(wanted, os.cpu_count() or 1, n_jobs))
 
 
 def _run_parallel(
-    keys: list[str], result: AnalysisResult, products: AnalysisProducts, n: int
-) -> dict[str, list[Figure] | str]:
-    """Draw the sections in ``n`` processes: this one and ``n - 1`` forked children.
+    jobs: list[tuple[str, str, Builder]], result: AnalysisResult, products: AnalysisProducts, n: int
+) -> dict[int, Any]:
+    """Draw the jobs in ``n`` processes: this one and ``n - 1`` forked children.
 
-    Fork (not spawn) so the children share the products without pickling them; each child draws
-    its sections and sends back PNG bytes. Figures depend only on the records and the rc settings,
-    so which process draws one does not change its bytes. A child that fails has its sections
-    redrawn here, so errors surface exactly as in a serial run.
+    Fork (not spawn) so the children share the products without pickling them. Every process takes
+    the next job from a shared counter, costliest first (:data:`JOB_COST`), so the work is shared by
+    how fast each process actually goes; a child sends back its jobs' PNG bytes. Figures depend only
+    on the records and the rc settings, so which process draws one does not change its bytes. Jobs
+    a child did not send (it failed or hung) are drawn here, so errors surface exactly as in a
+    serial run.
     """
     import gc
     import multiprocessing
     import warnings
 
     ctx = multiprocessing.get_context("fork")
-    mine, *theirs = _split(keys, n)
+    order = sorted(range(len(jobs)), key=lambda j: -JOB_COST.get(jobs[j][1], 1.0))
+    counter = ctx.Value("l", 0)
     children = []
     # Objects that exist now move to the garbage collector's permanent generation, so neither
     # process's collections write to (and copy) the pages the fork shares.
     gc.freeze()
-    for group in theirs:
+    for _ in range(n - 1):
         recv, send = ctx.Pipe(duplex=False)
-        proc = ctx.Process(target=_child, args=(group, result, products, send), daemon=True)
+        proc = ctx.Process(target=_child, args=(jobs, order, counter, result, products, send), daemon=True)
         try:
             with warnings.catch_warnings():
                 # Python >= 3.12 warns on fork() in a multi-threaded process (numpy's BLAS pool);
                 # the child only draws with matplotlib and never waits on another thread's lock.
                 warnings.simplefilter("ignore", DeprecationWarning)
                 proc.start()
-        except (OSError, AssertionError):  # cannot fork here: draw the group in this process
+        except (OSError, AssertionError):  # cannot fork here: this process draws everything
             recv.close()
-            mine += group
             continue
         finally:
             send.close()
-        children.append((group, proc, recv))
+        children.append((proc, recv))
     gc.unfreeze()
+    done: dict[int, Any] = {}
     try:
-        out = _run_sections(mine, result, products)
+        _draw_claimed(jobs, order, counter, result, products, done)
     except BaseException:
-        for _, proc, recv in children:
+        for proc, recv in children:
             recv.close()
             proc.kill()
             proc.join()
         raise
-    for group, proc, recv in children:
-        got = None
+    for proc, recv in children:
         try:
             if recv.poll(CHILD_TIMEOUT_S):
-                got = recv.recv()
+                done.update(recv.recv())
         except EOFError:  # the child died before sending
             pass
         recv.close()
@@ -621,25 +700,34 @@ def _run_parallel(
         if proc.is_alive():
             proc.kill()
             proc.join()
-        out.update(got if got is not None else _run_sections(group, result, products))
-    return out
+    for j in order:
+        if j not in done:
+            done[j] = _run_job(jobs[j], result, products)
+    return done
 
 
 def build_figures(result: AnalysisResult, products: AnalysisProducts) -> tuple[list[Figure], dict[str, str]]:
     """Every figure the done sections support, and ``{section: reason}`` for figures not drawn.
 
-    Sections are drawn in :func:`_n_processes` processes (see :func:`_run_parallel`); the
-    result is the same, in report order, however many draw them.
+    The figures are drawn in :func:`_n_processes` processes (see :func:`_run_parallel`); the
+    result is the same, in report order, however many draw them. A section split into one job per
+    figure is missing only when none of its figures was drawn (the first skip reason is given).
     """
     keys = [s.key for s in result.sections if str(s.state) == "done" and s.key in BUILDERS]
-    n = _n_processes(len(keys))
-    drawn = _run_parallel(keys, result, products, n) if n > 1 else _run_sections(keys, result, products)
-    figures: list[Figure] = []
-    missing: dict[str, str] = {}
-    for key in keys:
-        got = drawn[key]
+    jobs = _jobs(keys)
+    n = _n_processes(len(jobs))
+    if n > 1:
+        drawn = _run_parallel(jobs, result, products, n)
+    else:
+        drawn = {j: _run_job(job, result, products) for j, job in enumerate(jobs)}
+    per_section: dict[str, list[Figure]] = {key: [] for key in keys}
+    reasons: dict[str, str] = {}
+    for j, (key, _, _) in enumerate(jobs):
+        got = drawn[j]
         if isinstance(got, str):
-            missing[key] = got
+            reasons.setdefault(key, got)
         else:
-            figures.extend(got)
+            per_section[key].extend(got)
+    figures = [f for key in keys for f in per_section[key]]
+    missing = {key: reasons[key] for key in keys if key in reasons and not per_section[key]}
     return figures, missing

@@ -145,14 +145,16 @@ def fig_vibe(rep: VibrationReport) -> FigureItem:
     return "vibration_vibe", "Vibration level (VIBE-style)", caption, fig
 
 
+#: The vibration figures in report order, one function each (``None`` when the report lacks its
+#: data): :func:`vibration_figures` draws them all; the report draws them one by one, so its figure
+#: processes can share them out.
+VIBRATION_FIGURES = (fig_psd, fig_spectrogram, fig_rotor_indexed, fig_vibe)
+
+
 def vibration_figures(rep: VibrationReport) -> list[FigureItem]:
     """The figures of one vibration report (see the module docstring)."""
-    out = [fig_psd(rep), fig_spectrogram(rep)]
-    ri = fig_rotor_indexed(rep)
-    if ri is not None:
-        out.append(ri)
-    out.append(fig_vibe(rep))
-    return out
+    items = (draw(rep) for draw in VIBRATION_FIGURES)
+    return [item for item in items if item is not None]
 
 
 def fig_transmissibility(design: AbsorberDesign) -> FigureItem:

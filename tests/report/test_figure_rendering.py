@@ -103,3 +103,75 @@ def test_html_writer_does_not_import_matplotlib():
     code = "import sys, qtrhlog.report.folder; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def _tagged(key, section, *, pause_s=0.0):
+    """A builder whose one figure records which process drew it (the pid in its caption)."""
+    import os
+    import time
+
+    from qtrhlog.report.figure_record import Figure
+
+    def build(result, products):
+        time.sleep(pause_s)  # long enough that a freshly forked child claims jobs too
+        return [Figure(key, section, key, str(os.getpid()), b"png")]
+
+    return build
+
+
+def test_processes_share_the_jobs_out_and_keep_report_order(synth_analysis, monkeypatch):
+    import os
+
+    from qtrhlog.report import figures
+
+    keys = [s.key for s in synth_analysis.result.sections if str(s.state) == "done"][:6]
+    assert len(keys) >= 4
+    builders = {k: _tagged(k, k, pause_s=0.1) for k in keys}
+    monkeypatch.setattr(figures, "BUILDERS", builders)
+    monkeypatch.setenv("QTRHLOG_FIGURE_WORKERS", "2")
+    figs, missing = figures.build_figures(synth_analysis.result, synth_analysis.products)
+    assert [f.key for f in figs] == keys and not missing
+    pids = {f.caption for f in figs}
+    assert str(os.getpid()) in pids and len(pids) == 2  # the parent and the child each drew some
+
+
+def test_split_sections_are_drawn_per_figure(synth_analysis, monkeypatch):
+    from qtrhlog.report import figures
+    from qtrhlog.report.figure_record import FigureSkipped
+
+    def skip(result, products):
+        raise FigureSkipped("no data for this one")
+
+    def section(key, *parts):
+        whole = _tagged(key, key)
+        whole.parts = lambda: list(parts)
+        return whole
+
+    keys = [s.key for s in synth_analysis.result.sections if str(s.state) == "done"][:3]
+    a, b, c = keys
+    builders = {
+        a: section(a, _tagged(f"{a}_1", a), skip, _tagged(f"{a}_3", a)),  # one figure lacks its data
+        b: section(b, skip, skip),  # none has: the section is missing, with the first reason
+        c: section(c),  # no parts (the helper module is unavailable): drawn as one job
+    }
+    monkeypatch.setattr(figures, "BUILDERS", builders)
+    for workers in ("1", "2"):
+        monkeypatch.setenv("QTRHLOG_FIGURE_WORKERS", workers)
+        figs, missing = figures.build_figures(synth_analysis.result, synth_analysis.products)
+        assert [f.key for f in figs] == [f"{a}_1", f"{a}_3", c]
+        assert missing == {b: "no data for this one"}
+
+
+def test_vibration_parts_are_the_whole_sections_figures(synth_analysis):
+    from qtrhlog.report import figures
+
+    products = synth_analysis.products
+    if products.vibration is None:
+        import pytest
+
+        pytest.skip("the synthetic log has no vibration report")
+    build = figures.BUILDERS["vibration"]
+    whole = build(synth_analysis.result, products)
+    parts = [f for part in build.parts() for f in part(synth_analysis.result, products)]
+    assert [f.key for f in parts] == [f.key for f in whole]
+    assert [f.png for f in parts] == [f.png for f in whole]
