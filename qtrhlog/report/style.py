@@ -17,6 +17,7 @@ draw plus one bounding-box pass. Figures with a layout engine are saved as befor
 from __future__ import annotations
 
 import io
+import re
 from typing import Any
 
 import matplotlib
@@ -172,6 +173,51 @@ def _draw_fitted(fig: Figure) -> Any | None:
     return None
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+_MATHDEFAULT = re.compile(r"\$\\mathdefault\{(-?)(?:([0-9.e+-]+)\\times)?([0-9.]+)(?:\^\{(-?[0-9]+)\})?\}\$")
+
+
+def plain_log_label(label: str) -> str:
+    """A log-axis tick label of matplotlib's ``LogFormatterSciNotation`` (mathtext such as
+    ``$\\mathdefault{10^{-5}}$``) as plain text with Unicode superscripts (``10⁻⁵``).
+
+    Mathtext costs a parser (~0.1 s to build in each process) and a parse per new label; these
+    labels render the same in plain text. Labels of another form are returned unchanged."""
+    m = _MATHDEFAULT.fullmatch(label)
+    if m is None:
+        return label
+    sign, coeff, base, exponent = m.groups()
+    text = ("\N{MINUS SIGN}" if sign else "") + (f"{coeff}×" if coeff else "") + base
+    return text if exponent is None else text + exponent.translate(_SUPERSCRIPT)
+
+
+def _plain_log_formatters(fig: Figure) -> None:
+    """Give every log axis of ``fig`` still on matplotlib's default tick formatters the plain-text
+    labels of :func:`plain_log_label` (same parameters, so the same ticks are labelled)."""
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    class PlainLogFormatter(LogFormatterSciNotation):
+        def __call__(self, x: float, pos: int | None = None) -> str:
+            return plain_log_label(super().__call__(x, pos))
+
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            for get, put in (
+                (axis.get_major_formatter, axis.set_major_formatter),
+                (axis.get_minor_formatter, axis.set_minor_formatter),
+            ):
+                old = get()
+                if type(old) is LogFormatterSciNotation:
+                    put(
+                        PlainLogFormatter(
+                            base=old._base,
+                            labelOnlyBase=old.labelOnlyBase,
+                            minor_thresholds=old.minor_thresholds,
+                            linthresh=old._linthresh,
+                        )
+                    )
+
+
 #: zlib level of the PNGs: 3 encodes in about half the time of the default 6 and, the alpha
 #: channel being dropped (the figures are opaque), the files still come out ~5 % smaller than
 #: matplotlib's RGBA level-6 ones; the pixels are the same.
@@ -205,6 +251,7 @@ def png_bytes(fig: Figure) -> bytes:
 
     with matplotlib.rc_context(RC):
         fig.set_dpi(RC["savefig.dpi"])
+        _plain_log_formatters(fig)
         if fig.get_layout_engine() is None:
             canvas = _draw_fitted(fig)
             if canvas is not None:

@@ -175,3 +175,21 @@ def test_vibration_parts_are_the_whole_sections_figures(synth_analysis):
     parts = [f for part in build.parts() for f in part(synth_analysis.result, products)]
     assert [f.key for f in parts] == [f.key for f in whole]
     assert [f.png for f in parts] == [f.png for f in whole]
+
+
+def test_log_tick_labels_are_plain_text_superscripts():
+    # matplotlib's defaults label decades in mathtext; the report draws the same labels as plain text
+    assert style.plain_log_label(r"$\mathdefault{10^{-5}}$") == "10⁻⁵"
+    assert style.plain_log_label(r"$\mathdefault{10^{12}}$") == "10¹²"
+    assert style.plain_log_label(r"$\mathdefault{2\times10^{1}}$") == "2×10¹"
+    assert style.plain_log_label(r"$\mathdefault{-10^{3}}$") == "−10³"
+    assert style.plain_log_label("") == ""
+    assert style.plain_log_label(r"$\alpha$") == r"$\alpha$"  # anything else is left alone
+    with style.styled():
+        fig = style.fitted_figure(6.0, 3.0)
+        ax = fig.subplots()
+        ax.semilogy(np.arange(1, 100), np.logspace(-6, 1, 99))
+        style.png_bytes(fig)
+        labels = {t.get_text() for t in ax.get_yticklabels() if t.get_text()}
+    assert {"10⁻⁶", "10⁰"} <= labels
+    assert not any("$" in s for s in labels)
