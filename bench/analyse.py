@@ -2,7 +2,8 @@
 
 1. ``analyse`` on a 10-minute 1 kHz simulated hover log (600 000 IMU samples), with figures and
    with ``--no-figures`` (target: <= 15 s with figures), wall time of the whole command including
-   start-up, and peak RSS;
+   start-up, and peak RSS; then on a 1-minute log, and the figures' cost on each (with minus
+   without: the figures are a fixed cost, about the same on both logs);
 2. ``report`` over 8 logs (1-minute 1 kHz hovers, different seeds) serially and with
    ``--workers 2`` (target: pool <= 0.65 x serial).
 
@@ -13,6 +14,9 @@ Logs are simulated once into ``bench/_data/`` (git-ignored) and reused. Each com
 one warm-up run (numba's on-disk cache filled), so the numbers are steady-state. Run:
 
     python bench/analyse.py [--runs N]
+
+``--figure-jobs LOG`` prints the CPU time of each figure job (one section, or one figure of a
+split section) drawn in this process, best of three: what ``report.figures.JOB_COST`` orders.
 
 ``--steps LOG`` instead runs ``analyse`` on LOG in this process (no figures, report folder written to
 a temporary directory) and prints every step's CPU seconds, the process's peak RSS during the step
@@ -100,13 +104,41 @@ def steps(log_path: Path) -> None:
     print(f"{'total (after start-up)':28s} cpu {time.process_time() - c0:7.3f} s")
 
 
+def figure_jobs(log_path: Path, rounds: int = 3) -> None:
+    """CPU seconds of each figure job (``report.figures.JOB_COST``'s unit) drawn in this process,
+    best of ``rounds``, after one figure to warm matplotlib up."""
+    from qtrhlog.pipeline import analyse_path
+    from qtrhlog.report import figures
+
+    analysis = analyse_path(log_path)
+    result, products = analysis.result, analysis.products
+    keys = [s.key for s in result.sections if str(s.state) == "done" and s.key in figures.BUILDERS]
+    jobs = figures._jobs(keys)
+    figures._run_job(jobs[0], result, products)
+    best: dict[str, float] = {}
+    for _ in range(rounds):
+        for job in jobs:
+            c = time.process_time()
+            figures._run_job(job, result, products)
+            best[job[1]] = min(best.get(job[1], float("inf")), time.process_time() - c)
+    unit = best.get("takeoff_raw", 1.0)
+    for name, cpu in best.items():
+        cost = figures.JOB_COST.get(name, 1.0)
+        print(f"{name:20s} cpu {cpu:6.3f} s   cost {cpu / unit:4.1f} (JOB_COST {cost:g})")
+    print(f"{'all figures':20s} cpu {sum(best.values()):6.3f} s")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=1, help="timed runs per command (best is printed)")
     ap.add_argument("--steps", type=Path, metavar="LOG", help="per-step CPU and memory of analyse on LOG")
+    ap.add_argument("--figure-jobs", type=Path, metavar="LOG", help="CPU time of each figure job on LOG")
     args = ap.parse_args()
     if args.steps is not None:
         steps(args.steps)
+        return
+    if args.figure_jobs is not None:
+        figure_jobs(args.figure_jobs)
         return
     exe = [sys.executable, "-m", "qtrhlog"]
 
@@ -127,6 +159,18 @@ def main() -> None:
         " (target <= 15 s)"
     )
     print(f"{head}, no figures: {t_nofig:6.2f} s wall, {c_nofig:6.2f} s CPU, peak RSS {rss_nofig:5.0f} MB")
+    # The figures' fixed cost: the 1-minute log draws as many figures as the 10-minute one, so it
+    # should cost about as much (the CPU difference counts the figure child too).
+    short = [*exe, "analyse", str(logs / "hover-0.mcap"), "-o", str(OUT / "short")]
+    t_sfig, c_sfig, _ = best_of(short, args.runs)
+    t_snofig, c_snofig, _ = best_of([*short, "--no-figures"], args.runs)
+    head1 = "analyse 1 min @ 1 kHz (60k IMU samples)"
+    print(f"{head1}, figures:    {t_sfig:6.2f} s wall, {c_sfig:6.2f} s CPU")
+    print(f"{head1}, no figures: {t_snofig:6.2f} s wall, {c_snofig:6.2f} s CPU")
+    print(
+        f"figures cost (figures - no figures, best runs): 10 min {t_fig - t_nofig:5.2f} s wall, "
+        f"{c_fig - c_nofig:5.2f} s CPU; 1 min {t_sfig - t_snofig:5.2f} s wall, {c_sfig - c_snofig:5.2f} s CPU"
+    )
 
     report = [*exe, "report", str(logs), "-o", str(OUT / "fleet")]
     subprocess.run([*report, "--workers", "2"], check=True, stdout=subprocess.DEVNULL)  # warm-up
