@@ -2,7 +2,9 @@
 
 Figures are drawn with an explicit ``Figure`` object (no pyplot state machine), so rendering is
 thread- and process-safe and leaves no global state behind. PNGs are written without the
-``Software`` metadata so the same data give the same bytes across runs.
+``Software`` metadata so the same data give the same bytes across runs, as opaque RGB at a fast
+zlib level (:func:`encode_png`), and log-axis tick labels are plain text with Unicode superscripts
+rather than mathtext (:func:`plain_log_label`).
 
 Layout. matplotlib's constrained layout measures every tick label twice before the real draw and
 was about 40 % of the report's figure time. The report's own figures are therefore *fitted*
@@ -11,7 +13,7 @@ usual labels, one real draw, then :func:`png_bytes` checks the drawn text agains
 and the neighbouring axes. Clipped margins are widened by the measured overshoot and drawn again;
 anything it cannot repair by margins (text of one axes running into another) falls back to
 constrained layout. A figure is never clipped or overlapping to save time; the common case costs one
-draw plus one bounding-box pass. Figures with a layout engine are saved as before.
+draw plus one bounding-box pass. Figures with a layout engine are drawn with it as before.
 """
 
 from __future__ import annotations
