@@ -115,9 +115,27 @@ def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; return the exit code. All errors pass through this one boundary."""
+    """Run the CLI; return the exit code. All errors pass through this one boundary.
+
+    Called without ``argv`` -- as the process's entry point (the ``qtrhlog`` script, ``python -m
+    qtrhlog``), which exits next -- it moves every live object to the garbage collector's
+    permanent generation before returning (:func:`gc.freeze`): the interpreter's shutdown then
+    skips its full collections of the whole heap (~0.5 s of CPU and wall after an ``analyse``,
+    with numba, scipy and matplotlib loaded). Exit handlers, stream flushing and module teardown
+    run as usual.
+    """
+    if argv is None:
+        try:
+            return _main(sys.argv[1:])
+        finally:
+            import gc
+
+            gc.freeze()
+    return _main(argv)
+
+
+def _main(args: list[str]) -> int:
     exits, aborts, usage_errors = _click_exceptions()
-    args = sys.argv[1:] if argv is None else argv
     _state["debug"] = "--debug" in args
     try:
         rc = app(args=args, prog_name="qtrhlog", standalone_mode=False)
