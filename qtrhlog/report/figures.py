@@ -539,18 +539,20 @@ BUILDERS: Mapping[str, Builder] = {
 #: --workers``); ``QTRHLOG_FIGURE_WORKERS=1`` draws in this process only. See :func:`_n_processes`.
 FIGURE_PROCESSES = 2
 #: Relative drawing cost of a job (a section, or one figure of a split section: ``<section>/<n>``),
-#: default 1 (~0.18 CPU s: a three-panel time series). Only the order matters: the processes take
+#: default 1 (~0.2 CPU s: a three-panel time series). Only the order matters: the processes take
 #: the costliest jobs first, then whatever is left as each one comes free, so they finish together
-#: however busy the cores are. From the CPU seconds measured per job on the 1- and 10-minute 1 kHz
-#: hover logs (2.9 s for all 13-14 figures).
+#: however busy the cores are. From ``python bench/analyse.py --figure-jobs LOG`` on the 1- and
+#: 10-minute 1 kHz hover logs (3.3 s of CPU for all 13-14 figures).
 JOB_COST = {
-    "vibration/0": 2.8,  # the PSD: two log axes over many decades, many ticks
-    "absorber": 2.4,  # three log-log panels with twin axes
+    "absorber": 1.8,  # three log-log panels with twin axes
+    "vibration/1": 1.6,  # the spectrogram
     "alpha_sweep": 1.5,  # two figures when the log has a vibration phase
-    "vibration/1": 1.5,  # the spectrogram
-    "vibration/2": 1.2,  # the rotor-indexed spectrum
+    "estimator_error": 1.5,
+    "vibration/0": 1.4,  # the PSD: two log axes over many decades
+    "bias": 1.4,
+    "vibration/2": 1.1,  # the rotor-indexed spectrum
+    "accel_pitch": 0.6,
     "vibration/3": 0.5,  # the VIBE level
-    "accel_pitch": 0.5,
 }
 
 
