@@ -2,7 +2,9 @@
 
 Figures are drawn with an explicit ``Figure`` object (no pyplot state machine), so rendering is
 thread- and process-safe and leaves no global state behind. PNGs are written without the
-``Software`` metadata so the same data give the same bytes across runs.
+``Software`` metadata so the same data give the same bytes across runs, as opaque RGB at a fast
+zlib level (:func:`encode_png`), and log-axis tick labels are plain text with Unicode superscripts
+rather than mathtext (:func:`plain_log_label`).
 
 Layout. matplotlib's constrained layout measures every tick label twice before the real draw and
 was about 40 % of the report's figure time. The report's own figures are therefore *fitted*
@@ -11,12 +13,13 @@ usual labels, one real draw, then :func:`png_bytes` checks the drawn text agains
 and the neighbouring axes. Clipped margins are widened by the measured overshoot and drawn again;
 anything it cannot repair by margins (text of one axes running into another) falls back to
 constrained layout. A figure is never clipped or overlapping to save time; the common case costs one
-draw plus one bounding-box pass. Figures with a layout engine are saved as before.
+draw plus one bounding-box pass. Figures with a layout engine are drawn with it as before.
 """
 
 from __future__ import annotations
 
 import io
+import re
 from typing import Any
 
 import matplotlib
@@ -172,28 +175,90 @@ def _draw_fitted(fig: Figure) -> Any | None:
     return None
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+_MATHDEFAULT = re.compile(r"\$\\mathdefault\{(-?)(?:([0-9.e+-]+)\\times)?([0-9.]+)(?:\^\{(-?[0-9]+)\})?\}\$")
+
+
+def plain_log_label(label: str) -> str:
+    """A log-axis tick label of matplotlib's ``LogFormatterSciNotation`` (mathtext such as
+    ``$\\mathdefault{10^{-5}}$``) as plain text with Unicode superscripts (``10⁻⁵``).
+
+    Mathtext costs a parser (~0.1 s to build in each process) and a parse per new label; these
+    labels render the same in plain text. Labels of another form are returned unchanged."""
+    m = _MATHDEFAULT.fullmatch(label)
+    if m is None:
+        return label
+    sign, coeff, base, exponent = m.groups()
+    text = ("\N{MINUS SIGN}" if sign else "") + (f"{coeff}×" if coeff else "") + base
+    return text if exponent is None else text + exponent.translate(_SUPERSCRIPT)
+
+
+def _plain_log_formatters(fig: Figure) -> None:
+    """Give every log axis of ``fig`` still on matplotlib's default tick formatters the plain-text
+    labels of :func:`plain_log_label` (same parameters, so the same ticks are labelled)."""
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    class PlainLogFormatter(LogFormatterSciNotation):
+        def __call__(self, x: float, pos: int | None = None) -> str:
+            return plain_log_label(super().__call__(x, pos))
+
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            for get, put in (
+                (axis.get_major_formatter, axis.set_major_formatter),
+                (axis.get_minor_formatter, axis.set_minor_formatter),
+            ):
+                old = get()
+                if type(old) is LogFormatterSciNotation:
+                    put(
+                        PlainLogFormatter(
+                            base=old._base,
+                            labelOnlyBase=old.labelOnlyBase,
+                            minor_thresholds=old.minor_thresholds,
+                            linthresh=old._linthresh,
+                        )
+                    )
+
+
+#: zlib level of the PNGs: 3 encodes in about half the time of the default 6 and, the alpha
+#: channel being dropped (the figures are opaque), the files still come out ~5 % smaller than
+#: matplotlib's RGBA level-6 ones; the pixels are the same.
+PNG_COMPRESS_LEVEL = 3
+
+
+def encode_png(canvas: Any, dpi: float) -> bytes:
+    """The drawn Agg ``canvas`` as opaque RGB PNG bytes (no Software/date metadata, ``dpi`` recorded).
+
+    The report's figures have an opaque background, so the alpha channel is all 255 and is dropped:
+    same pixels, a quarter less data to filter and deflate."""
+    import numpy as np
+    from PIL import Image
+
+    rgba = np.asarray(canvas.buffer_rgba())
+    if bool((rgba[..., 3] == 255).all()):
+        image = Image.fromarray(np.ascontiguousarray(rgba[..., :3]), "RGB")
+    else:  # a transparent figure keeps its alpha
+        image = Image.fromarray(np.ascontiguousarray(rgba), "RGBA")
+    buf = io.BytesIO()
+    image.save(buf, format="png", compress_level=PNG_COMPRESS_LEVEL, dpi=(dpi, dpi))
+    return buf.getvalue()
+
+
 def png_bytes(fig: Figure) -> bytes:
-    """The figure as PNG bytes (deterministic: no Software/date metadata).
+    """The figure as PNG bytes (deterministic: no Software/date metadata; :func:`encode_png`).
 
     A figure without a layout engine (:func:`fitted_figure`) is drawn once and fitted (module
-    docstring); one with a layout engine goes through ``savefig`` as usual."""
-    buf = io.BytesIO()
+    docstring); one with a layout engine is drawn with it, as ``savefig`` would."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     with matplotlib.rc_context(RC):
+        fig.set_dpi(RC["savefig.dpi"])
+        _plain_log_formatters(fig)
         if fig.get_layout_engine() is None:
-            fig.set_dpi(RC["savefig.dpi"])
             canvas = _draw_fitted(fig)
             if canvas is not None:
-                from matplotlib.image import imsave
-
-                imsave(
-                    buf,
-                    canvas.buffer_rgba(),
-                    format="png",
-                    origin="upper",
-                    dpi=fig.dpi,
-                    metadata={"Software": None},
-                )
-                return buf.getvalue()
+                return encode_png(canvas, fig.dpi)
             fig.set_layout_engine("constrained")
-        fig.savefig(buf, format="png", metadata={"Software": None})
-    return buf.getvalue()
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        return encode_png(canvas, fig.dpi)
