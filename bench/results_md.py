@@ -236,7 +236,11 @@ def render(doc: dict[str, Any]) -> str:
             f"| {label} | {' / '.join(_f(x) for x in s['per_min'])} | "
             f"{s['per_min_ratio']:.2f} / {s['per_min_ratio_cpu']:.2f} | "
             f"{' / '.join(_f(x) for x in s['slopes_cpu'])} | "
-            + (f"{s['slope_ratio']:.2f} / {s['slope_ratio_cpu']:.2f}" if s["slope_ratio"] is not None else "-")
+            + (
+                f"{s['slope_ratio']:.2f} / {s['slope_ratio_cpu']:.2f}"
+                if s["slope_ratio"] is not None
+                else "-"
+            )
             + f" | {_f(s['a'])} | {_f(s['b'])} | {_pct(s['max_resid'])} | "
             f"{' / '.join(f'{x:.0f}' for x in s['rss'])} | {_f(s['rss_b'], 1)} | {_verdict(s)} |"
         )

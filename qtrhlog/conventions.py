@@ -110,7 +110,9 @@ def euler_from_quat_xyzw(q_xyzw: ArrayLike) -> NDArray[np.float64]:
     return euler_from_R_WB(Rotation.from_quat(np.asarray(q_xyzw, dtype=np.float64)).as_matrix())
 
 
-def quat_xyzw_from_euler(roll_rad: ArrayLike, pitch_rad: ArrayLike, yaw_rad: ArrayLike) -> NDArray[np.float64]:
+def quat_xyzw_from_euler(
+    roll_rad: ArrayLike, pitch_rad: ArrayLike, yaw_rad: ArrayLike
+) -> NDArray[np.float64]:
     """Scalar-last quaternions of ``R_WB(roll, pitch, yaw)``."""
     return rotation_from_euler_zyx(roll_rad, pitch_rad, yaw_rad).as_quat()
 
@@ -184,7 +186,9 @@ def quat_xyzw_from_ned_frd_wxyz(q_wxyz: ArrayLike) -> NDArray[np.float64]:
     return Rotation.from_matrix(R_WB_from_ned_frd(R)).as_quat()
 
 
-def euler_from_ned_frd_euler(roll_rad: ArrayLike, pitch_rad: ArrayLike, yaw_rad: ArrayLike) -> NDArray[np.float64]:
+def euler_from_ned_frd_euler(
+    roll_rad: ArrayLike, pitch_rad: ArrayLike, yaw_rad: ArrayLike
+) -> NDArray[np.float64]:
     """qtrhlog ZYX Euler angles from NED/FRD ZYX Euler angles (e.g. ArduPilot ATT).
 
     Closed form of :func:`R_WB_from_ned_frd` on Euler angles: roll is unchanged, pitch changes sign

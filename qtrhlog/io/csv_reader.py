@@ -46,7 +46,6 @@ times are so large that float64 would lose nanoseconds; the epoch is whatever th
 from __future__ import annotations
 
 import io
-
 import math
 import os
 import re

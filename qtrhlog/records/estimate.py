@@ -45,7 +45,9 @@ class AttitudeEstimate:
                 continue
             v = np.ascontiguousarray(v, dtype=np.float64)
             if v.ndim != 2 or v.shape[0] != n:
-                raise InvalidStreamError(f"{name} must have {n} rows, got shape {v.shape}", stream=self.estimator)
+                raise InvalidStreamError(
+                    f"{name} must have {n} rows, got shape {v.shape}", stream=self.estimator
+                )
             v.flags.writeable = False
             object.__setattr__(self, name, v)
         object.__setattr__(self, "params", dict(self.params))

@@ -71,7 +71,9 @@ def _as_values(a: ArrayLike, n: int, width: int | None, stream: str, name: str) 
     return v
 
 
-def sort_and_dedup_time(t_ns: ArrayLike, stream: str) -> tuple[NDArray[np.int64], NDArray[np.intp], list[str]]:
+def sort_and_dedup_time(
+    t_ns: ArrayLike, stream: str
+) -> tuple[NDArray[np.int64], NDArray[np.intp], list[str]]:
     """Apply the time-order policy: stable sort by time, drop repeated timestamps (keep the first).
 
     Returns the repaired times, the indices into the input that produce them, and warnings that say

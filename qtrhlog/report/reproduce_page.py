@@ -47,9 +47,7 @@ def value_text(v: Any) -> str:
     """A claim value as text: numbers via :func:`fmt`, ``[re, im]`` float pairs as ``re ± im j``
     (integer pairs such as matrix indices stay lists)."""
     if isinstance(v, list):
-        if v and all(
-            isinstance(x, list) and len(x) == 2 and all(isinstance(y, float) for y in x) for x in v
-        ):
+        if v and all(isinstance(x, list) and len(x) == 2 and all(isinstance(y, float) for y in x) for x in v):
             parts = []
             for re, im in v:
                 parts.append(
@@ -108,7 +106,7 @@ def claims_table(claims: Sequence[Mapping[str, Any]]) -> str:
         text, cls = holds_text(c["holds"])
         rows.append(
             f'<tr id="claim-{esc(c["id"])}" data-claim="{esc(c["id"])}"><td class="k">{esc(c["id"])}</td>'
-            f"<td>{esc(c['section'])}</td><td class=\"st\">{esc(c['statement'])}</td>"
+            f'<td>{esc(c["section"])}</td><td class="st">{esc(c["statement"])}</td>'
             f'<td class="v">{esc(value_text(c["thesis"]))}</td>'
             f'<td class="v">{esc(value_text(c["computed"]))}</td>'
             f'<td><span class="badge {cls}">{esc(text)}</span></td>'
