@@ -631,7 +631,7 @@ def warm_up_analyse(path: Path) -> None:
 
 
 def run_analyse_cli(
-    paths: dict[float, Path], repeats: int, variants: tuple[bool, ...] = (True, False)
+    paths: dict[float, Path], repeats: dict[float, int], variants: tuple[bool, ...] = (True, False)
 ) -> list[dict[str, Any]]:
     """``python -m qtrhlog analyse LOG -o TMP [--no-figures]`` as a child per run, for every log length.
 
@@ -640,15 +640,19 @@ def run_analyse_cli(
     falls on every length alike instead of on whichever length happened to run then. The growth
     from 1 to 60 minutes is judged on these runs; measured one length after the other (or two at
     a time, next to each other) it would mix the load's drift, and the memory-bandwidth contention of
-    two large runs, into the scaling.
+    two large runs, into the scaling. ``repeats`` per length: a length drops out of the rounds once
+    it has its runs (the short logs get more: their runs are cheap and the 1 -> 10 minute slope,
+    a difference of two short times, is the most sensitive to noise).
     """
     keys = [(m, figures) for m in sorted(paths) for figures in variants]
     walls: dict[tuple[float, bool], list[float]] = {k: [] for k in keys}
     cpus: dict[tuple[float, bool], list[float]] = {k: [] for k in keys}
     peaks: dict[tuple[float, bool], list[float]] = {k: [] for k in keys}
     with tempfile.TemporaryDirectory(prefix="qtrhlog-bench-") as d:
-        for _ in range(repeats):
+        for r in range(max(repeats.values())):
             for m, figures in keys:
+                if r >= repeats[m]:
+                    continue
                 wall, cpu, peak = _analyse_once(_analyse_command(paths[m], Path(d) / "report", figures))
                 walls[m, figures].append(wall)
                 cpus[m, figures].append(cpu)
@@ -690,6 +694,9 @@ def suite(
 
     def reps(m: float) -> int:
         return args.repeats if args.repeats else 3
+
+    def analyse_reps(m: float) -> int:  # the short logs' analyse runs are cheap: 5 (see run_analyse_cli)
+        return args.repeats if args.repeats else (5 if m <= 10 else 3)
 
     results: list[dict[str, Any]] = []
     only = set(args.only) if args.only else None
@@ -789,7 +796,7 @@ def suite(
                     reps(m),
                 )
         # one lane for every length: no two analyse runs overlap, lengths interleaved
-        job(run_analyse_cli, {m: log_path(m) for m in minutes}, max(reps(m) for m in minutes))
+        job(run_analyse_cli, {m: log_path(m) for m in minutes}, {m: analyse_reps(m) for m in minutes})
     done: dict[int, list[dict[str, Any]]] = {}
     started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     print(f"{len(jobs)} jobs, {args.jobs} at a time", flush=True)
