@@ -223,6 +223,17 @@ def _pow2_toward_one(nn: float) -> float:
     return math.ldexp(1.0, -(math.frexp(nn)[1] // 2))
 
 
+@nb.njit(**{**NJIT, "inline": "always"})
+def _rescaled_if_far(x0: float, x1: float, x2: float, nn: float) -> tuple[float, float, float, float]:
+    """``(x, |x|^2)`` brought near 1 by :func:`_pow2_toward_one` when ``nn = |x|^2`` has left
+    ``(_SCALE_LO, _SCALE_HI)`` (and is finite and > 0), else unchanged: the in-loop rescale of
+    :func:`cf_fast_kernel`'s carried rows."""
+    if not (_SCALE_LO < nn < _SCALE_HI) and nn > 0.0 and math.isfinite(nn):
+        sc = _pow2_toward_one(nn)
+        return x0 * sc, x1 * sc, x2 * sc, nn * (sc * sc)
+    return x0, x1, x2, nn
+
+
 @nb.njit(**CF_FAST_JIT)
 def cf_fast_kernel(
     t_s: np.ndarray,
@@ -353,13 +364,7 @@ def cf_fast_kernel(
             v0 = p0
             v1 = p1
             v2 = p2
-            vv = v0 * v0 + v1 * v1 + v2 * v2
-            if not (_SCALE_LO < vv < _SCALE_HI) and vv > 0.0 and math.isfinite(vv):
-                sc = _pow2_toward_one(vv)
-                v0 *= sc
-                v1 *= sc
-                v2 *= sc
-                vv *= sc * sc
+            v0, v1, v2, vv = _rescaled_if_far(v0, v1, v2, v0 * v0 + v1 * v1 + v2 * v2)
             # the normalised third row (ERRATA), off the chain of v; the projections below are
             # taken along v itself (v (x.v)/|v|^2 = rho3 (x.rho3)), so they need not wait for the
             # square root: only for the reciprocal, shared with the normalisation
@@ -394,12 +399,7 @@ def cf_fast_kernel(
             u0 = q0 - d * v0
             u1 = q1 - d * v1
             u2 = q2 - d * v2
-            if not (_SCALE_LO < uu < _SCALE_HI) and uu > 0.0 and math.isfinite(uu):
-                sc = _pow2_toward_one(uu)
-                u0 *= sc
-                u1 *= sc
-                u2 *= sc
-                uu *= sc * sc
+            u0, u1, u2, uu = _rescaled_if_far(u0, u1, u2, uu)
         s = -r0
         if s > 1.0:
             s = 1.0
