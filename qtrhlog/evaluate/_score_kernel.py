@@ -59,6 +59,27 @@ def _unwrap_step(d: float) -> float:  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
+def _next_unwrapped(
+    x: np.ndarray, i: int, a: int, pa: float, corr: float, last: int
+) -> tuple[int, float, float, float]:  # pragma: no cover - compiled
+    """The finite sample of column ``i`` after sample ``a`` (value ``pa``), as the unwrap walkers
+    step to it: ``(b, x[b, i], x[b, i] + corr', corr')`` with ``corr'`` the running correction of
+    ``numpy.unwrap`` after the step from ``pa``; ``b = last + 1`` (and zeros) when there is none."""
+    b = a + 1
+    while b <= last and not math.isfinite(x[b, i]):
+        b += 1
+    pb = 0.0
+    ub = 0.0
+    if b <= last:
+        pb = x[b, i]
+        d = pb - pa
+        if not abs(d) < _PI:
+            corr += _unwrap_step(d)
+        ub = pb + corr
+    return b, pb, ub, corr
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
 def _term(x: float, square: bool) -> float:  # pragma: no cover - compiled
     return x * x if square else x
 
@@ -176,18 +197,7 @@ def errors_on_reference(
         a = first
         pa = est[a, i]
         ua = pa  # the first sample is not corrected (numpy.unwrap adds to out[1:] only)
-        corr = 0.0
-        b = a + 1
-        while b <= last and not math.isfinite(est[b, i]):
-            b += 1
-        pb = 0.0
-        ub = 0.0
-        if b <= last:
-            pb = est[b, i]
-            d = pb - pa
-            if not abs(d) < _PI:
-                corr += _unwrap_step(d)
-            ub = pb + corr
+        b, pb, ub, corr = _next_unwrapped(est, i, a, pa, 0.0, last)
         for q in range(n):
             tq = t_ref[q] + shift_ns
             if tq < base or tq > t_hi:
@@ -195,15 +205,7 @@ def errors_on_reference(
             else:
                 while b <= last and t_est[b] <= tq:
                     a, pa, ua = b, pb, ub
-                    b = a + 1
-                    while b <= last and not math.isfinite(est[b, i]):
-                        b += 1
-                    if b <= last:
-                        pb = est[b, i]
-                        d = pb - pa
-                        if not abs(d) < _PI:
-                            corr += _unwrap_step(d)
-                        ub = pb + corr
+                    b, pb, ub, corr = _next_unwrapped(est, i, a, pa, corr, last)
                 if b > last or t_est[a] == tq:
                     v = ua
                 else:
@@ -306,15 +308,7 @@ def rate_on_grid(
     a = first
     pa = src[a, i]
     ua = pa
-    corr = 0.0
-    b = a + 1
-    while not math.isfinite(src[b, i]):
-        b += 1
-    pb = src[b, i]
-    d = pb - pa
-    if not abs(d) < _PI:
-        corr += _unwrap_step(d)
-    ub = pb + corr
+    b, pb, ub, corr = _next_unwrapped(src, i, a, pa, 0.0, last)  # b <= last: two finite samples
     x_lo = float(t_src[first] - t0_ns) / 1e9
     xa = x_lo
     xb = float(t_src[b] - t0_ns) / 1e9
@@ -325,15 +319,8 @@ def rate_on_grid(
             continue
         while b <= last and xb <= x:
             a, pa, ua, xa = b, pb, ub, xb
-            b = a + 1
-            while b <= last and not math.isfinite(src[b, i]):
-                b += 1
+            b, pb, ub, corr = _next_unwrapped(src, i, a, pa, corr, last)
             if b <= last:
-                pb = src[b, i]
-                d = pb - pa
-                if not abs(d) < _PI:
-                    corr += _unwrap_step(d)
-                ub = pb + corr
                 xb = float(t_src[b] - t0_ns) / 1e9
         if b > last or xa == x:  # past the last sample (a == last: its value), or on a sample
             out[q] = ua
