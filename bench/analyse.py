@@ -4,8 +4,9 @@
    with ``--no-figures`` (target: <= 15 s with figures), wall time of the whole command including
    start-up, and peak RSS; then on a 1-minute log, and the figures' cost on each (with minus
    without: the figures are a fixed cost, about the same on both logs);
-2. ``report`` over 8 logs (1-minute 1 kHz hovers, different seeds) serially and with
-   ``--workers 2`` (target: pool <= 0.65 x serial).
+2. ``report`` over 8 logs (1-minute 1 kHz hovers, different seeds) serially (``--workers 1``: one
+   process, figures included) and with ``--workers 2`` (two processes, each drawing its own logs'
+   figures; target: pool <= 0.65 x serial).
 
 Besides wall time it prints the children's CPU time (user + sys): on a machine shared with other
 work the wall time of a parallel run says little, the CPU time says what the run itself costs.
@@ -176,7 +177,7 @@ def main() -> None:
     subprocess.run([*report, "--workers", "2"], check=True, stdout=subprocess.DEVNULL)  # warm-up
     t_serial, c_serial, _ = best_of([*report, "--workers", "1"], args.runs)
     t_pool, c_pool, _ = best_of([*report, "--workers", "2"], args.runs)
-    print(f"report 8 logs (1 min @ 1 kHz each), serial:      {t_serial:6.2f} s wall, {c_serial:6.2f} s CPU")
+    print(f"report 8 logs (1 min @ 1 kHz each), --workers 1: {t_serial:6.2f} s wall, {c_serial:6.2f} s CPU")
     ratio = t_pool / t_serial
     print(
         f"report 8 logs (1 min @ 1 kHz each), --workers 2: {t_pool:6.2f} s wall, {c_pool:6.2f} s CPU"

@@ -5,8 +5,10 @@ expanded in sorted order. Each log gets a report folder named after its stem; wh
 collide both get their format appended (``tiny-static-csv``, ``tiny-static-mcap``), and the parent
 folder's name prefixed if that still collides. Work runs through an executor:
 
-* a local :class:`concurrent.futures.ProcessPoolExecutor` with ``workers`` processes (default;
-  ``workers=1`` runs in-process, serially);
+* a local :class:`concurrent.futures.ProcessPoolExecutor` with ``workers`` processes (default);
+  ``workers`` is the whole budget: each pool worker draws its figures itself, ``workers=1`` runs
+  everything in this one process, serially, and a single log is analysed here with its figures
+  drawn in up to ``workers`` processes;
 * Dask distributed when ``dask_address`` is given (``pip install 'qtrhlog[dist]'``): each log is
   one task; workers must see the input and output paths (a shared filesystem).
 
@@ -85,14 +87,53 @@ def _report_names(paths: list[str]) -> list[str]:
 
 
 def analyse_to_folder(
-    path: str, out_dir: str, config: AnalysisConfig, command_line: Sequence[str], figures: bool
+    path: str,
+    out_dir: str,
+    config: AnalysisConfig,
+    command_line: Sequence[str],
+    figures: bool,
+    figure_processes: int | None = None,
 ) -> dict[str, Any]:
-    """Analyse one log and write its report folder; returns its metrics dict (the executor task)."""
+    """Analyse one log and write its report folder; returns its metrics dict (the executor task).
+    ``figure_processes`` caps the processes drawing its figures (None: the report's default)."""
     from qtrhlog.pipeline import analyse_path, write_report
 
     analysis = analyse_path(path, config, command_line=command_line)
-    write_report(analysis, out_dir, figures=figures)
+    write_report(analysis, out_dir, figures=figures, figure_processes=figure_processes)
     return json.loads(analysis.result.to_json_bytes())
+
+
+#: Peak memory of one analysis, for :func:`default_workers`: a fixed part (interpreter, libraries,
+#: compiled kernels) plus a multiple of the log's file size. From ``bench/run.py``'s peak RSS:
+#: 1.64 GB for a 60-minute 1 kHz MCAP of ~1.15 GB, ~0.25 GB for a log of a few MB; the multiple is
+#: rounded up to leave room for formats that expand more when parsed.
+_BASE_BYTES = 400 * 2**20
+_BYTES_PER_LOG_BYTE = 1.5
+
+
+def default_workers(log_bytes: Sequence[int]) -> int:
+    """``report``'s default ``--workers`` for logs of these file sizes: one process per core, no
+    more than there are logs (but 2 for a single log: its figures are drawn in two processes), and
+    no more than the available memory holds analyses of the largest log side by side."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    n = max(1, min(cores, max(len(log_bytes), 2)))
+    avail = _available_bytes()
+    if avail is not None and log_bytes:
+        per_worker = _BASE_BYTES + _BYTES_PER_LOG_BYTE * max(log_bytes)
+        n = min(n, max(1, int(avail // per_worker)))
+    return n
+
+
+def _available_bytes() -> int | None:
+    """``MemAvailable`` of ``/proc/meminfo`` [bytes], or None where there is no such file."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
 
 
 @dataclass(frozen=True)
@@ -129,7 +170,7 @@ def run_batch(
         elif workers == 1 or len(items) == 1:
             results = []
             for item, a in zip(items, args, strict=True):
-                results.append(analyse_to_folder(*a))
+                results.append(analyse_to_folder(*a, figure_processes=workers))
                 if on_done:
                     on_done(item)
         else:

@@ -269,11 +269,16 @@ def analyse_log(
     return Analysis(result=result, products=products)
 
 
-def write_report(analysis: Analysis, out_dir: str | Path, *, figures: bool = True) -> Path:
-    """Render the report folder (atomically) and return its path."""
+def write_report(
+    analysis: Analysis, out_dir: str | Path, *, figures: bool = True, figure_processes: int | None = None
+) -> Path:
+    """Render the report folder (atomically) and return its path; ``figure_processes`` caps the
+    processes that draw the figures (default: this one and a forked child)."""
     from qtrhlog.report.folder import write_report_folder
 
-    return write_report_folder(analysis.result, analysis.products, Path(out_dir), figures=figures)
+    return write_report_folder(
+        analysis.result, analysis.products, Path(out_dir), figures=figures, figure_processes=figure_processes
+    )
 
 
 def default_report_dir(log_path: str | Path) -> Path:

@@ -9,7 +9,8 @@ that matches nothing fails). Exit 1 with the list of failures.
 --golden DIR: compare each metrics.json with DIR/<log name>/metrics.json within the tolerances of
 DIR/tolerances.toml (default: rel 1e-6, provenance ignored); exit 1 on any difference.
 --update-golden writes the new metrics.json files into the --golden folder instead.
-Work runs in a local process pool (--workers N) or on a Dask cluster (--dask ADDRESS, needs
+Work runs in a local process pool (--workers N, default: one per core; --workers 1 is serial, one
+process, figures included) or on a Dask cluster (--dask ADDRESS, needs
 pip install 'qtrhlog[dist]'; workers must see the same paths). Same inputs give byte-identical
 metrics.json whatever the executor.
 
@@ -18,6 +19,7 @@ Example: qtrhlog report datasets/ -o out/ --check reports/thresholds.toml --gold
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -40,7 +42,17 @@ UpdateGolden = Annotated[
         "--update-golden", help="Write the new metrics into the --golden folder instead of comparing."
     ),
 ]
-Workers = Annotated[int, typer.Option("--workers", help="Local worker processes (1 = serial, in-process).")]
+Workers = Annotated[
+    int | None,
+    typer.Option(
+        "--workers",
+        help=(
+            "Local processes in all, figures included (default: one per core, fewer if memory is"
+            " short for the largest log; 1 = serial, in-process)."
+        ),
+        show_default=False,
+    ),
+]
 Dask = Annotated[
     str | None,
     typer.Option("--dask", help="Dask scheduler address (tcp://host:port) to run the analyses on."),
@@ -53,7 +65,7 @@ def report(
     check: Check = None,
     golden: Golden = None,
     update_golden: UpdateGolden = False,
-    workers: Workers = 1,
+    workers: Workers = None,
     dask: Dask = None,
     estimators: Estimators = None,
     alpha: AlphaOpt = None,
@@ -63,7 +75,7 @@ def report(
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from qtrhlog.batch import expand_inputs, run_batch
+    from qtrhlog.batch import default_workers, expand_inputs, run_batch
     from qtrhlog.errors import CheckFailedError, UsageError
     from qtrhlog.report import check as checks
 
@@ -71,7 +83,8 @@ def report(
     rules = checks.load_thresholds(check) if check is not None else None
     if update_golden and golden is None:
         raise UsageError("--update-golden needs --golden DIR")
-    n = len(expand_inputs(inputs))
+    items = expand_inputs(inputs)
+    n = len(items)
     console = Console(stderr=True)
     with Progress(
         TextColumn("[bold]analyse"),
@@ -87,7 +100,9 @@ def report(
             inputs,
             out,
             config,
-            workers=workers,
+            workers=workers
+            if workers is not None
+            else default_workers([os.path.getsize(i.path) for i in items]),
             dask_address=dask,
             command_line=["qtrhlog", *sys.argv[1:]],
             figures=config.figures,

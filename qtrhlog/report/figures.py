@@ -572,8 +572,9 @@ BUILDERS: Mapping[str, Builder] = {
 
 
 #: Processes that draw the figures by default: this one and a forked child, which share the
-#: figures out (same bytes as one process). Capped by the cores; 1 inside process pools (``report
-#: --workers``); ``QTRHLOG_FIGURE_WORKERS=1`` draws in this process only. See :func:`_n_processes`.
+#: figures out (same bytes as one process). Capped by the cores and by the caller's budget
+#: (``report --workers 1`` draws in its one process); 1 inside process pools (``report --workers``);
+#: ``QTRHLOG_FIGURE_WORKERS=1`` draws in this process only. See :func:`_n_processes`.
 FIGURE_PROCESSES = 2
 #: Relative drawing cost of a job (a section, or one figure of a split section: ``<section>/<n>``),
 #: default 1 (~0.2 CPU s: a three-panel time series). Only the order matters: the processes take
@@ -666,10 +667,11 @@ def _child(
             os._exit(0)
 
 
-def _n_processes(n_jobs: int) -> int:
+def _n_processes(n_jobs: int, budget: int | None = None) -> int:
     """How many processes draw the figures: ``QTRHLOG_FIGURE_WORKERS`` when set, else
-    :data:`FIGURE_PROCESSES`; never more than the cores or the jobs, and 1 where fork is
-    unavailable or inside a process-pool worker (batch runs already use the cores)."""
+    :data:`FIGURE_PROCESSES`; never more than the cores, the jobs or ``budget`` (the processes the
+    caller allows, this one included), and 1 where fork is unavailable or inside a process-pool
+    worker (batch runs already use the cores)."""
     import multiprocessing
     import os
 
@@ -677,7 +679,8 @@ def _n_processes(n_jobs: int) -> int:
         return 1
     env = os.environ.get("QTRHLOG_FIGURE_WORKERS", "").strip()
     wanted = int(env) if env.isdigit() else FIGURE_PROCESSES
-    return max(1, min(wanted, os.cpu_count() or 1, n_jobs))
+    cap = budget if budget is not None else wanted
+    return max(1, min(wanted, cap, os.cpu_count() or 1, n_jobs))
 
 
 def _run_parallel(
@@ -745,16 +748,19 @@ def _run_parallel(
     return done
 
 
-def build_figures(result: AnalysisResult, products: AnalysisProducts) -> tuple[list[Figure], dict[str, str]]:
+def build_figures(
+    result: AnalysisResult, products: AnalysisProducts, *, processes: int | None = None
+) -> tuple[list[Figure], dict[str, str]]:
     """Every figure the done sections support, and ``{section: reason}`` for figures not drawn.
 
-    The figures are drawn in :func:`_n_processes` processes (see :func:`_run_parallel`); the
+    The figures are drawn in :func:`_n_processes` processes, at most ``processes`` when given
+    (see :func:`_run_parallel`); the
     result is the same, in report order, however many draw them. A section split into one job per
     figure is missing only when none of its figures was drawn (the first skip reason is given).
     """
     keys = [s.key for s in result.sections if str(s.state) == "done" and s.key in BUILDERS]
     jobs = _jobs(keys)
-    n = _n_processes(len(jobs))
+    n = _n_processes(len(jobs), processes)
     if n > 1:
         drawn = _run_parallel(jobs, result, products, n)
     else:

@@ -17,16 +17,22 @@ from qtrhlog.report.summary_md import render_summary_md
 
 
 def write_report_folder(
-    result: AnalysisResult, products: AnalysisProducts, out_dir: Path, *, figures: bool = True
+    result: AnalysisResult,
+    products: AnalysisProducts,
+    out_dir: Path,
+    *,
+    figures: bool = True,
+    figure_processes: int | None = None,
 ) -> Path:
-    """Render and write the report folder ``out_dir``; returns it."""
+    """Render and write the report folder ``out_dir``; returns it. ``figure_processes`` caps the
+    processes drawing the figures (default :data:`qtrhlog.report.figures.FIGURE_PROCESSES`)."""
     data = result.to_json_bytes()
     m = json.loads(data)  # the HTML shows exactly what metrics.json holds
     figs, missing = [], {}
     if figures:
         from qtrhlog.report.figures import build_figures
 
-        figs, missing = build_figures(result, products)
+        figs, missing = build_figures(result, products, processes=figure_processes)
     page = render_html(m, figs, missing, figures_rendered=figures)
     with atomic_dir(out_dir) as tmp:
         (tmp / "metrics.json").write_bytes(data)

@@ -76,10 +76,29 @@ def test_parallel_sections_give_the_serial_bytes(synth_analysis, monkeypatch):
     monkeypatch.setenv("QTRHLOG_FIGURE_WORKERS", "2")
     assert figures._n_processes(5) == 2
     assert figures._n_processes(1) == 1  # never more processes than sections
+    assert figures._n_processes(5, budget=1) == 1  # report --workers 1: this process only
     parallel, missing_parallel = figures.build_figures(synth_analysis.result, synth_analysis.products)
     assert [f.key for f in parallel] == [f.key for f in serial]
     assert [f.png for f in parallel] == [f.png for f in serial]
     assert missing_parallel == missing_serial
+
+
+def test_a_budget_of_one_process_never_forks(synth_analysis, monkeypatch, tmp_path):
+    import pytest
+
+    from qtrhlog.pipeline import write_report
+    from qtrhlog.report import figures
+
+    def no_fork(*args, **kwargs):
+        raise AssertionError("forked a figure process against a budget of one")
+
+    monkeypatch.setenv("QTRHLOG_FIGURE_WORKERS", "2")
+    monkeypatch.setattr(figures, "_run_parallel", no_fork)
+    write_report(synth_analysis, tmp_path / "r", figure_processes=1)
+    assert list((tmp_path / "r").glob("*.png"))
+    if figures._n_processes(5) > 1:  # the default still forks (the check above can fail)
+        with pytest.raises(AssertionError, match="forked"):
+            write_report(synth_analysis, tmp_path / "r2")
 
 
 def test_a_failing_section_raises_in_the_parent(synth_analysis, monkeypatch):

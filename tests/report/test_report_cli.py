@@ -46,6 +46,7 @@ def batch(synth_csv, tmp_path_factory):
     root = tmp_path_factory.mktemp("batch")
     golden = root / "golden"
     args = ["report", str(synth_csv), "-o", str(root / "out"), "--estimators", "cf,ekf7", "--no-figures"]
+    args += ["--workers", "1"]
     assert main([*args, "--golden", str(golden), "--update-golden"]) == 0
     return root, golden, args
 
@@ -88,7 +89,7 @@ def test_golden_passes_then_detects_a_change(batch, capsys):
 def test_process_pool_gives_identical_metrics(batch):
     root, _, args = batch
     out2 = root / "out-pool"
-    args2 = [a if a != str(root / "out") else str(out2) for a in args]
+    args2 = [a if a != str(root / "out") else str(out2) for a in args[:-2]]
     assert main([*args2, "--workers", "2"]) == 0
     for name in ("alpha", "bravo"):
         a = json.loads((root / "out" / name / "metrics.json").read_text())
@@ -111,3 +112,33 @@ def test_write_estimates_mcap(synth_csv, tmp_path):
     assert {"/estimate/cf", "/estimate/gyro", "/imu"} <= topics
     back = read_log(out)
     assert len(back.imu) == len(read_log(synth_csv / "bravo.csv").imu)
+
+
+def test_workers_is_the_whole_process_budget(synth_csv, tmp_path, monkeypatch):
+    # --workers 1 is serial: one process, figures included; a single log with --workers 2 may draw
+    # its figures in two. The budget reaches the figure drawing as figure_processes.
+    from qtrhlog import batch
+
+    seen = []
+
+    def record(path, out_dir, config, command_line, figures, figure_processes=None):
+        seen.append((path.rsplit("/", 1)[-1], figure_processes))
+        return {}
+
+    monkeypatch.setattr(batch, "analyse_to_folder", record)
+    from qtrhlog.report import index_page
+
+    monkeypatch.setattr(index_page, "render_index_html", lambda metrics: "")
+    monkeypatch.setattr(index_page, "render_index_md", lambda metrics: "")
+    args = ["report", str(synth_csv), "-o", str(tmp_path / "a"), "--estimators", "cf"]
+    assert main([*args, "--workers", "1"]) == 0
+    assert seen == [("alpha.csv", 1), ("bravo.csv", 1)]
+    seen.clear()
+    one = ["report", str(synth_csv / "alpha.csv"), "-o", str(tmp_path / "b"), "--estimators", "cf"]
+    assert main([*one, "--workers", "2"]) == 0
+    assert seen == [("alpha.csv", 2)]
+    assert 1 <= batch.default_workers([10]) <= 2
+    assert 1 <= batch.default_workers([10] * 8) <= 8
+    # memory for one analysis of the largest log only: one worker, however many cores
+    monkeypatch.setattr(batch, "_available_bytes", lambda: batch._BASE_BYTES + 1.5 * 2**30)
+    assert batch.default_workers([2**30] * 8) == 1
