@@ -709,7 +709,8 @@ def score_deg(evaluation: Any) -> dict[str, Any]:
     """The headline numbers of an evaluation in degrees (unit conversion only; None = axis absent).
 
     ``tilt_rms_deg = sqrt(roll_rms^2 + pitch_rms^2)``: the RMS of the tilt error vector, the ranking
-    criterion for the best estimator.
+    criterion for the best estimator. ``latency_stderr_s`` and ``latency_significant``: the
+    latency's standard error and significance (:mod:`qtrhlog.evaluate.latency`).
     """
     out: dict[str, Any] = {}
     for axis in ("roll", "pitch", "yaw"):
@@ -719,6 +720,9 @@ def score_deg(evaluation: Any) -> dict[str, Any]:
     r, p = out["roll_rms_deg"], out["pitch_rms_deg"]
     out["tilt_rms_deg"] = None if r is None or p is None else math.hypot(r, p)
     out["latency_s"] = evaluation.latency_s
+    lat = evaluation.latency
+    out["latency_stderr_s"] = None if lat is None else lat.stderr_s
+    out["latency_significant"] = None if lat is None else lat.significant
     return out
 
 

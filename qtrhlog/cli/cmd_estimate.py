@@ -177,8 +177,10 @@ def _print(est: Any, ev: Any, calib_summary: dict[str, Any], out: Path | None) -
             console.print(f"  {p.name} ({p.how}): RMS " + ", ".join(parts))
         lat = ev.latency
         if lat is not None and lat.latency_s is not None:
+            se = "" if lat.stderr_s is None else f" ± {lat.stderr_s * 1e3:.1f}"
+            ns = " not significant at 95 %;" if lat.significant is False else ""
             console.print(
-                f"latency {lat.latency_s * 1e3:+.1f} ms (estimate behind reference; peak correlation "
+                f"latency {lat.latency_s * 1e3:+.1f}{se} ms (estimate behind reference;{ns} peak correlation "
                 f"{lat.peak_correlation:.3f}; {'compensated' if lat.compensated else 'not compensated'})"
             )
         elif lat is not None:

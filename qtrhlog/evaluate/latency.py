@@ -8,7 +8,11 @@ information but dominate an angle correlation; differencing whitens the slow par
 manoeuvres that do carry timing. The cross-correlations of all axes that have a reference are summed
 (by FFT, over the searched lags only), normalised by the signals' energies, and searched for the
 maximum within ``+-max_lag_s``; a parabola through the peak and its neighbours refines the lag
-below one grid step.
+below one grid step. The estimate's rate enters without the first and last ``max_lag_s`` of the
+overlap: every searched lag then sums the same products, each with a reference sample (a
+correlation padded with zeros beyond the ends sums fewer products at larger lags, which pulls
+the peak towards zero lag when the motion is strong near an end: a manoeuvre at the start of a
+log shifted a 30 ms lag by up to 17 ms before).
 
 Computation. The rates come from one compiled pass per axis (:mod:`._score_kernel`, the same floats
 as ``numpy.gradient(numpy.interp(grid, t, unwrap(v)), dt) - mean``). The correlation over the
@@ -21,6 +25,40 @@ to rounding (~1e-16 of the peak), while the transient memory is the two rates of
 batch of blocks rather than complex spectra of the whole series.
 
 Sign. ``latency_s > 0`` means the estimate lags: ``est(t) ~ ref(t - latency_s)``.
+
+Uncertainty: a delete-one-segment jackknife (Quenouille-Tukey; Efron & Stein 1981). The overlap
+is cut into ``K`` equal consecutive segments (up to :data:`MAX_SEGMENTS`, each at least
+``4 * max_lag_s`` long, the rule for the whole overlap); ``l_k`` is the lag found, the same way, in
+the correlation of the whole overlap without segment ``k`` (the whole correlation is the sum of the
+segments', so that is ``K`` more inverse FFTs of one block), and the standard error is
+``sqrt((K - 1) / K * sum_k (l_k - mean l)^2)``. Each correlation is normalised, lag by lag, by the
+reference energy that lag pairs with the estimate's samples (a prefix sum of the reference's
+squared rate): a pure delay then peaks exactly at its lag over any window (Cauchy-Schwarz), which
+a segment cut through a manoeuvre needs. Why a jackknife rather than the spread of the segments'
+own lags: a log's motion is not stationary (a hover log moves in a few manoeuvres), and a segment
+without motion gives a lag at random over the search range that the whole-overlap estimate does
+not follow; leaving a segment out moves the estimate by as much as that segment informs it.
+
+The lag is *significant* when (a) ``|latency_s| > t * stderr``, ``t`` Student's two-sided 95 %
+quantile with ``K - 1`` degrees of freedom, and (b) the peak correlation exceeds
+``null_correlation``, what two unrelated signals with these spectra reach at some searched lag
+with at most 0.1 % probability: Bartlett's variance of a cross-correlation of independent series,
+``sum_j A_est(j) A_ref(j) / (N E_est E_ref)`` (``A`` the rates' autocorrelations within the
+correlation's blocks, all their lags, by Parseval from the blocks' periodograms; summed over the
+axes as if independent), times the normal quantile of
+``1 - 0.001 / (2 K_lags + 1)`` (Bonferroni over the lags). 0.1 % rather than 5 %: a report scores
+several estimators against one reference, and on short logs the correlations' tails are heavier
+than normal (10 s static logs like ``tiny-static``, 60 noise realisations: the per-lag standard
+deviation is Bartlett's within 2 %, but the largest peak reached 4.6 of it, where a normal maximum
+over the 51 lags passes 3.5 with 1 % probability). (b) is needed because a jackknife of an
+argmax over noise is not smooth: on unrelated signals (a) alone called 32 % of lags significant.
+
+Calibration (``tests/evaluate/test_latency_uncertainty.py``, a delayed band-limited motion with
+noise, 40 realisations): the standard error is 0.88 x the spread of the lag over realisations and
+the 95 % interval covers the true delay in 90 % of them; unrelated band-limited motions: none of
+100 called significant; the ``tiny-static`` recipe (independent noise, 10 s): 1 of 60. Not
+included: the parabola's bias (below a quarter grid step, the delay test). With
+fewer than :data:`MIN_SEGMENTS` segments there is no standard error (``None``).
 
 Decision: the latency is *reported only* by default. A filter's phase lag is part of its error
 (a controller sees the lagged estimate), so hiding it would flatter slow filters;
@@ -57,6 +95,11 @@ METHOD = "cross-correlation of angular rates on a uniform grid, parabolic peak r
 _BLOCK_OVER_LAGS = 16
 #: Blocks transformed per batch (bounds the batch's memory: ~2^19 samples, 4 MB real, 4 MB complex).
 _BATCH_SAMPLES = 1 << 19
+#: Most segments the overlap is cut into for the lag's standard error (module docstring): 8 gives
+#: the t-test 7 degrees of freedom (t = 2.36 at 95 %) while each segment keeps 1/8 of the data.
+MAX_SEGMENTS = 8
+#: Fewest segments for a standard error (2 degrees of freedom).
+MIN_SEGMENTS = 3
 
 
 @dataclass(frozen=True)
@@ -81,17 +124,30 @@ def _rate_on_grid(s: AttitudeStream, i: int, g: _Grid) -> np.ndarray | None:
     return out if ok else None
 
 
-def _block_lengths(n: int, max_k: int) -> tuple[int, int]:
-    """``(M, N)``: samples per block and FFT length ``N = M + 2 max_k`` of the blockwise correlation."""
+def _block_lengths(n: int, max_k: int, n_segments: int = 1) -> tuple[int, int]:
+    """``(M, N)``: samples per block and FFT length ``N >= M + 2 max_k`` of the blockwise correlation,
+    with blocks no longer than ``ceil(n / n_segments)`` (so that every segment has its own blocks)."""
     n_fft = 1 << max(10, int(np.ceil(np.log2(_BLOCK_OVER_LAGS * (2 * max_k + 1)))))
-    if n + 2 * max_k <= n_fft:  # one block holds the whole series
-        n_fft = sp_fft.next_fast_len(n + 2 * max_k, real=True)
-        return n, n_fft
+    seg = -(-n // n_segments)
+    if seg + 2 * max_k <= n_fft:  # one block holds a whole segment
+        return seg, sp_fft.next_fast_len(seg + 2 * max_k, real=True)
     return n_fft - 2 * max_k, n_fft
 
 
-def _correlation_spectrum(r_est: np.ndarray, r_ref: np.ndarray, max_k: int, m: int, n_fft: int) -> np.ndarray:
-    """``sum_b conj(F(est block b)) F(ref block b widened by max_k))`` (length ``n_fft // 2 + 1``).
+def _n_segments(n: int, max_k: int) -> int:
+    """Segments of the overlap for the standard error: at most :data:`MAX_SEGMENTS`, each at least
+    ``4 max_k`` samples (4 x the largest lag searched); 1 when fewer than :data:`MIN_SEGMENTS` fit."""
+    k = min(MAX_SEGMENTS, n // max(1, 4 * max_k))
+    return k if k >= MIN_SEGMENTS else 1
+
+
+def _correlation_spectrum(
+    r_est: np.ndarray, r_ref: np.ndarray, max_k: int, m: int, n_fft: int, n_segments: int = 1
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``sum_b conj(F(est block b)) F(ref block b widened by max_k))`` (length ``n_fft // 2 + 1``),
+    the same sum over the blocks of each of ``n_segments`` consecutive segments (block ``b`` of
+    ``B`` belongs to segment ``b * n_segments // B``), shape ``(n_segments, n_fft // 2 + 1)``, and
+    ``sum_b |F(est block b)|^2`` (:func:`_periodogram` of the estimate, for the null level).
 
     Its inverse FFT at ``j = 0 .. 2 max_k`` is ``sum_i r_est[i] r_ref[i - (max_k - j)]``: the linear
     correlation at lag ``max_k - j`` (blocks tile the estimate; each sees the reference ``max_k``
@@ -101,6 +157,9 @@ def _correlation_spectrum(r_est: np.ndarray, r_ref: np.ndarray, max_k: int, m: i
     n_blocks = -(-n // m)
     per_batch = max(1, _BATCH_SAMPLES // n_fft)
     total = np.zeros(n_fft // 2 + 1, dtype=np.complex128)
+    auto = np.zeros(n_fft // 2 + 1)
+    per_segment = np.zeros((n_segments, n_fft // 2 + 1), dtype=np.complex128)
+    segment_of = np.arange(n_blocks) * n_segments // n_blocks
     for b0 in range(0, n_blocks, per_batch):
         g = min(per_batch, n_blocks - b0)
         s0, s1 = b0 * m, min(n, (b0 + g) * m)
@@ -114,9 +173,36 @@ def _correlation_spectrum(r_est: np.ndarray, r_ref: np.ndarray, max_k: int, m: i
         ref[lo - (s0 - max_k) : hi - (s0 - max_k)] = r_ref[lo:hi]
         windows = sliding_window_view(ref, n_fft)[::m][:g]
         prod = np.conj(sp_fft.rfft(est, axis=1))
+        auto += np.square(prod.real).sum(axis=0) + np.square(prod.imag).sum(axis=0)
         prod *= sp_fft.rfft(windows, axis=1)
         total += prod.sum(axis=0)
-    return total
+        if n_segments > 1:  # the batch's blocks are in segment order: sum each run of one segment
+            seg = segment_of[b0 : b0 + g]
+            starts = np.flatnonzero(np.r_[True, seg[1:] != seg[:-1]])
+            per_segment[seg[starts]] += np.add.reduceat(prod, starts, axis=0)
+    return total, per_segment, auto
+
+
+def _peak(c: np.ndarray) -> tuple[int, float]:
+    """Index of the maximum of ``c`` and the parabola's sub-sample offset through it and its
+    neighbours (0 at an edge or where the parabola does not open downwards)."""
+    k = int(np.argmax(c))
+    frac = 0.0
+    if 0 < k < c.size - 1:
+        y0, y1, y2 = c[k - 1], c[k], c[k + 1]
+        den = y0 - 2 * y1 + y2
+        if den < 0:
+            frac = float(0.5 * (y0 - y2) / den)
+    return k, frac
+
+
+def _lag_s(corr: np.ndarray, e_ref: np.ndarray, max_k: int, dt: float) -> float:
+    """The refined lag [s] of the correlation ``corr`` (lags -max_k..max_k) normalised by the
+    reference energy each lag pairs, ``e_ref`` (lags where it is 0 are never the peak)."""
+    c = np.full(corr.size, -np.inf)
+    np.divide(corr, np.sqrt(e_ref), out=c, where=e_ref > 0)
+    k, frac = _peak(c)
+    return (k - max_k + frac) * dt
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,13 +232,25 @@ class LatencyReference:
             )
         return self._cache["dt"]  # type: ignore[return-value]
 
-    def rate(self, i: int, g: _Grid) -> np.ndarray | None:
-        """The reference's rate of axis ``i`` on ``g`` (:func:`_rate_on_grid`), cached per grid."""
+    def _on_grid(self, g: _Grid) -> dict[str, dict]:
+        """The cache of the grid ``g`` (emptied when the grid changes): ``rates``, ``periodogram``."""
         key = (g.t0_ns, g.dt_s, g.n)
         if self._cache.get("grid") != key:
             self._cache["grid"] = key
-            self._cache["rates"] = {}
-        rates: dict[int, np.ndarray | None] = self._cache["rates"]  # type: ignore[assignment]
+            self._cache["on_grid"] = {"rates": {}, "periodogram": {}}
+        return self._cache["on_grid"]  # type: ignore[return-value]
+
+    def periodogram(self, i: int, g: _Grid, r_ref: np.ndarray, m: int, n_fft: int) -> np.ndarray:
+        """:func:`_periodogram` of the reference's rate on ``g`` (axis ``i``; ``r_ref`` is that
+        rate), cached per grid and blocking: ``n_fft // 2 + 1`` floats."""
+        kept: dict[tuple[int, int, int], np.ndarray] = self._on_grid(g)["periodogram"]
+        if (i, m, n_fft) not in kept:
+            kept[(i, m, n_fft)] = _periodogram(r_ref, m, n_fft)
+        return kept[(i, m, n_fft)]
+
+    def rate(self, i: int, g: _Grid) -> np.ndarray | None:
+        """The reference's rate of axis ``i`` on ``g`` (:func:`_rate_on_grid`), cached per grid."""
+        rates: dict[int, np.ndarray | None] = self._on_grid(g)["rates"]
         if i in rates:
             return rates[i]
         r = _rate_on_grid(self.reference, i, g)
@@ -196,9 +294,13 @@ def estimate_latency(
     n = int(span_s / dt) + 1
     max_k = min(int(round(max_lag_s / dt)), n - 1)
     g = _Grid(t0, dt, n, max_k)
-    m, n_fft = _block_lengths(n, max_k)
-    total = None
-    e_est = e_ref = 0.0
+    n_seg = _n_segments(n, max_k)
+    m, n_fft = _block_lengths(n, max_k, n_seg)
+    n_seg = min(n_seg, -(-n // m))
+    total = segments = None
+    e_est = lag_products = 0.0
+    e_ref = np.zeros((n_seg, 2 * max_k + 1))  # per segment and lag: the reference's energy it meets
+    support = _segment_support(n, max_k, m, n_seg)
     axes: list[str] = []
     for i, name in enumerate(EULER_NAMES):
         r_ref = prepared.rate(i, g)
@@ -208,37 +310,126 @@ def estimate_latency(
         r_est = _rate_on_grid(estimate, i, g)
         if r_est is None:
             continue
-        c = _correlation_spectrum(r_est, r_ref, max_k, m, n_fft)
+        r_est[:max_k] = 0.0  # every lag sums the same samples, all of them with a reference
+        r_est[n - max_k :] = 0.0
+        c, c_seg, a_spec = _correlation_spectrum(r_est, r_ref, max_k, m, n_fft, n_seg)
         total = c if total is None else total + c
+        segments = c_seg if segments is None else segments + c_seg
         e_est += float(np.dot(r_est, r_est))
-        e_ref += float(np.dot(r_ref, r_ref))
+        e_ref += _energy_by_lag(r_ref, support, max_k)
+        lag_products += _lag_product_sum(a_spec, prepared.periodogram(i, g, r_ref, m, n_fft), n_fft)
         axes.append(name)
         del r_est, r_ref
-    if total is None or e_est <= 0 or e_ref <= 0:
+    e_ref_all = e_ref.sum(axis=0)
+    if total is None or e_est <= 0 or not np.all(e_ref_all > 0):
         return none(
             "the reference does not move enough to correlate (rate RMS below "
             f"{min_rms:g} rad/s on every axis)"
         )
-    corr = sp_fft.irfft(total, n_fft)  # corr[j] = sum_i r_est[i] r_ref[i - (max_k - j)], j <= 2 max_k
-    c = corr[2 * max_k :: -1] / np.sqrt(e_est * e_ref)  # lags -max_k .. max_k
-    lg = np.arange(-max_k, max_k + 1)
-    k = int(np.argmax(c))
-    frac = 0.0
-    if 0 < k < c.size - 1:
-        y0, y1, y2 = c[k - 1], c[k], c[k + 1]
-        den = y0 - 2 * y1 + y2
-        if den < 0:
-            frac = float(0.5 * (y0 - y2) / den)
-    note = ""
+    # corr[j] = sum_i r_est[i] r_ref[i - (max_k - j)] for j <= 2 max_k, so [2 max_k::-1] is lags
+    # -max_k .. max_k; normalised by the energies each lag actually pairs (the correlation
+    # coefficient: a pure delay gives exactly 1 at its lag, whatever the window; Cauchy-Schwarz)
+    corr = sp_fft.irfft(total, n_fft)[2 * max_k :: -1]
+    c = corr / np.sqrt(e_est * e_ref_all)
+    k, frac = _peak(c)
+    latency = float((k - max_k + frac) * dt)
+    notes = []
     if k in (0, c.size - 1):
-        note = f"peak at the edge of the search range (+-{max_lag_s:g} s): the lag may be larger"
+        notes.append(f"peak at the edge of the search range (+-{max_lag_s:g} s): the lag may be larger")
+    # what two unrelated signals with these spectra exceed at some searched lag with 0.1 % probability
+    null_level = _z_max(c.size) * float(np.sqrt(lag_products / (n * e_est * e_ref_all[k])))
+    correlated = bool(c[k] > null_level)
+    if not correlated:
+        notes.append(
+            f"peak correlation {c[k]:.3g} is below what unrelated signals reach ({null_level:.3g} at 99.9 %):"
+            " the lag is not determined"
+        )
+    stderr = significant = None
+    if n_seg >= MIN_SEGMENTS and segments is not None:
+        # delete-one-segment jackknife of the whole-overlap lag
+        corr_seg = sp_fft.irfft(segments, n_fft, axis=1)[:, 2 * max_k :: -1]
+        lags = np.array([_lag_s(corr - corr_seg[s], e_ref_all - e_ref[s], max_k, dt) for s in range(n_seg)])
+        stderr = float(np.sqrt((n_seg - 1) / n_seg * np.sum((lags - lags.mean()) ** 2)))
+        significant = correlated and bool(abs(latency) > _t_975(n_seg - 1) * stderr)
+        if correlated and not significant:
+            notes.append(
+                f"not significantly different from 0 at 95 % (standard error {stderr:.3g} s from "
+                f"{n_seg} segments)"
+            )
     return LatencyEstimate(
-        latency_s=float((lg[k] + frac) * dt),
+        latency_s=latency,
         peak_correlation=float(c[k]),
         compensated=False,
         method=METHOD,
         max_lag_s=max_lag_s,
         grid_dt_s=dt,
         axes=tuple(axes),
-        note=note,
+        note="; ".join(notes),
+        stderr_s=stderr,
+        segments=n_seg if stderr is not None else 0,
+        significant=significant,
+        null_correlation=null_level,
     )
+
+
+def _periodogram(r: np.ndarray, m: int, n_fft: int) -> np.ndarray:
+    """``sum_b |F(block b)|^2`` over blocks of ``m`` samples zero-padded to ``n_fft`` (the same
+    blocks as the estimate's in :func:`_correlation_spectrum`): the spectrum of the sum of the
+    blocks' autocorrelations."""
+    n = r.size
+    out = np.zeros(n_fft // 2 + 1)
+    per_batch = max(1, _BATCH_SAMPLES // n_fft)
+    for s0 in range(0, n, per_batch * m):
+        s1 = min(n, s0 + per_batch * m)
+        g = -(-(s1 - s0) // m)
+        blocks = np.zeros((g, n_fft))
+        flat = np.zeros(g * m)
+        flat[: s1 - s0] = r[s0:s1]
+        blocks[:, :m] = flat.reshape(g, m)
+        spec = sp_fft.rfft(blocks, axis=1)
+        out += np.square(spec.real).sum(axis=0) + np.square(spec.imag).sum(axis=0)
+    return out
+
+
+def _lag_product_sum(p_x: np.ndarray, p_y: np.ndarray, n_fft: int) -> float:
+    """``sum_j A_x(j) A_y(j)`` over all lags of two autocorrelations given by their spectra
+    ``p_x``, ``p_y`` (one-sided, length ``n_fft // 2 + 1``): Parseval, never negative."""
+    w = np.full(p_x.size, 2.0)
+    w[0] = 1.0
+    if n_fft % 2 == 0:
+        w[-1] = 1.0
+    return float(np.dot(w * p_x, p_y)) / n_fft
+
+
+def _z_max(n_lags: int) -> float:
+    """The one-sided normal quantile a maximum over ``n_lags`` Gaussian correlations exceeds with
+    probability at most 0.1 % (Bonferroni: ``1 - 0.001 / n_lags``; conservative for correlated lags)."""
+    from scipy.stats import norm
+
+    return float(norm.isf(0.001 / n_lags))
+
+
+def _segment_support(n: int, max_k: int, m: int, n_seg: int) -> np.ndarray:
+    """``(n_seg, 2)`` sample ranges ``[a, b)`` where each segment's estimate is non-zero: its blocks
+    (block ``b`` of ``B`` in segment ``b * n_seg // B``) within ``[max_k, n - max_k)``."""
+    n_blocks = -(-n // m)
+    first = np.searchsorted(np.arange(n_blocks) * n_seg // n_blocks, np.arange(n_seg + 1))
+    edges = np.minimum(first * m, n)
+    edges = np.clip(edges, max_k, n - max_k)
+    return np.column_stack([edges[:-1], edges[1:]])
+
+
+def _energy_by_lag(r_ref: np.ndarray, support: np.ndarray, max_k: int) -> np.ndarray:
+    """``E[s, q] = sum_{i in support[s]} r_ref[i - (q - max_k)]^2``: the reference energy the
+    estimate's segment ``s`` pairs at lag ``q - max_k`` (by a prefix sum of ``r_ref^2``)."""
+    prefix = np.zeros(r_ref.size + 1)
+    np.cumsum(np.square(r_ref), out=prefix[1:])
+    lags = np.arange(-max_k, max_k + 1)
+    return prefix[support[:, 1:2] - lags] - prefix[support[:, 0:1] - lags]
+
+
+def _t_975(dof: int) -> float:
+    """Student's t two-sided 95 % quantile with ``dof`` degrees of freedom."""
+    from scipy.stats import t
+
+    return float(t.ppf(0.975, dof))

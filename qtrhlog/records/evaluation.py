@@ -11,8 +11,9 @@ Every record has ``to_dict()`` giving plain JSON-ready Python with stable keys (
      "absent_axes": ["yaw", ...],                     # reference NaN throughout (not measured)
      "phases": {"static": {"how", "n_samples", "metrics": {...}}, "flight": ...},
      "latency_s": float | null,
-     "latency": {"latency_s", "peak_correlation", "compensated", "method", "max_lag_s",
-                 "grid_dt_s", "axes", "note"} | null,
+     "latency": {"latency_s", "stderr_s", "segments", "significant", "peak_correlation",
+                 "null_correlation", "compensated", "method", "max_lag_s", "grid_dt_s", "axes",
+                 "note"} | null,
      "bias_error": {"overall": {"x": {"rms_rad_s", ...}, ...}, "final": {...}, "note"} | null,
      "nees": {...} | null,
      "yaw_offset_removed_rad": float | null,   # initial heading offset taken out (no magnetometer)
@@ -67,7 +68,12 @@ class LatencyEstimate:
 
     ``latency_s > 0``: the estimate lags (``est(t) ~ ref(t - latency_s)``). ``None`` when it could
     not be estimated (``note`` says why). ``compensated`` says whether the errors were computed after
-    shifting the estimate by it (default: report only).
+    shifting the estimate by it (default: report only). ``stderr_s``: its standard error, a
+    jackknife over ``segments`` equal parts of the overlap (None with fewer than 3 parts);
+    ``significant``: whether the lag differs from zero at the 95 % level by Student's t with
+    ``segments - 1`` degrees of freedom, and the peak correlation exceeds ``null_correlation``,
+    what two unrelated signals with these spectra reach at some searched lag with 0.1 % probability
+    (None without a standard error).
     """
 
     latency_s: float | None
@@ -78,12 +84,20 @@ class LatencyEstimate:
     grid_dt_s: float
     axes: tuple[str, ...] = ()
     note: str = ""
+    stderr_s: float | None = None
+    segments: int = 0
+    significant: bool | None = None
+    null_correlation: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return _clean(
             {
                 "latency_s": self.latency_s,
+                "stderr_s": self.stderr_s,
+                "segments": self.segments,
+                "significant": self.significant,
                 "peak_correlation": self.peak_correlation,
+                "null_correlation": self.null_correlation,
                 "compensated": self.compensated,
                 "method": self.method,
                 "max_lag_s": self.max_lag_s,

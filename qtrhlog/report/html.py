@@ -65,6 +65,7 @@ th{font-weight:600;color:var(--muted);background:#f9fafc;white-space:nowrap}
 td.n{text-align:right;white-space:nowrap}
 td.t{overflow-wrap:anywhere;color:var(--ink)}
 ul.notes{font-size:.84rem;color:var(--muted);margin:8px 0 0;padding-left:20px}
+.note{font-size:.8rem;color:var(--muted)}
 td.k{font-family:ui-monospace,SFMono-Regular,Menlo,Consolas,monospace;font-size:.8rem;overflow-wrap:anywhere;
 width:62%}
 .skip{color:var(--muted)}
@@ -226,26 +227,40 @@ def estimator_table(m: Mapping[str, Any]) -> str:
         ("yaw_rms_deg", "yaw RMS [°]"),
         ("roll_max_abs_deg", "roll max [°]"),
         ("pitch_max_abs_deg", "pitch max [°]"),
-        ("latency_s", "latency [s]"),
     )
     rows = []
     for name in est:
         for target in ("reference", "truth"):
-            if not est[name].get(f"score_vs_{target}"):
+            score = est[name].get(f"score_vs_{target}")
+            if not score:
                 continue
             base = f"estimators.{name}.score_vs_{target}"
             cells = "".join(f'<td class="n">{num(m, f"{base}.{c}", unit=False)}</td>' for c, _ in cols)
+            cells += f'<td class="n">{_latency_cell(m, base, score)}</td>'
             rows.append(f"<tr><td>{esc(name)}</td><td>{esc(target)}</td>{cells}</tr>")
     if not rows:
         return ""
-    head = "".join(f"<th>{esc(label)}</th>" for _, label in cols)
+    head = "".join(f"<th>{esc(label)}</th>" for _, label in cols) + "<th>latency [s]</th>"
     return (
         '<div class="scroll"><table><tr><th>estimator</th><th>against</th>'
         + head
         + "</tr>"
         + "".join(rows)
         + "</table></div>"
+        + '<p class="note">latency: &gt; 0 when the estimate lags its target, &#177; its standard error'
+        " (a jackknife over segments of the log); n.s.: not significantly different from 0 at 95&#8239;%,"
+        " or the correlation does not stand out from what unrelated signals reach.</p>"
     )
+
+
+def _latency_cell(m: Mapping[str, Any], base: str, score: Mapping[str, Any]) -> str:
+    """``latency ± standard error``, with ``n.s.`` when it is not significant."""
+    text = num(m, f"{base}.latency_s", unit=False)
+    if score.get("latency_stderr_s") is not None:
+        text += " &#177; " + num(m, f"{base}.latency_stderr_s", unit=False)
+    if score.get("latency_significant") is False:
+        text += ' <span class="note" title="not significant at 95 %">n.s.</span>'
+    return text
 
 
 def figure_html(fig: Figure) -> str:

@@ -184,9 +184,11 @@ def _direct_correlation(r_est, r_ref, max_k):
 
 
 def test_blockwise_latency_equals_the_direct_correlation(rng):
-    # 50 s at 1 kHz, max lag 0.5 s: blocks of 15 384 samples + 2 x 500 overlap (FFT 16 384), i.e. four
-    # blocks, so block boundaries fall inside the series. The estimate is the reference delayed by
-    # 23.4 ms plus noise (yaw wrapping at +-pi).
+    # 50 s at 1 kHz, max lag 0.5 s: eight segments for the standard error, one block of 6 250
+    # samples + 2 x 500 overlap each, so block boundaries fall inside the series. The estimate is the
+    # reference delayed by 23.4 ms plus noise (yaw wrapping at +-pi). The direct form: the estimate's
+    # rate without its first and last max lag, the correlation at each lag normalised by the
+    # reference energy that lag pairs (module docstring of qtrhlog.evaluate.latency).
     #
     # Tolerance. Each normalised correlation value is a sum of products; by FFT the rounding error
     # is bounded by ~ c_fft * eps * log2(N) * ||e_b|| ||r_b|| per block (c_fft a small constant,
@@ -212,14 +214,17 @@ def test_blockwise_latency_equals_the_direct_correlation(rng):
     )
     lat = estimate_latency(est, ref, prepared=LatencyReference(ref))
     g = _Grid(int(ref.t_ns[0]), dt, int((t[-1] - t[0]) / dt) + 1, 500)
-    m, n_fft = _block_lengths(g.n, g.max_k)
-    assert (m, n_fft) == (15_384, 16_384) and g.n > 3 * m  # several blocks
-    c = np.zeros(2 * g.max_k + 1)
-    e_est = e_ref = 0.0
+    m, _ = _block_lengths(g.n, g.max_k, 8)
+    assert m == 6_250 and g.n > 7 * m  # several blocks
+    n, K = g.n, g.max_k
+    c = np.zeros(2 * K + 1)
+    e_est, e_ref = 0.0, np.zeros(2 * K + 1)
     for i in range(3):
         r_e, r_r = _rate_numpy(est, i, g), _rate_numpy(ref, i, g)
-        c += _direct_correlation(r_e, r_r, g.max_k)
-        e_est, e_ref = e_est + np.dot(r_e, r_e), e_ref + np.dot(r_r, r_r)
+        r_e[:K], r_e[n - K :] = 0.0, 0.0
+        c += _direct_correlation(r_e, r_r, K)
+        e_est += np.dot(r_e, r_e)
+        e_ref += [np.dot(r_r[K - lag : n - K - lag], r_r[K - lag : n - K - lag]) for lag in range(-K, K + 1)]
     c /= np.sqrt(e_est * e_ref)
     k = int(np.argmax(c))
     y0, y1, y2 = c[k - 1 : k + 2]
@@ -264,4 +269,4 @@ def test_latency_reference_cache_gives_the_same_numbers(rng):
         est = AttitudeStream(t_ns=ns_from_seconds(t + 0.004 * k), euler_rad=wrap_angle_rad(motion + 0.01 * k))
         a = estimate_latency(est, ref, prepared=kept)
         assert a == estimate_latency(est, ref, prepared=fresh) == estimate_latency(est, ref)
-    assert kept._cache["rates"] and not fresh._cache["rates"]
+    assert kept._cache["on_grid"]["rates"] and not fresh._cache["on_grid"]["rates"]
