@@ -256,10 +256,10 @@ def estimator_table(m: Mapping[str, Any]) -> str:
 def _latency_cell(m: Mapping[str, Any], base: str, score: Mapping[str, Any]) -> str:
     """``latency ± standard error``, with ``n.s.`` when it is not significant."""
     text = num(m, f"{base}.latency_s", unit=False)
-    if score.get("latency_stderr_s") is not None:
-        text += " &#177; " + num(m, f"{base}.latency_stderr_s", unit=False)
     if score.get("latency_significant") is False:
         text += ' <span class="note" title="not significant at 95 %">n.s.</span>'
+    if score.get("latency_stderr_s") is not None:  # on its own line: the column stays narrow
+        text += '<br><span class="note">&#177; ' + num(m, f"{base}.latency_stderr_s", unit=False) + "</span>"
     return text
 
 
