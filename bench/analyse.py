@@ -8,8 +8,11 @@
    process, figures included) and with ``--workers 2`` (two processes, each drawing its own logs'
    figures; target: pool <= 0.65 x serial).
 
-Besides wall time it prints the children's CPU time (user + sys): on a machine shared with other
-work the wall time of a parallel run says little, the CPU time says what the run itself costs.
+Besides wall time it prints CPU time: the children's user + sys, or the machine's busy CPU over the
+run when that is larger (a process pool's forkserver workers are not this process's children, so
+only the machine-wide figure counts them; it also counts anything else running, so measure on an
+idle machine). On a machine shared with other work the wall time of a parallel run says little,
+the CPU time says what the run itself costs.
 
 Logs are simulated once into ``bench/_data/`` (git-ignored) and reused. Each command runs once after
 one warm-up run (numba's on-disk cache filled), so the numbers are steady-state. Run:
@@ -31,6 +34,7 @@ wins otherwise); for the 60-minute 1 kHz log one run takes ~2.5 minutes.
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import resource
 import shutil
@@ -56,15 +60,35 @@ def simulate(path: Path, duration_s: float, seed: int) -> None:
     write_log(log, path)
 
 
+def _machine_cpu_s() -> float:
+    """CPU seconds the whole machine has spent busy (user + nice + system + irq + softirq), from
+    ``/proc/stat`` (Linux; NaN elsewhere)."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+    except OSError:
+        return float("nan")
+    ticks = os.sysconf("SC_CLK_TCK")
+    return sum(int(fields[i]) for i in (1, 2, 3, 6, 7)) / ticks
+
+
 def timed(cmd: list[str]) -> tuple[float, float, float]:
-    """Wall seconds, CPU seconds (user + sys of the children) and peak RSS [MB] of a command."""
+    """Wall seconds, CPU seconds and peak RSS [MB] of a command.
+
+    CPU is the larger of the children's user + sys (``getrusage``) and the machine's busy CPU
+    over the run (``/proc/stat``): ``getrusage`` does not see a process pool's forkserver workers,
+    which are not this process's children; the machine-wide figure counts them, and whatever else
+    runs (so measure on an idle machine)."""
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    m0 = _machine_cpu_s()
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     dt = time.perf_counter() - t0
+    m1 = _machine_cpu_s()
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
-    return dt, cpu, max(r0.ru_maxrss, r1.ru_maxrss) / 1024
+    machine = m1 - m0
+    return dt, max(cpu, machine) if machine == machine else cpu, max(r0.ru_maxrss, r1.ru_maxrss) / 1024
 
 
 def best_of(cmd: list[str], runs: int) -> tuple[float, float, float]:
