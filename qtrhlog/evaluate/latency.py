@@ -208,8 +208,9 @@ def _lag_s(corr: np.ndarray, e_ref: np.ndarray, max_k: int, dt: float) -> float:
 @dataclass(frozen=True, eq=False)
 class LatencyReference:
     """The reference side of :func:`estimate_latency` for several estimates: settings, the
-    reference's median sample interval, and -- while they fit in ``cache_bytes`` -- the reference's
-    rates on the grid of the last overlap span (see the module docstring).
+    reference's median sample interval, the periodograms of its rates for the null level (always
+    kept: ``n_fft // 2 + 1`` floats per axis), and -- while they fit in ``cache_bytes`` -- the
+    reference's rates on the grid of the last overlap span (see the module docstring).
 
     Decision: the rates cost 8 bytes per grid sample per axis. Kept over an estimator loop they save
     one compiled pass per axis per estimate; on long logs that memory matters more (60 minutes at
