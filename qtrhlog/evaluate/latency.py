@@ -141,6 +141,24 @@ def _n_segments(n: int, max_k: int) -> int:
     return k if k >= MIN_SEGMENTS else 1
 
 
+def _segment_of_blocks(n: int, m: int, n_segments: int) -> np.ndarray:
+    """The segment of each block of ``m`` samples of a series of ``n``: block ``b`` of ``B`` in
+    segment ``b * n_segments // B`` (consecutive, non-decreasing)."""
+    n_blocks = -(-n // m)
+    return np.arange(n_blocks) * n_segments // n_blocks
+
+
+def _blocks(r: np.ndarray, s0: int, g: int, m: int, n_fft: int) -> np.ndarray:
+    """``(g, n_fft)``: row ``j`` holds ``r[s0 + j m : s0 + (j + 1) m]`` then zeros (past the series'
+    end too)."""
+    s1 = min(r.size, s0 + g * m)
+    out = np.zeros((g, n_fft))
+    flat = np.zeros(g * m)
+    flat[: s1 - s0] = r[s0:s1]
+    out[:, :m] = flat.reshape(g, m)
+    return out
+
+
 def _correlation_spectrum(
     r_est: np.ndarray, r_ref: np.ndarray, max_k: int, m: int, n_fft: int, n_segments: int = 1
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -154,20 +172,16 @@ def _correlation_spectrum(
     samples beyond its ends, zeros outside the series, and ``i + j < n_fft`` so nothing wraps).
     """
     n = r_est.size
-    n_blocks = -(-n // m)
+    segment_of = _segment_of_blocks(n, m, n_segments)
+    n_blocks = segment_of.size
     per_batch = max(1, _BATCH_SAMPLES // n_fft)
     total = np.zeros(n_fft // 2 + 1, dtype=np.complex128)
     auto = np.zeros(n_fft // 2 + 1)
     per_segment = np.zeros((n_segments, n_fft // 2 + 1), dtype=np.complex128)
-    segment_of = np.arange(n_blocks) * n_segments // n_blocks
     for b0 in range(0, n_blocks, per_batch):
         g = min(per_batch, n_blocks - b0)
-        s0, s1 = b0 * m, min(n, (b0 + g) * m)
-        est = np.zeros((g, n_fft))  # block r of the estimate in est[r, :m], zeros after
-        flat = np.zeros(g * m)
-        flat[: s1 - s0] = r_est[s0:s1]
-        est[:, :m] = flat.reshape(g, m)
-        del flat
+        s0 = b0 * m
+        est = _blocks(r_est, s0, g, m, n_fft)
         ref = np.zeros((g - 1) * m + n_fft)  # the reference from s0 - max_k, zeros outside [0, n)
         lo, hi = max(0, s0 - max_k), min(n, s0 + g * m + max_k)
         ref[lo - (s0 - max_k) : hi - (s0 - max_k)] = r_ref[lo:hi]
@@ -377,17 +391,11 @@ def _periodogram(r: np.ndarray, m: int, n_fft: int) -> np.ndarray:
     """``sum_b |F(block b)|^2`` over blocks of ``m`` samples zero-padded to ``n_fft`` (the same
     blocks as the estimate's in :func:`_correlation_spectrum`): the spectrum of the sum of the
     blocks' autocorrelations."""
-    n = r.size
+    n_blocks = -(-r.size // m)
     out = np.zeros(n_fft // 2 + 1)
     per_batch = max(1, _BATCH_SAMPLES // n_fft)
-    for s0 in range(0, n, per_batch * m):
-        s1 = min(n, s0 + per_batch * m)
-        g = -(-(s1 - s0) // m)
-        blocks = np.zeros((g, n_fft))
-        flat = np.zeros(g * m)
-        flat[: s1 - s0] = r[s0:s1]
-        blocks[:, :m] = flat.reshape(g, m)
-        spec = sp_fft.rfft(blocks, axis=1)
+    for b0 in range(0, n_blocks, per_batch):
+        spec = sp_fft.rfft(_blocks(r, b0 * m, min(per_batch, n_blocks - b0), m, n_fft), axis=1)
         out += np.square(spec.real).sum(axis=0) + np.square(spec.imag).sum(axis=0)
     return out
 
@@ -412,9 +420,8 @@ def _z_max(n_lags: int) -> float:
 
 def _segment_support(n: int, max_k: int, m: int, n_seg: int) -> np.ndarray:
     """``(n_seg, 2)`` sample ranges ``[a, b)`` where each segment's estimate is non-zero: its blocks
-    (block ``b`` of ``B`` in segment ``b * n_seg // B``) within ``[max_k, n - max_k)``."""
-    n_blocks = -(-n // m)
-    first = np.searchsorted(np.arange(n_blocks) * n_seg // n_blocks, np.arange(n_seg + 1))
+    (:func:`_segment_of_blocks`) within ``[max_k, n - max_k)``."""
+    first = np.searchsorted(_segment_of_blocks(n, m, n_seg), np.arange(n_seg + 1))
     edges = np.minimum(first * m, n)
     edges = np.clip(edges, max_k, n - max_k)
     return np.column_stack([edges[:-1], edges[1:]])
