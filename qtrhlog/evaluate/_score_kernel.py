@@ -80,6 +80,19 @@ def _next_unwrapped(
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
+def _lerp(xa: float, xb: float, x: float, ya: float, yb: float) -> float:  # pragma: no cover - compiled
+    """``numpy.interp``'s value at ``x`` between ``(xa, ya)`` and ``(xb, yb)``, with its fallbacks
+    when the forward form gives NaN (an infinite slope): the same floats."""
+    slope = (yb - ya) / (xb - xa)
+    v = slope * (x - xa) + ya
+    if math.isnan(v):
+        v = slope * (x - xb) + yb
+        if math.isnan(v) and ya == yb:
+            v = ya
+    return v
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
 def _term(x: float, square: bool) -> float:  # pragma: no cover - compiled
     return x * x if square else x
 
@@ -209,15 +222,7 @@ def errors_on_reference(
                 if b > last or t_est[a] == tq:
                     v = ua
                 else:
-                    xa = float(t_est[a] - base)
-                    xb = float(t_est[b] - base)
-                    x = float(tq - base)
-                    slope = (ub - ua) / (xb - xa)
-                    v = slope * (x - xa) + ua
-                    if math.isnan(v):
-                        v = slope * (x - xb) + ub
-                        if math.isnan(v) and ua == ub:
-                            v = ua
+                    v = _lerp(float(t_est[a] - base), float(t_est[b] - base), float(tq - base), ua, ub)
                 v = _wrap(v)
             out[q, i] = _wrap(v - ref[q, i])
 
@@ -267,17 +272,7 @@ def interp_column(
         if b > last or t_src[a] == tq:
             out[q] = ya
             continue
-        yb = src[b, i]
-        xa = float(t_src[a] - base)
-        xb = float(t_src[b] - base)
-        x = float(tq - base)
-        slope = (yb - ya) / (xb - xa)
-        v = slope * (x - xa) + ya
-        if math.isnan(v):
-            v = slope * (x - xb) + yb
-            if math.isnan(v) and ya == yb:
-                v = ya
-        out[q] = v
+        out[q] = _lerp(float(t_src[a] - base), float(t_src[b] - base), float(tq - base), ya, src[b, i])
 
 
 @nb.njit(cache=True, nogil=True)
@@ -325,13 +320,7 @@ def rate_on_grid(
         if b > last or xa == x:  # past the last sample (a == last: its value), or on a sample
             out[q] = ua
             continue
-        slope = (ub - ua) / (xb - xa)
-        v = slope * (x - xa) + ua
-        if math.isnan(v):
-            v = slope * (x - xb) + ub
-            if math.isnan(v) and ua == ub:
-                v = ua
-        out[q] = v
+        out[q] = _lerp(xa, xb, x, ua, ub)
     # numpy.gradient, uniform spacing, edge_order 1, in place with the previous value kept
     if n >= 2:
         prev = out[0]
