@@ -26,14 +26,20 @@ from qtrhlog.estimate.cf import (
 )
 
 
-def test_euler_into_is_euler_from_rows_bit_for_bit(rng) -> None:
-    """Random rows, rows past |r31| = 1 (clipped), NaN/inf rows, zero rows; any block split."""
-    m = 5000
+def _awkward_rows(rng, m: int) -> np.ndarray:
+    """``(m, 6)`` rotation-matrix rows: random, some past |r31| = 1, NaN, inf and zero rows."""
     rows = rng.normal(size=(m, 6))
     rows[::7, 3] = rng.uniform(-1.5, 1.5, size=rows[::7].shape[0])
     rows[::11] = np.nan
     rows[5::13, 2] = np.inf
     rows[3::17] = 0.0
+    return rows
+
+
+def test_euler_into_is_euler_from_rows_bit_for_bit(rng) -> None:
+    """Random rows, rows past |r31| = 1 (clipped), NaN/inf rows, zero rows; any block split."""
+    m = 5000
+    rows = _awkward_rows(rng, m)
     ref = euler_from_rows(rows[:, :3], rows[:, 3:])
     for chunk in (1, 97, 4096, m):
         out = np.empty((m, 3))
@@ -53,11 +59,7 @@ def test_angle_planes_give_euler_from_rows_bit_for_bit(rng) -> None:
     same ``max |clip(-r31)|``, and the exact count of gyro rows with a non-finite entry (NaN, inf,
     and finite rows whose sum overflows, which are finite)."""
     m = 5000
-    rows = rng.normal(size=(m, 6))
-    rows[::7, 3] = rng.uniform(-1.5, 1.5, size=rows[::7].shape[0])
-    rows[::11] = np.nan
-    rows[5::13, 2] = np.inf
-    rows[3::17] = 0.0
+    rows = _awkward_rows(rng, m)
     gyro = rng.normal(size=(m, 3))
     gyro[1::19] = 1e308
     gyro[2::23, 0] = np.nan
