@@ -31,22 +31,62 @@ RTS_BLOCK = 4096
 
 @dataclass(frozen=True)
 class RtsParams(EkfParams):
-    """:class:`.ekf_params.EkfParams` of the forward filter, and ``block_samples``: samples per
-    re-run block of the backward pass [4096; memory ~1.5 kB per sample of a block for ekf7, the
-    result does not depend on it]."""
+    """:class:`.ekf_params.EkfParams` of the forward filter, and the smoother's own:
+
+    block_samples: samples per re-run block of the backward pass [4096; memory ~1.5 kB per sample
+        of a block for ekf7, the result does not depend on it].
+    acc_lowpass_s: time constant of the accelerometer's zero-phase low-pass in the almost-inertial
+        frame (:mod:`.acc_lowpass`) [s] [0 = off]. When > 0 the smoother runs twice: once on the
+        raw accelerometer for a bias estimate, then on the accelerometer low-passed with the gyro
+        minus that bias. Measured (``python bench/accuracy.py``, bench/RESULTS.md) at 2 s on
+        BROAD's six trials: ekf9-rts's inclination RMSE falls 13-28 % on the four trials with
+        translation, shocks or a magnet (trial 31: 1.29 -> 0.93 deg; 15, fast translation: 0.67
+        -> 0.56), is within 1 % elsewhere, and is within 1.3 % of offline VQF on every trial;
+        trial 31's heading rises 3.0 -> 4.0 deg. On the bundled simulations sim-hover falls
+        0.38 -> 0.13 deg and sim-position-qtrh rises 0.05 -> 0.21 (its first seconds carry a long
+        accelerometer transient, which the low-pass spreads). Mixed, so an option, not the
+        default. The covariance does not know the low-pass: the smoothed NEES is then far below
+        its band (sim-hover 0.04 against 0.29 without), its tilt sigma conservative.
+    """
 
     block_samples: int = RTS_BLOCK
+    acc_lowpass_s: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.block_samples < 1:
             raise UsageError("block_samples must be >= 1")
+        if not self.acc_lowpass_s >= 0.0:
+            raise UsageError("acc_lowpass_s must be >= 0 s (0 = off)")
 
 
 def ekf_params_of(p: RtsParams) -> EkfParams:
     """The forward filter's parameters (``p`` without the smoother's own)."""
     kw = {f.name: getattr(p, f.name) for f in dataclasses.fields(EkfParams)}
     return EkfParams(**kw)
+
+
+def lowpassed_inputs(nx: int, inp: EstimatorInputs, p: RtsParams) -> tuple[EstimatorInputs, str]:
+    """``inp`` with its accelerometer low-passed in the almost-inertial frame (``p.acc_lowpass_s``,
+    :mod:`.acc_lowpass`), the gyro carrying it corrected by a first smoother pass's bias estimate;
+    and the note that says so. A first pass that diverged leaves ``inp`` as it is (said in the
+    note): its bias would bend the low-pass."""
+    from qtrhlog.estimate.acc_lowpass import inertial_lowpass
+
+    first = run_rts(nx, inp, dataclasses.replace(p, acc_lowpass_s=0.0), covariance=False)
+    if first.diverged_at_s is not None or first.gyro_bias_rad_s is None:
+        at = "" if first.diverged_at_s is None else f" at t = {first.diverged_at_s:.3f} s"
+        return inp, (
+            f"accelerometer low-pass (acc_lowpass_s = {p.acc_lowpass_s:g} s) not applied: the first "
+            f"pass diverged{at}, its bias estimate cannot carry it"
+        )
+    acc = inertial_lowpass(inp.t_s, inp.gyro_rad_s - first.gyro_bias_rad_s, inp.accel_m_s2, p.acc_lowpass_s)
+    note = (
+        f"accelerometer low-passed forward and backward in the almost-inertial frame (tau = "
+        f"{p.acc_lowpass_s:g} s, carried by the gyro minus a first pass's bias estimate); the "
+        "smoother then ran on it"
+    )
+    return dataclasses.replace(inp, accel_m_s2=acc), note
 
 
 def run_rts(
@@ -81,6 +121,9 @@ def run_rts(
 
     if engine is not None and Engine(engine) is not Engine.FAST:
         raise UsageError(f"ekf{nx}-rts has only the fast engine")
+    lp_note = None
+    if p.acc_lowpass_s > 0.0:
+        inp, lp_note = lowpassed_inputs(nx, inp, p)
     ep = ekf_params_of(p)
     rho2, rho3, k0 = initial_rows(inp, ep.init_samples)
     prm = ep.kernel_params()
@@ -169,6 +212,8 @@ def run_rts(
             "estimate is used there"
         )
     notes += robust_notes(rob, rs)
+    if lp_note is not None:
+        notes.append(lp_note)
     if rs.rest_bias:  # the filter saw omega - b_rest: its bias is the state's plus the rest's
         bias += rob.bias_rad_s
     return wrap_estimate(
