@@ -48,6 +48,10 @@ CITATION = (
 )
 COMPARATORS = ("imufusion", "madgwick", "mahony", "vqf", "vqf-offline")
 BASELINE = "vqf"
+#: rows of an estimator with a non-default option: ``{row name: (estimator, parameters)}``
+OPTION_ROWS: dict[str, tuple[str, dict[str, Any]]] = {
+    f"{n} (acc_lowpass_s=2)": (n, {"acc_lowpass_s": 2.0}) for n in ("ekf7-rts", "ekf9-rts")
+}
 
 
 def splice_section(text: str, section: str) -> str:
@@ -252,6 +256,13 @@ def render(doc: dict[str, Any]) -> str:
         "the median / worst over logs. Regenerate with the same command; do not edit by hand.",
         "",
     ]
+    if any(n in OPTION_ROWS for n in names):
+        out += [
+            "Rows `NAME (option=value)`: NAME with that one option changed from its default (here the "
+            "smoothers' zero-phase accelerometer low-pass in the almost-inertial frame, "
+            "`qtrhlog.estimate.acc_lowpass`; off by default).",
+            "",
+        ]
     if (doc.get("tuned") or {}).get("from"):
         out += [
             "Rows `NAME (tuned)`: NAME with the parameters `bench/tune.py` found by leave-one-trial-out "
@@ -343,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
         "citation": CITATION,
     }
     tune_doc = json.loads(a.tune_json.read_text(encoding="utf-8")) if a.tune_json.exists() else None
-    tuned_names = list(tuned_rows(tune_doc, ""))
+    tuned_names = list(OPTION_ROWS) + list(tuned_rows(tune_doc, ""))
     doc["tuned"] = {
         "from": a.tune_json.name if tune_doc else None,
         "criterion": None if not tune_doc else next(iter(tune_doc["results"].values()))["criterion"],
@@ -351,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
     trials = sorted(a.broad.glob("*.hdf5")) if a.broad.is_dir() else []
     rows = []
     for p in trials:
-        rows.append(score_log(p, names, "reference", tuned_rows(tune_doc, p.stem)))
+        rows.append(score_log(p, names, "reference", OPTION_ROWS | tuned_rows(tune_doc, p.stem)))
         print(f"{p.name}: {rows[-1]['seconds']:.1f} s", file=sys.stderr)
     base_names, names = names, names + tuned_names
     doc["estimators"] = names
@@ -365,7 +376,7 @@ def main(argv: list[str] | None = None) -> int:
     sims = sorted(a.datasets.glob("sim-*.mcap"))
     srows = []
     for p in sims:
-        srows.append(score_log(p, base_names, "truth", tuned_rows(tune_doc, p.stem)))
+        srows.append(score_log(p, base_names, "truth", OPTION_ROWS | tuned_rows(tune_doc, p.stem)))
         print(f"{p.name}: {srows[-1]['seconds']:.1f} s", file=sys.stderr)
     doc["sim"] = {
         "rows": srows,
