@@ -114,6 +114,10 @@ def score_log(
             row["estimators"][name] = {"failed": "nothing to score against"}
             continue
         whole = {p.name: p for p in r.phases}.get("whole_log")
+        lat = None if r.latency is None else r.latency.latency_s
+        rc = r  # compensated only where the latency differs from 0 at 95 % (else it is noise)
+        if lat is not None and r.latency is not None and r.latency.significant:
+            rc = evaluate(est, cal.log, against=against, phases=False, compensate_latency=True)  # type: ignore[arg-type]
 
         def deg(m: Any) -> float | None:
             return None if m is None else math.degrees(m.rms)
@@ -121,6 +125,8 @@ def score_log(
         row["estimators"][name] = {
             "inclination_rmse_deg": deg(r.inclination),
             "heading_rmse_deg": deg(r.heading),
+            "latency_ms": None if lat is None else 1e3 * lat,
+            "inclination_rmse_deg_latency_compensated": None if rc is None else deg(rc.inclination),
             "n_scored": r.n_samples,
             "scored_window": None if r.scored_window is None else r.scored_window[0],
             "whole_log_inclination_rmse_deg": None if whole is None else deg(whole.angles.get("inclination")),
@@ -158,28 +164,33 @@ def _f(x: float | None, nd: int = 2) -> str:
     return "–" if x is None or not math.isfinite(x) else f"{x:.{nd}f}"
 
 
-def table(rows: list[dict[str, Any]], names: list[str], key: str, summary: dict[str, Any]) -> list[str]:
+def table(
+    rows: list[dict[str, Any]], names: list[str], key: str, summary: dict[str, Any], ratios: bool = True
+) -> list[str]:
+    """A markdown table of ``key`` per estimator and log, with the median and worst (and, with
+    ``ratios``, the ratios to VQF online)."""
     short = [r["file"].split("_")[0] if r["file"].endswith(".hdf5") else Path(r["file"]).stem for r in rows]
-    head = "| estimator | " + " | ".join(short) + " | median | worst | median ratio to VQF | worst ratio |"
-    lines = [head, "|---|" + "---:|" * (len(rows) + 4)]
+    extra = ["median", "worst"] + (["median ratio to VQF", "worst ratio"] if ratios else [])
+    lines = ["| estimator | " + " | ".join(short + extra) + " |"]
+    lines.append("|---|" + "---:|" * (len(rows) + len(extra)))
     for name in names:
         cells = []
         for r in rows:
             e = r["estimators"].get(name, {})
             cells.append("failed" if "failed" in e else _f(e.get(key)))
         s = summary[name]
-        lines.append(
-            f"| {name} | "
-            + " | ".join(cells)
-            + f" | {_f(s['median'])} | {_f(s['worst'])} | {_f(s['median_ratio_to_vqf'], 1)} | "
-            + f"{_f(s['worst_ratio_to_vqf'], 1)} |"
-        )
+        cells += [_f(s["median"]), _f(s["worst"])]
+        if ratios:
+            cells += [_f(s["median_ratio_to_vqf"], 1), _f(s["worst_ratio_to_vqf"], 1)]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines
 
 
 #: qtrhlog's own online filters and offline smoothers (the goals of issue 17 are stated on them)
 ONLINE = ("cf", "ekf7", "ekf9")
 SMOOTHERS = ("ekf7-rts", "ekf9-rts")
+#: the inclination scored after shifting each estimate by its own measured latency
+COMPENSATED = "inclination_rmse_deg_latency_compensated"
 
 
 def goals(rows: list[dict[str, Any]]) -> list[str]:
@@ -187,8 +198,9 @@ def goals(rows: list[dict[str, Any]]) -> list[str]:
     best online filter within 1.2x of VQF online on every trial; a smoother at or below VQF offline
     on at least four trials; ``cf (tuned)`` within 2x of VQF online on the undisturbed trials."""
 
-    def inc(r: dict[str, Any], n: str) -> float | None:
-        return r["estimators"].get(n, {}).get("inclination_rmse_deg")
+    def inc(r: dict[str, Any], n: str, key: str = "inclination_rmse_deg") -> float | None:
+        v: float | None = r["estimators"].get(n, {}).get(key)
+        return v
 
     def best(r: dict[str, Any], group: tuple[str, ...]) -> tuple[str, float] | None:
         c = [(n, v) for n in r["estimators"] if n.split(" ")[0] in group and (v := inc(r, n)) is not None]
@@ -206,16 +218,22 @@ def goals(rows: list[dict[str, Any]]) -> list[str]:
         "- best online filter within 1.2x of VQF online on every trial: "
         f"{'met' if ok1 else 'NOT met'} ({', '.join(cells)})"
     )
-    for n in sorted({n for r in rows for n in r["estimators"] if n.split(" ")[0] in SMOOTHERS}):
-        k = [
-            r["file"][:2]
-            for r in rows
-            if (v := inc(r, n)) is not None and (o := inc(r, "vqf-offline")) and v <= o
-        ]
-        out.append(
-            f"- {n} at or below VQF offline on >= 4 of {len(rows)} trials: "
-            f"{'met' if len(k) >= 4 else 'NOT met'} ({len(k)}: {', '.join(k) or 'none'})"
-        )
+    smoothers = sorted({n for r in rows for n in r["estimators"] if n.split(" ")[0] in SMOOTHERS})
+    for key in ("inclination_rmse_deg", COMPENSATED):
+        for n in smoothers:
+            k = [
+                r["file"][:2]
+                for r in rows
+                if (v := inc(r, n, key)) is not None and (o := inc(r, "vqf-offline", key)) and v <= o
+            ]
+            which = f"{len(k)}: {', '.join(k) or 'none'}"
+            if key == COMPENSATED:
+                out.append(f"- (no goal; both latency-compensated) {n} at or below VQF offline: {which}")
+            else:
+                out.append(
+                    f"- {n} at or below VQF offline on >= 4 of {len(rows)} trials: "
+                    f"{'met' if len(k) >= 4 else 'NOT met'} ({which})"
+                )
     und = [r for r in rows if "undisturbed" in r["file"]]
     cells, ok3 = [], bool(und)
     for r in und:
@@ -287,6 +305,21 @@ def render(doc: dict[str, Any]) -> str:
             "estimator whose yaw is gyro-only is judged on its arbitrary start; `–` = no yaw):",
             "",
             *table(broad["rows"], names, "heading_rmse_deg", broad["heading"]),
+            "",
+            "Latency [ms]: how far each estimate lags the optical reference (qtrhlog's estimate, "
+            "cross-correlation of angular rates; not compensated in the tables above). A zero-lag "
+            "smoother and offline VQF both show it, so most of it is the IMU-to-reference timing "
+            "of the recording, common to every estimator:",
+            "",
+            *table(broad["rows"], names, "latency_ms", broad["latency"], ratios=False),
+            "",
+            "Inclination RMSE [deg] after shifting each estimate by its own measured latency, where "
+            "that differs from 0 at 95 % (elsewhere, e.g. most of trial 31, the figure is the "
+            "uncompensated one). This also removes a causal filter's own lag, so it flatters the "
+            "online filters; for the smoothers and offline VQF it removes the recording's timing "
+            "offset:",
+            "",
+            *table(broad["rows"], names, COMPENSATED, broad["compensated"]),
             "",
             *goals(broad["rows"]),
         ]
@@ -372,6 +405,8 @@ def main(argv: list[str] | None = None) -> int:
         "skipped": "" if trials else f"no *.hdf5 in {a.broad}",
         "inclination": summarise(rows, names, "inclination_rmse_deg"),
         "heading": summarise(rows, names, "heading_rmse_deg"),
+        "latency": summarise(rows, names, "latency_ms"),
+        "compensated": summarise(rows, names, COMPENSATED),
     }
     sims = sorted(a.datasets.glob("sim-*.mcap"))
     srows = []
