@@ -152,7 +152,7 @@ def _analyse(
 
     tick("calibrate")
     calibration, calibrated, metrics["calibration"], calib_skip = steps.calibrate_step(log, config, warnings)
-    log, calibrated = steps.pseudo_reference_step(log, calibrated, config, metrics, warnings)  # when asked
+    log, calibrated = steps.pseudo_reference_step(log, calibrated, config, metrics, warnings)  # no reference
 
     names = steps.estimator_names(log, config, warnings)  # an unknown name fails before the long stages
     tick("vibration")  # before the estimators, so the raw IMU is cut while they run

@@ -62,12 +62,12 @@ def calibrate_step(
     return r.calibration, r.log, summary, ""
 
 
-#: the smoother whose estimate stands in for a missing reference (``--pseudo-reference``)
+#: the smoother whose estimate stands in for a missing reference (on unless ``--no-pseudo-reference``)
 PSEUDO_REFERENCE_ESTIMATOR = "ekf7-rts"
 
 
 def wants_pseudo_reference(log: FlightLog, config: AnalysisConfig) -> bool:
-    """``--pseudo-reference`` was asked for and the log has neither a reference nor truth."""
+    """The pseudo-reference is on (the default) and the log has neither a reference nor truth."""
     return config.pseudo_reference and log.reference is None and log.truth is None
 
 

@@ -27,11 +27,12 @@ NoInteractive = Annotated[
 PseudoReference = Annotated[
     bool,
     typer.Option(
-        "--pseudo-reference",
+        "--pseudo-reference/--no-pseudo-reference",
         help=(
             "A log with neither a reference attitude nor simulation truth is scored against the "
             "offline smoother's estimate (ekf7-rts), with its tilt uncertainty: labelled "
-            "'pseudo-reference' everywhere, never a measurement of the truth."
+            "'pseudo-reference' everywhere, never a measurement of the truth. On by default; "
+            "--no-pseudo-reference leaves such a log unscored."
         ),
     ),
 ]
@@ -46,7 +47,7 @@ def parse_config(  # noqa: ANN201
     params_file: Path | None = None,
     *,
     interactive: bool = True,
-    pseudo_reference: bool = False,
+    pseudo_reference: bool = True,
 ):
     """The :class:`~qtrhlog.records.AnalysisConfig` of the shared analyse/report options
     (``--set``/``--params`` checked here, before any log is read)."""

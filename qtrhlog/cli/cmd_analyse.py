@@ -81,7 +81,7 @@ def analyse(
     write_estimates: WriteEstimates = None,
     no_figures: NoFigures = False,
     no_interactive: NoInteractive = False,
-    pseudo_reference: PseudoReference = False,
+    pseudo_reference: PseudoReference = True,
     json: JsonOut = False,
     set_: SetOpt = None,
     params_file: ParamsFileOpt = None,
@@ -169,6 +169,7 @@ def analyse(
 
 
 def _print_summary(console, analysis, out_dir: Path, write_estimates: Path | None) -> None:  # noqa: ANN001
+    from qtrhlog.report.labels import primary_target, reference_name
     from qtrhlog.report.numbers import fmt
 
     m = analysis.result.to_dict()
@@ -177,8 +178,11 @@ def _print_summary(console, analysis, out_dir: Path, write_estimates: Path | Non
     line = f"report: {out_dir.as_posix()}/index.html ({done}/{len(m['sections'])} sections)"
     if best["name"]:
         line += (
-            f"; best estimator {best['name']}: tilt RMS {fmt(best['tilt_rms_deg'])} deg vs {best['against']}"
+            f"; best estimator {best['name']}: tilt RMS {fmt(best['tilt_rms_deg'])} deg vs "
+            f"{reference_name(m, best['against'])}"
         )
+    elif primary_target(m) is None:
+        line += "; not scored (no reference attitude or truth in the log)"
     vibe = (m.get("vibration") or {}).get("vibe") or {}
     if vibe.get("verdict"):
         line += f"; vibration {vibe['verdict']}"

@@ -120,7 +120,7 @@ def report(
     calibration: CalibrationOpt = "auto",
     no_figures: NoFigures = False,
     no_interactive: NoInteractive = False,
-    pseudo_reference: PseudoReference = False,
+    pseudo_reference: PseudoReference = True,
     set_: SetOpt = None,
     params_file: ParamsFileOpt = None,
     start: StartOpt = None,

@@ -108,8 +108,9 @@ class AnalysisConfig:
     filter's alpha (``None``: the estimator's default). ``calibration_file`` is used with
     :attr:`CalibrationMode.FILE`. ``figures`` off skips figure rendering (metrics only);
     ``interactive`` off leaves the page's Bokeh time series out (PNG figures only).
-    ``pseudo_reference``: a log with neither a reference nor simulation truth is scored against
-    the offline smoother's estimate (``--pseudo-reference``, labelled as such everywhere).
+    ``pseudo_reference`` (on by default; ``--no-pseudo-reference`` turns it off): a log with
+    neither a reference nor simulation truth is scored against the offline smoother's estimate,
+    labelled as such everywhere. A log with a reference or truth is never affected.
     ``estimator_params``: parameters given per estimator (``--params``/``--set``), as
     ``((estimator, ((param, value), ...)), ...)``; ``alpha`` is applied over them.
     """
@@ -121,7 +122,7 @@ class AnalysisConfig:
     figures: bool = True
     interactive: bool = True
     estimator_params: tuple[tuple[str, tuple[tuple[str, JsonValue], ...]], ...] = ()
-    pseudo_reference: bool = False
+    pseudo_reference: bool = True
 
     @property
     def calibration_spec(self) -> CalibrationSpec:

@@ -167,8 +167,9 @@ METRICS_DOC = MetricsDoc(
                         Row(
                             ("pseudo_reference",),
                             (
-                                "only with `--pseudo-reference` on a log with neither a reference nor "
-                                "truth: `used`, `estimator` (`ekf7-rts`), `label`, `tilt_sigma_deg` "
+                                "on a log with neither a reference nor truth (unless "
+                                "`--no-pseudo-reference`): `used`, `estimator` (`ekf7-rts`), `label`, "
+                                "`tilt_sigma_deg` "
                                 "(`median`, `p95` of the smoother's 1-sigma tilt uncertainty), `notes`; "
                                 "or `used` false and `reason`. The scores are then against it "
                                 "(reference kind `pseudo-reference`)"

@@ -38,7 +38,8 @@ def reference_name(m: Mapping[str, Any], target: str | None) -> str:
 
 
 def _pseudo_reference_used(m: Mapping[str, Any]) -> bool:
-    """The log had no reference and was scored against the smoother's (``--pseudo-reference``)."""
+    """The log had no reference and was scored against the smoother's (the default; not with
+    ``--no-pseudo-reference``)."""
     return bool((m.get("pseudo_reference") or {}).get("used"))
 
 

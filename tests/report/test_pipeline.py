@@ -9,7 +9,7 @@ import numpy as np
 from report_synthetic import synthetic_log
 
 from qtrhlog.pipeline import analyse_log
-from qtrhlog.records import SectionState
+from qtrhlog.records import AnalysisConfig, SectionState
 
 
 def test_every_section_done_on_a_full_log(synth_analysis):
@@ -54,7 +54,7 @@ def test_metrics_recover_the_injected_log(synth_analysis):
 
 def test_skipped_sections_say_why(rng):
     log = synthetic_log(rng, duration_s=12.0, with_reference=False, with_motors=False)
-    r = analyse_log(log).result
+    r = analyse_log(log, AnalysisConfig(pseudo_reference=False)).result  # (on: scored against it)
     reasons = {s.key: s.reason for s in r.sections if s.state == SectionState.SKIPPED}
     assert "no motor stream" in reasons["takeoff_raw"]
     assert "neither a reference attitude nor simulation truth" in reasons["estimator_error"]

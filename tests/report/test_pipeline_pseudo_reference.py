@@ -1,6 +1,6 @@
-"""``--pseudo-reference``: a log with neither a reference nor truth is scored against the offline
-smoother's estimate, labelled as such, with its uncertainty; without the option, or with a
-reference, nothing changes."""
+"""The pseudo-reference (on by default): a log with neither a reference nor truth is scored
+against the offline smoother's estimate, labelled as such, with its uncertainty; with
+``--no-pseudo-reference``, or with a reference, nothing changes."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def bare_log():
 
 
 def test_the_filters_are_scored_against_the_labelled_pseudo_reference(bare_log):
-    r = analyse_log(bare_log, AnalysisConfig(estimators=ESTIMATORS, pseudo_reference=True)).result
+    r = analyse_log(bare_log, AnalysisConfig(estimators=ESTIMATORS)).result  # the default
     m = r.to_dict()
     pr = m["pseudo_reference"]
     assert pr["used"] and pr["estimator"] == "ekf7-rts" and "not a measurement" in pr["label"]
@@ -42,10 +42,29 @@ def test_the_filters_are_scored_against_the_labelled_pseudo_reference(bare_log):
     assert "the log's reference" not in md and "nothing (no reference" not in md
 
 
-def test_without_the_option_or_with_a_reference_nothing_changes(bare_log):
-    m = analyse_log(bare_log, AnalysisConfig(estimators=("cf",))).result.to_dict()
+def test_turned_off_or_with_a_reference_nothing_changes(bare_log):
+    m = analyse_log(bare_log, AnalysisConfig(estimators=("cf",), pseudo_reference=False)).result.to_dict()
     assert "pseudo_reference" not in m and "score_vs_reference" not in m["estimators"]["cf"]
     with_ref = synthetic_log(np.random.default_rng(11), duration_s=12.0, rate_hz=100.0)
     m = analyse_log(with_ref, AnalysisConfig(estimators=("cf",), pseudo_reference=True)).result.to_dict()
     assert "pseudo_reference" not in m
     assert m["estimators"]["cf"]["score_vs_reference"]["reference_kind"] != "pseudo-reference"
+
+
+def test_the_command_line_names_what_it_scored_against(bare_log, tmp_path, capsys):
+    """``qtrhlog analyse``'s last line: by default the pseudo-reference by its label, never "vs
+    reference"; with ``--no-pseudo-reference`` it says the log was not scored."""
+    import qtrhlog.io as io
+    from qtrhlog.cli.app import main
+
+    path = tmp_path / "bare.mcap"
+    io.write_log(bare_log, path)
+    base = ["analyse", str(path), "--no-figures", "--estimators", "cf,gyro"]
+    assert main([*base, "-o", str(tmp_path / "a")]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert "deg vs the pseudo-reference (offline smoother estimate, not a measurement)" in line, line
+    assert main([*base, "-o", str(tmp_path / "b"), "--no-pseudo-reference"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert (
+        "not scored (no reference attitude or truth in the log)" in line and "best estimator" not in line
+    ), line
