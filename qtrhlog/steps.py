@@ -9,6 +9,7 @@ are imported inside the functions (typed imports, kept lazy so ``qtrhlog --help`
 
 from __future__ import annotations
 
+import dataclasses
 import warnings as _pywarnings
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -113,7 +114,19 @@ def pseudo_reference_step(
         f"{pr.estimator}{median}; a tilt error below that uncertainty is not resolved, and the EKFs "
         "share the smoother's model, which flatters their scores against it"
     )
-    return log.replace(reference=pr.attitude), calibrated.replace(reference=pr.attitude)
+    attitude = pr.attitude
+    if calibrated.mag is None:  # its yaw is the gyro's integral, like every estimator's: no heading
+        euler = np.array(attitude.euler_rad, dtype=np.float64)
+        euler[:, 2] = np.nan
+        attitude = dataclasses.replace(attitude, euler_rad=euler)
+        metrics["pseudo_reference"]["heading"] = False
+        warnings.append(
+            "no magnetometer: the pseudo-reference has no heading (its yaw, like every estimator's, "
+            "is the gyro's integral), so heading and yaw are not scored against it"
+        )
+    else:
+        metrics["pseudo_reference"]["heading"] = True
+    return log.replace(reference=attitude), calibrated.replace(reference=attitude)
 
 
 def estimator_names(log: FlightLog, config: AnalysisConfig, warnings: list[str]) -> list[str]:

@@ -170,7 +170,9 @@ METRICS_DOC = MetricsDoc(
                                 "on a log with neither a reference nor truth (unless "
                                 "`--no-pseudo-reference`): `used`, `estimator` (`ekf7-rts`), `label`, "
                                 "`tilt_sigma_deg` "
-                                "(`median`, `p95` of the smoother's 1-sigma tilt uncertainty), `notes`; "
+                                "(`median`, `p95` of the smoother's 1-sigma tilt uncertainty), `notes`, "
+                                "`heading` (false without a magnetometer: its yaw is then the gyro's "
+                                "integral and heading and yaw are not scored against it); "
                                 "or `used` false and `reason`. The scores are then against it "
                                 "(reference kind `pseudo-reference`)"
                             ),

@@ -68,3 +68,22 @@ def test_the_command_line_names_what_it_scored_against(bare_log, tmp_path, capsy
     assert (
         "not scored (no reference attitude or truth in the log)" in line and "best estimator" not in line
     ), line
+
+
+def test_without_a_magnetometer_the_heading_is_not_scored(bare_log, tmp_path):
+    """No magnetometer: the smoother's yaw is the gyro's integral like every estimator's, so a
+    heading error against it would only compare two integrations; it is left out and said."""
+    r = analyse_log(bare_log.replace(mag=None), AnalysisConfig(estimators=("cf", "gyro"))).result
+    m = r.to_dict()
+    assert m["pseudo_reference"]["used"] and m["pseudo_reference"]["heading"] is False
+    sc = m["estimators"]["cf"]["score_vs_reference"]
+    assert sc["tilt_rms_deg"] is not None and sc["heading_rms_deg"] is None and sc["yaw_rms_deg"] is None
+    assert any("the pseudo-reference has no heading" in w for w in r.warnings)
+    import qtrhlog.sim as sim
+
+    flown = sim.simulate("position", seed=2, duration_s=15.0, imu_rate_hz=100.0)
+    assert flown.mag is not None
+    flown = flown.replace(reference=None, truth=None)
+    with_mag = analyse_log(flown, AnalysisConfig(estimators=("cf",), figures=False)).result.to_dict()
+    assert with_mag["pseudo_reference"]["heading"] is True
+    assert with_mag["estimators"]["cf"]["score_vs_reference"]["heading_rms_deg"] is not None
