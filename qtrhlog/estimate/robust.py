@@ -115,6 +115,8 @@ class RobustInputs:
     first_mag_rejected_s: float
     mag_ref_norm_T: float
     mag_ref_dip_rad: float
+    #: (n,) whether each sample is at rest (the periods counted in ``n_rest_periods``)
+    at_rest: NDArray[np.bool_]
 
 
 @jit(**NJIT)
@@ -137,10 +139,12 @@ def rest_mag_kernel(
     bias_out: np.ndarray,
     mag_out: np.ndarray,
     info: np.ndarray,
+    rest_out: np.ndarray,
 ) -> None:
     """One causal pass (module docstring). ``bias_out`` (n, 3): the rest bias per sample; ``mag_out``
     (n, 3): ``mag`` with disturbed samples NaN (ignored unless ``use_mag``). ``info``: rest periods,
-    seconds at rest, rejected magnetometer samples, time of the first, reference norm and dip."""
+    seconds at rest, rejected magnetometer samples, time of the first, reference norm and dip.
+    ``rest_out`` (n,): whether each sample is at rest (a still run of ``min_s`` or longer)."""
     n = t_s.shape[0]
     glp = np.zeros(3)
     alp = np.zeros(3)
@@ -230,6 +234,7 @@ def rest_mag_kernel(
         bias_out[k, 0] = b[0]
         bias_out[k, 1] = b[1]
         bias_out[k, 2] = b[2]
+        rest_out[k] = ok and at_rest
         if not use_mag:
             continue
         m0, m1, m2 = mag[k, 0], mag[k, 1], mag[k, 2]
@@ -292,14 +297,15 @@ def robust_inputs(
     mag_in = mag_T if mag_T is not None else np.full((1, 3), np.nan)
     mag_out = np.empty((n, 3)) if use_mag else np.empty((1, 3))
     info = np.zeros(6)
+    at_rest = np.zeros(n, dtype=np.bool_)
     rest_mag_kernel(
         t_s, gyro_rad_s, accel_m_s2, mag_in, s.rest_bias, use_mag,
         s.rest_gyro_rad_s, s.rest_bias_clip_rad_s, s.rest_accel_m_s2, s.rest_min_s, s.rest_filter_s,
-        g_m_s2, s.mag_norm_frac, s.mag_dip_rad, REST_BIAS_MEMORY_S, bias, mag_out, info,
+        g_m_s2, s.mag_norm_frac, s.mag_dip_rad, REST_BIAS_MEMORY_S, bias, mag_out, info, at_rest,
     )  # fmt: skip
     gyro = np.ascontiguousarray(gyro_rad_s - bias) if s.rest_bias else gyro_rad_s
     mag = mag_out if use_mag else mag_T
-    for a in (gyro, mag, bias):
+    for a in (gyro, mag, bias, at_rest):
         if a is not None and a.flags.writeable:
             a.flags.writeable = False
     return RobustInputs(
@@ -312,6 +318,7 @@ def robust_inputs(
         first_mag_rejected_s=float(info[3]),
         mag_ref_norm_T=float(info[4]),
         mag_ref_dip_rad=float(info[5]),
+        at_rest=at_rest,
     )
 
 

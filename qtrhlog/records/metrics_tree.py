@@ -330,7 +330,15 @@ METRICS_DOC = MetricsDoc(
                         Row(
                             ("notes",), 'the estimator\'s remarks (e.g. "no magnetometer: yaw is gyro-only")'
                         ),
-                        Row(("diverged_at_s",), "when divergence was detected, else `null`"),
+                        Row(
+                            ("diverged_at_s",),
+                            (
+                                "when divergence was detected, else `null` (the EKFs and smoothers: a "
+                                "fatal state, an innovation window far outside its band, a bias beyond "
+                                "any physical one, or a rest at which the tilt is more than 5 deg from "
+                                "the accelerometer's; the notes say which)"
+                            ),
+                        ),
                         Row(
                             ("diverged",),
                             (
