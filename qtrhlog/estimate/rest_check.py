@@ -30,8 +30,6 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from qtrhlog.conventions import R_WB_from_euler
-
 #: at rest, an estimate's gravity direction this far from the accelerometer's has diverged [deg]
 REST_TILT_MAX_DEG = 5.0
 
@@ -54,7 +52,9 @@ def rest_tilt_error_deg(
     ok = np.all(np.isfinite(e), axis=1) & np.all(np.isfinite(accel_m_s2[h:end]), axis=1)
     if not ok.any():
         return math.nan
-    up = R_WB_from_euler(e[ok, 0], e[ok, 1], e[ok, 2])[:, 2, :].mean(axis=0)
+    r, pitch = e[ok, 0], e[ok, 1]  # gravity's row: R_WB's third row (eq. 2.8), yaw-free
+    cp = np.cos(pitch)
+    up = np.array([-np.sin(pitch).mean(), (np.sin(r) * cp).mean(), (np.cos(r) * cp).mean()])
     acc = accel_m_s2[h:end][ok].mean(axis=0)
     cross = float(np.linalg.norm(np.cross(up, acc)))
     return math.degrees(math.atan2(cross, float(np.dot(up, acc))))
