@@ -24,13 +24,20 @@ sample, so that sample's translation does not decay through the first seconds; t
 are one-sided (the forward pass's average) and so less attenuated.
 
 What it costs. Only relative rotations within about ``tau`` matter, so a gyro bias ``b`` bends
-the output by about ``|b| tau``: the smoother feeds it the gyro minus its own first-pass bias
-estimate. A disturbance that does not average out within ``tau`` (a sustained acceleration, a
-long transient at the start of a log) is spread over about ``tau`` on both sides instead of
-being a brief outlier; measured on the bundled simulations, sim-position-qtrh's first seconds
-carry such a transient and its inclination error rises from 0.05 to 0.21 deg at 2 s, while
-sim-hover's falls from 0.38 to 0.13 deg and BROAD's translation, tapping and magnet trials fall
-13-28 % (bench/RESULTS.md). That mix is why it is off by default (``RtsParams.acc_lowpass_s``).
+the output by about ``|b| tau`` (0.02 rad/s over 2 s: 2.3 deg): the smoother feeds it the gyro
+minus its own first-pass bias estimate (smoothed, so good from the first sample), and so runs
+twice. A disturbance that does not average out within ``tau`` (a sustained acceleration) is
+spread over about ``tau`` on both sides instead of being a brief outlier. Measured
+(bench/RESULTS.md, 2 s): BROAD's translation, tapping and magnet trials fall 13-28 %; on the
+bundled simulations sim-hover falls from 0.38 to 0.13 deg and sim-position-qtrh rises from 0.05
+to 0.21 deg (its 100 Hz accelerometer carries 3-4 m/s^2 of aliased rotor vibration; not analysed
+further). That mix is why it is off by default (``RtsParams.acc_lowpass_s``).
+
+A causal form for the filters (ekf7, ekf9: forward pass only, the gyro minus a first run's
+causal bias) was tried and left out: BROAD's median fell from 1.27 to 0.44 deg for ekf9, but
+without a rest its bias is learnt late and the low-pass inherits the error (a synthetic shaking
+log without a rest: ekf7's tilt RMS 1.02 -> 1.39 deg), and the position simulations worsened
+0.27 -> 0.6-0.7 deg.
 """
 
 from __future__ import annotations
