@@ -114,7 +114,14 @@ def render(doc: dict[str, Any]) -> str:
         ]
         for x in r["logs"]:
             held = ", ".join(f"{k} {v:.3g}" for k, v in x["cv_params"].items())
-            errs = " | ".join(_f(x[k]) for k in ("default_deg", "in_sample_deg", "cv_deg"))
+            errs = " | ".join(
+                _f(x[k]) + (" (diverged)" if x.get(d) is not None else "")
+                for k, d in (
+                    ("default_deg", ""),
+                    ("in_sample_deg", "in_sample_diverged_at_s"),
+                    ("cv_deg", "cv_diverged_at_s"),
+                )
+            )
             lines.append(f"| {x['name']} | {errs} | {held} |")
         lines.append(
             f"| **mean** | {_f(r['mean_default_deg'])} | {_f(r['mean_in_sample_deg'])} | "

@@ -113,6 +113,9 @@ class LogResult:
     in_sample_deg: float
     cv_deg: float | None
     cv_params: Mapping[str, float] = field(default_factory=dict)
+    #: when the run with the parameters tuned on every log / on the other logs diverged [s]
+    in_sample_diverged_at_s: float | None = None
+    cv_diverged_at_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -158,6 +161,8 @@ class TuneResult:
                     "in_sample_deg": r.in_sample_deg,
                     "cv_deg": r.cv_deg,
                     "cv_params": dict(r.cv_params),
+                    "in_sample_diverged_at_s": r.in_sample_diverged_at_s,
+                    "cv_diverged_at_s": r.cv_diverged_at_s,
                 }
                 for r in self.logs
             ],
@@ -512,6 +517,13 @@ def _optimise(
     return np.asarray(r.x, dtype=np.float64)
 
 
+def _diverged_at(runs: _Runs, j: int, x: NDArray[np.float64]) -> float | None:
+    """When the estimator diverged on log ``j`` with the parameters at ``x`` (one run here, after
+    the search: the search's runs only return errors)."""
+    at: float | None = runs.run(j, x).diverged_at_s
+    return at
+
+
 def _edge_warnings(
     obj: _Objective, x: NDArray[np.float64], bounds: list[tuple[float, float]], what: str
 ) -> list[str]:
@@ -578,6 +590,13 @@ def tune(
     results = []
     for j, tl in enumerate(logs):
         default, inside, cv = scores[j]
+        at_in, at_cv = _diverged_at(runs, j, x_all), None if j not in cv_x else _diverged_at(runs, j, cv_x[j])
+        for at, which in ((at_in, "on every log"), (at_cv, "on the other logs")):
+            if at is not None:
+                warnings.append(
+                    f"{estimator} with the parameters tuned {which} diverged on {tl.name} at t = {at:.3g} s "
+                    "(its notes say why): its error there is a diverged estimate's"
+                )
         results.append(
             LogResult(
                 name=tl.name,
@@ -586,6 +605,8 @@ def tune(
                 in_sample_deg=inside,
                 cv_deg=cv,
                 cv_params=runs.values(cv_x[j]) if j in cv_x else {},
+                in_sample_diverged_at_s=at_in,
+                cv_diverged_at_s=at_cv,
             )
         )
     method = (

@@ -244,3 +244,41 @@ def test_tune_the_smoother(capsys, tmp_path):
     import tomllib
 
     assert set(tomllib.loads(out.read_text())["ekf7-rts"]) == set(d["params"])
+
+
+def rest_motion_rest_log(rng: np.random.Generator) -> FlightLog:
+    """8 s still, 20 s rolling 0.3 rad at 0.25 Hz with a 0.02 rad/s roll-gyro bias that appears with
+    the motion, 10 s still; 200 Hz; the true attitude as the reference."""
+    from qtrhlog.conventions import R_WB_from_euler
+
+    dt = 1.0 / RATE_HZ
+    t = np.arange(0, 38.0, dt)
+    w = 2 * np.pi * 0.25
+    moving = (t >= 8.0) & (t < 28.0)
+    tm = t - dt / 2
+    euler = np.stack([np.where(moving, 0.3 * np.sin(w * (t - 8.0)), 0.0), 0 * t, 0 * t], axis=1)
+    rate = np.where((tm >= 8.0) & (tm < 28.0), 0.3 * w * np.cos(w * (tm - 8.0)), 0.0)
+    gyro = np.stack([rate + 0.02 * moving, 0 * t, 0 * t], axis=1) + 0.002 * rng.standard_normal((t.size, 3))
+    acc = np.einsum("nji,j->ni", R_WB_from_euler(*euler.T), np.array([0.0, 0.0, G_M_S2]))
+    acc += 0.02 * rng.standard_normal(acc.shape)
+    t_ns = (1_000_000_000 + np.round(t * 1e9)).astype(np.int64)
+    ref = AttitudeStream(t_ns=t_ns, euler_rad=euler, source="test truth")
+    return FlightLog(imu=ImuStream(t_ns=t_ns, gyro_rad_s=gyro, accel_m_s2=acc), reference=ref)
+
+
+def test_a_diverged_tuned_run_is_said():
+    """With the accelerometer all but ignored (a fixed 50 m/s^2/sqrt(Hz)) no bias random walk lets
+    ekf7 follow the bias that appears in motion: every tuned run ends tens of degrees off at the
+    last rest, which the rest test reports as a divergence; tune marks the in-sample and the
+    cross-validated results as diverged and warns, rather than print a bare error."""
+    rng = np.random.default_rng(5)
+    logs = [prepare_log(rest_motion_rest_log(rng), f"trial{k}", calibration="none") for k in range(2)]
+    base = {"accel_noise_m_s2_rthz": 50.0, "nis_window_s": 0.0}
+    r = tune(logs, "ekf7", params_to_tune=["gyro_bias_rw_rad_s_rts"], base=base, workers=1)
+    for x in r.logs:
+        assert x.in_sample_diverged_at_s is not None and x.cv_diverged_at_s is not None
+        assert 28.0 < x.in_sample_diverged_at_s < 32.0  # the last rest (seconds from the first sample)
+    said = [w for w in r.warnings if "diverged on" in w]
+    assert len(said) == 4 and "on the other logs diverged on trial0" in " ".join(said)
+    doc = r.to_dict()["logs"][0]
+    assert doc["cv_diverged_at_s"] is not None and doc["in_sample_diverged_at_s"] is not None

@@ -166,7 +166,9 @@ def _print(result, out: Path | None) -> None:  # noqa: ANN001
         t.add_column(c, justify="left" if c in ("log", "tuned without this log") else "right")
     for r in result.logs:
         held = ", ".join(f"{k} {v:.4g}" for k, v in r.cv_params.items())
-        t.add_row(r.name, f"{r.default_deg:.3f}", f"{r.in_sample_deg:.3f}", dash(r.cv_deg, ".3f"), held)
+        inside = f"{r.in_sample_deg:.3f}" + (" diverged" if r.in_sample_diverged_at_s is not None else "")
+        cv = dash(r.cv_deg, ".3f") + (" diverged" if r.cv_diverged_at_s is not None else "")
+        t.add_row(r.name, f"{r.default_deg:.3f}", inside, cv, held)
     t.add_row("mean", *(dash(result.mean(k), ".3f") for k in ("default_deg", "in_sample_deg", "cv_deg")), "")
     console.print(t)
     console.print("tuned on every log: " + ", ".join(f"{k} = {v:.4g}" for k, v in result.params.items()))
