@@ -108,11 +108,10 @@ def pseudo_reference_step(
         "tilt_sigma_deg": spread,
         "notes": list(pr.notes),
     }
-    median = "" if spread is None else f" (median 1-sigma tilt uncertainty {spread['median']:.3g} deg)"
-    warnings.append(
-        f"the log has no reference: the estimators are scored against the {pr.label}, "
-        f"{pr.estimator}{median}; a tilt error below that uncertainty is not resolved, and the EKFs "
-        "share the smoother's model, which flatters their scores against it"
+    median = "" if spread is None else f", median 1-sigma tilt {spread['median']:.3g} deg"
+    warnings.append(  # one line of at most ~250 characters (tests/corpus: a line a terminal shows)
+        f"no reference in the log: scored against the {pr.label} ({pr.estimator}{median}); tilt "
+        "errors below that are not resolved, and the EKFs share its model (their scores are flattered)"
     )
     attitude = pr.attitude
     if calibrated.mag is None:  # its yaw is the gyro's integral, like every estimator's: no heading
