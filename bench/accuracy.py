@@ -115,9 +115,8 @@ def score_log(
             continue
         whole = {p.name: p for p in r.phases}.get("whole_log")
         lat = None if r.latency is None else r.latency.latency_s
-        rc = r  # compensated only where the latency differs from 0 at 95 % (else it is noise)
-        if lat is not None and r.latency is not None and r.latency.significant:
-            rc = evaluate(est, cal.log, against=against, phases=False, compensate_latency=True)  # type: ignore[arg-type]
+        # evaluate compensates only a latency that differs from 0 at 95 % (else it is noise)
+        rc = evaluate(est, cal.log, against=against, phases=False, compensate_latency=True)  # type: ignore[arg-type]
 
         def deg(m: Any) -> float | None:
             return None if m is None else math.degrees(m.rms)

@@ -70,7 +70,10 @@ EngineOpt = Annotated[
 ]
 CompensateOpt = Annotated[
     bool,
-    typer.Option("--compensate-latency", help="Shift the estimate by the measured latency before scoring."),
+    typer.Option(
+        "--compensate-latency",
+        help="Shift the estimate by the measured latency before scoring (not when it is not significant).",
+    ),
 ]
 
 

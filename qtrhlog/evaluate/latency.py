@@ -63,7 +63,9 @@ fewer than :data:`MIN_SEGMENTS` segments there is no standard error (``None``).
 Decision: the latency is *reported only* by default. A filter's phase lag is part of its error
 (a controller sees the lagged estimate), so hiding it would flatter slow filters;
 ``compensate_latency=True`` in :func:`qtrhlog.evaluate.evaluate` shifts the estimate before scoring
-(e.g. to separate a logging-clock offset of the reference from the estimator's own error).
+(e.g. to separate a logging-clock offset of the reference from the estimator's own error), unless
+the lag is not significant (shifting by noise only adds error: on BROAD trial 31 a 14 +- 11 ms lag
+made every estimator's score worse); the notes say which.
 
 Not estimable (``latency_s = None``) when the reference barely moves (rate RMS below
 ``min_rate_rms_rad_s``) or the overlap is shorter than ``4 * max_lag_s``.

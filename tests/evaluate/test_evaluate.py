@@ -126,6 +126,26 @@ def test_latency_recovers_injected_delay(rng, delay_s):
     assert comp.axes["roll"].rms < 0.05 * plain.axes["roll"].rms
 
 
+def test_a_latency_indistinguishable_from_zero_is_not_compensated(rng):
+    """--compensate-latency shifts only by a significant lag: an estimate with none (the reference
+    itself, plus white noise) measures a lag within its standard error, and shifting by that
+    would add error; it is left as it is and the note says why."""
+    t = np.arange(0, 30, 0.001)
+    motion = _smooth_motion(rng, t)
+    tr = t[::10]
+    ref = AttitudeStream(
+        t_ns=ns_from_seconds(tr), euler_rad=np.column_stack([motion[::10], np.zeros(tr.size)])
+    )
+    noisy = np.column_stack([motion + 1e-3 * rng.standard_normal(motion.shape), np.zeros(t.size)])
+    e = AttitudeEstimate(
+        estimator="on time", params={}, attitude=AttitudeStream(t_ns=ns_from_seconds(t), euler_rad=noisy)
+    )
+    comp = evaluate(e, _imu_log(t, reference=ref), compensate_latency=True, phases=False)
+    assert comp.latency.significant is False, comp.latency
+    assert not comp.latency.compensated
+    assert any("not compensated: not significantly different from 0" in n for n in comp.notes)
+
+
 def test_latency_not_estimable_without_motion():
     t = np.arange(0, 10, 0.01)
     s = AttitudeStream(t_ns=ns_from_seconds(t), euler_rad=np.zeros((t.size, 3)))
