@@ -54,7 +54,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -246,6 +246,20 @@ def evaluated_error_deg(tl: TuneLog, estimate: Any, criterion: str) -> float:
     return NONFINITE_ERROR_DEG if m is None else math.degrees(m.rms)
 
 
+class Scored(NamedTuple):
+    """One scored run: its error [deg] and when it diverged [s] (None: it did not)."""
+
+    error_deg: float
+    diverged_at_s: float | None
+
+
+class _Done(NamedTuple):
+    """What a worker sends back: the run's result and the CPU time it spent since its last report."""
+
+    value: Any  #: the error [deg] (float) or :class:`Scored`
+    cpu_s: float
+
+
 @dataclass(frozen=True, eq=False)
 class _Runs:
     """What one run needs: the prepared logs, the estimator, the tuned and the fixed parameters and
@@ -279,9 +293,11 @@ class _Runs:
         """The optimiser's error on log ``j`` at ``x`` (:func:`fast_error_deg`)."""
         return fast_error_deg(self.logs[j], self.run(j, x).attitude.euler_rad, self.criterion)
 
-    def scored_error(self, j: int, x: NDArray[np.float64] | None) -> float:
-        """The evaluate stage's error on log ``j`` at ``x`` (:func:`evaluated_error_deg`)."""
-        return evaluated_error_deg(self.logs[j], self.run(j, x), self.criterion)
+    def scored_error(self, j: int, x: NDArray[np.float64] | None) -> Scored:
+        """The evaluate stage's error on log ``j`` at ``x`` (:func:`evaluated_error_deg`), and when
+        that run diverged."""
+        est = self.run(j, x)
+        return Scored(evaluated_error_deg(self.logs[j], est, self.criterion), est.diverged_at_s)
 
 
 #: the worker process's copy of the runs (set by :func:`_worker_init`)
@@ -335,18 +351,18 @@ def _worker_cpu_s() -> float:
     return d
 
 
-def _worker_fast_error(j: int, x: NDArray[np.float64]) -> tuple[float, float]:
+def _worker_fast_error(j: int, x: NDArray[np.float64]) -> _Done:
     assert _WORKER_RUNS is not None
-    return _WORKER_RUNS.fast_error(j, x), _worker_cpu_s()
+    return _Done(_WORKER_RUNS.fast_error(j, x), _worker_cpu_s())
 
 
-def _worker_scored_error(j: int, x: NDArray[np.float64] | None) -> tuple[float, float]:
+def _worker_scored_error(j: int, x: NDArray[np.float64] | None) -> _Done:
     assert _WORKER_RUNS is not None
-    return _WORKER_RUNS.scored_error(j, x), _worker_cpu_s()
+    return _Done(_WORKER_RUNS.scored_error(j, x), _worker_cpu_s())
 
 
-def _worker_ready(_k: int) -> tuple[float, float]:
-    return 0.0, _worker_cpu_s()
+def _worker_ready(_k: int) -> _Done:
+    return _Done(0.0, _worker_cpu_s())
 
 
 def _start_pool(runs: _Runs, n_workers: int) -> tuple[Executor, float]:
@@ -373,7 +389,7 @@ def _start_pool(runs: _Runs, n_workers: int) -> tuple[Executor, float]:
             n_workers, mp_context=ctx, initializer=_worker_init, initargs=(_pickled(runs), os.getpid())
         )
         # start the workers inside the environment (the pool starts them on first use)
-        started = sum(c for _, c in pool.map(_worker_ready, range(n_workers)))
+        started = sum(d.cpu_s for d in pool.map(_worker_ready, range(n_workers)))
     return pool, started
 
 
@@ -400,7 +416,7 @@ class _Objective:
     def __init__(self, runs: _Runs, pool: Executor | None = None, worker_cpu_s: float = 0.0):
         self.runs, self.pool = runs, pool
         self.memo: dict[tuple[int, tuple[float, ...]], float] = {}
-        self.futures: dict[tuple[int, tuple[float, ...]], Future[tuple[float, float]]] = {}
+        self.futures: dict[tuple[int, tuple[float, ...]], Future[_Done]] = {}
         self.n_runs = 0
         self.worker_cpu_s = worker_cpu_s  #: CPU time the pool's workers reported [s]
         self.stopped = False  #: set when the tune fails or is interrupted: the folds stop too
@@ -411,12 +427,12 @@ class _Objective:
     def key(x: NDArray[np.float64]) -> tuple[float, ...]:
         return tuple(np.round(np.atleast_1d(x), 12).tolist())
 
-    def _count_cpu(self, f: Future[tuple[float, float]]) -> None:
+    def _count_cpu(self, f: Future[_Done]) -> None:
         if not f.cancelled() and f.exception() is None:
             with self._cpu_lock:
-                self.worker_cpu_s += f.result()[1]
+                self.worker_cpu_s += f.result().cpu_s
 
-    def _submit(self, remote: Callable[..., tuple[float, float]], *args: Any) -> Future[tuple[float, float]]:
+    def _submit(self, remote: Callable[..., _Done], *args: Any) -> Future[_Done]:
         assert self.pool is not None
         if self.stopped:
             raise _Stopped
@@ -441,7 +457,7 @@ class _Objective:
                 if f is None:
                     f = self.futures[(j, k)] = self._submit(_worker_fast_error, j, x)
                 futures.append(f)
-        return [f.result()[0] for f in futures]
+        return [float(f.result().value) for f in futures]
 
     def log_error(self, j: int, x: NDArray[np.float64]) -> float:
         return self.log_errors([j], x)[0]
@@ -450,14 +466,14 @@ class _Objective:
         """The mean over ``subset`` of the per-log errors, summed in ``subset``'s order."""
         return float(np.mean(self.log_errors(subset, x)))
 
-    def scored_errors(self, tasks: list[tuple[int, NDArray[np.float64] | None]]) -> list[float]:
+    def scored_errors(self, tasks: list[tuple[int, NDArray[np.float64] | None]]) -> list[Scored]:
         """The evaluate stage's error of each ``(log, x)`` task, in the tasks' order."""
         if self.pool is None:
             self.n_runs += len(tasks)
             return [self.runs.scored_error(j, x) for j, x in tasks]
         with self._lock:
             futures = [self._submit(_worker_scored_error, j, x) for j, x in tasks]
-        return [f.result()[0] for f in futures]
+        return [f.result().value for f in futures]
 
 
 class _Stopped(Exception):
@@ -515,13 +531,6 @@ def _optimise(
         },
     )
     return np.asarray(r.x, dtype=np.float64)
-
-
-def _diverged_at(runs: _Runs, j: int, x: NDArray[np.float64]) -> float | None:
-    """When the estimator diverged on log ``j`` with the parameters at ``x`` (one run here, after
-    the search: the search's runs only return errors)."""
-    at: float | None = runs.run(j, x).diverged_at_s
-    return at
 
 
 def _edge_warnings(
@@ -590,7 +599,7 @@ def tune(
     results = []
     for j, tl in enumerate(logs):
         default, inside, cv = scores[j]
-        at_in, at_cv = _diverged_at(runs, j, x_all), None if j not in cv_x else _diverged_at(runs, j, cv_x[j])
+        at_in, at_cv = inside.diverged_at_s, None if cv is None else cv.diverged_at_s
         for at, which in ((at_in, "on every log"), (at_cv, "on the other logs")):
             if at is not None:
                 warnings.append(
@@ -601,9 +610,9 @@ def tune(
             LogResult(
                 name=tl.name,
                 n_scored=int(tl.est_index.size),
-                default_deg=default,
-                in_sample_deg=inside,
-                cv_deg=cv,
+                default_deg=default.error_deg,
+                in_sample_deg=inside.error_deg,
+                cv_deg=None if cv is None else cv.error_deg,
                 cv_params=runs.values(cv_x[j]) if j in cv_x else {},
                 in_sample_diverged_at_s=at_in,
                 cv_diverged_at_s=at_cv,
@@ -673,7 +682,7 @@ def _search_and_score(
     NDArray[np.float64],
     dict[int, NDArray[np.float64]],
     list[str],
-    list[tuple[float, float, float | None]],
+    list[tuple[Scored, Scored, Scored | None]],
 ]:
     """The optimum on every log, the folds' optima, the edge warnings and each log's ``(default,
     in-sample, cross-validated)`` error (:func:`tune`)."""
