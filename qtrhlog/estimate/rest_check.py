@@ -89,3 +89,21 @@ def rest_tilt_note(found: tuple[float, float, int], max_deg: float = REST_TILT_M
         f"accelerometer's gravity direction (more than {max_deg:g} deg){more}; the estimate no longer "
         "follows the accelerometer (estimate continued)"
     )
+
+
+def note_rest_divergence(
+    t_s: NDArray[np.float64],
+    euler_rad: NDArray[np.float64],
+    accel_m_s2: NDArray[np.float64],
+    at_rest: NDArray[np.bool_],
+    notes: list[str],
+    diverged_at_s: float | None,
+) -> float | None:
+    """:func:`rest_tilt_divergence` on an estimate: a rest whose tilt is off the accelerometer's
+    adds its note to ``notes``; returns the estimate's ``diverged_at_s``, the earlier of the one
+    given and that rest's start."""
+    found = rest_tilt_divergence(t_s, euler_rad, accel_m_s2, at_rest)
+    if found is None:
+        return diverged_at_s
+    notes.append(rest_tilt_note(found))
+    return found[0] if diverged_at_s is None else min(diverged_at_s, found[0])

@@ -18,6 +18,7 @@ from qtrhlog.estimate.ekf_params import (
 from qtrhlog.estimate.engine import Engine
 from qtrhlog.estimate.inputs import EstimatorInputs, initial_rows
 from qtrhlog.estimate.param_coercion import params_record
+from qtrhlog.estimate.rest_check import note_rest_divergence
 from qtrhlog.estimate.robust import robust_inputs, robust_notes, settings_of
 from qtrhlog.estimate.row_angles import angle_planes_from_rows, euler_from_planes_into
 from qtrhlog.estimate.wrap import MAG_YAW, NO_MAG_YAW_GYRO, wrap_estimate
@@ -69,21 +70,6 @@ def ekf_notes(
             f"trace(P) > {p.max_cov_trace:g}); estimate stopped there (NaN after)"
         )
     return notes, at
-
-
-def rest_tilt_check(
-    t_s: Any, euler: Any, accel_m_s2: Any, at_rest: Any, notes: list[str], at: float | None
-) -> float | None:
-    """:func:`.rest_check.rest_tilt_divergence` on the estimate: a rest whose tilt is off the
-    accelerometer's adds its note to ``notes``; returns ``diverged_at_s`` (the earlier of ``at``
-    and that rest's start)."""
-    from qtrhlog.estimate.rest_check import rest_tilt_divergence, rest_tilt_note
-
-    found = rest_tilt_divergence(t_s, euler, accel_m_s2, at_rest)
-    if found is None:
-        return at
-    notes.append(rest_tilt_note(found))
-    return found[0] if at is None else min(at, found[0])
 
 
 def initial_rows_head(inp: EstimatorInputs, init_samples: int) -> tuple[Any, Any, int]:
@@ -186,7 +172,7 @@ def run_ekf(
     alarms = [(float(inp.t_s[k]), what[int(kind)]) for k, kind in events[: min(n_alarms, EKF_MAX_ALARMS)]]
     notes, at = ekf_notes(p, inp, div, alarms, n_alarms)
     notes.insert(0, f"engine: {engine.value}")
-    at = rest_tilt_check(inp.t_s, euler, inp.accel_m_s2, rob.at_rest, notes, at)
+    at = note_rest_divergence(inp.t_s, euler, inp.accel_m_s2, rob.at_rest, notes, at)
     notes += robust_notes(rob, rs)
     if rs.rest_bias:  # the filter saw omega - b_rest: its bias is the state's plus the rest's
         bias += rob.bias_rad_s

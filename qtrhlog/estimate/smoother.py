@@ -114,9 +114,10 @@ def run_rts(
     )
     from qtrhlog.estimate.engine import Engine
     from qtrhlog.estimate.inputs import initial_rows
+    from qtrhlog.estimate.rest_check import note_rest_divergence
     from qtrhlog.estimate.robust import robust_inputs, robust_notes, settings_of
     from qtrhlog.estimate.row_angles import angle_planes_from_rows, euler_from_planes_into
-    from qtrhlog.estimate.runners_ekf import EKF_MAX_ALARMS, ekf_notes, rest_tilt_check
+    from qtrhlog.estimate.runners_ekf import EKF_MAX_ALARMS, ekf_notes
     from qtrhlog.estimate.wrap import wrap_estimate
 
     if engine is not None and Engine(engine) is not Engine.FAST:
@@ -212,7 +213,7 @@ def run_rts(
             f"smoother: prior covariance not positive definite at {n_bad} sample(s); the filtered "
             "estimate is used there"
         )
-    at = rest_tilt_check(inp.t_s, euler, acc_raw, rob.at_rest, notes, at)
+    at = note_rest_divergence(inp.t_s, euler, acc_raw, rob.at_rest, notes, at)
     notes += robust_notes(rob, rs)
     if lp_note is not None:
         notes.append(lp_note)

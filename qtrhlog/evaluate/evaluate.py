@@ -166,17 +166,18 @@ def evaluate_prepared(
     notes: list[str] = list(estimate.notes)
     latency = estimate_latency(estimate.attitude, ref, max_lag_s=max_lag_s, prepared=reference.latency)
     shift_ns = 0
-    if compensate_latency and latency.latency_s is not None and latency.significant is False:
-        # a lag indistinguishable from 0 is noise: shifting by it would only add error
-        notes.append(
-            f"latency of {latency.latency_s:.4f} s not compensated: not significantly different from 0 "
-            "at 95 %"
-        )
-    elif compensate_latency and latency.latency_s is not None:
-        shift_ns = int(round(latency.latency_s * NS_PER_S))
-        latency = dataclasses.replace(latency, compensated=True)
-        untested = "" if latency.significant else " (its significance could not be tested)"
-        notes.append(f"errors computed after compensating a latency of {latency.latency_s:.4f} s{untested}")
+    if compensate_latency and latency.latency_s is not None:
+        if latency.significant is False:  # a lag indistinguishable from 0 is noise: shifting adds error
+            notes.append(
+                f"latency of {latency.latency_s:.4f} s not compensated: not significantly different "
+                "from 0 at 95 %"
+            )
+        else:
+            shift_ns = int(round(latency.latency_s * NS_PER_S))
+            latency = dataclasses.replace(latency, compensated=True)
+            untested = "" if latency.significant else " (its significance could not be tested)"
+            lag = f"{latency.latency_s:.4f} s"
+            notes.append(f"errors computed after compensating a latency of {lag}{untested}")
     # One compiled pass: the estimate interpolated onto the reference times (as
     # estimate_on_reference) and the wrapped errors (as angle_errors_rad), written once.
     err = np.empty((len(ref), len(EULER_NAMES)))
