@@ -9,7 +9,6 @@ are imported inside the functions (typed imports, kept lazy so ``qtrhlog --help`
 
 from __future__ import annotations
 
-import dataclasses
 import warnings as _pywarnings
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -95,37 +94,26 @@ def pseudo_reference_step(
         warnings.append(f"no pseudo-reference: {exc.one_line()}")
         metrics["pseudo_reference"] = {"used": False, "reason": exc.problem}
         return log, calibrated
-    sigma_deg = np.degrees(pr.tilt_sigma_rad[np.isfinite(pr.tilt_sigma_rad)])
-    spread = (
-        {"median": float(np.median(sigma_deg)), "p95": float(np.percentile(sigma_deg, 95))}
-        if sigma_deg.size
-        else None
-    )
+    spread = pr.tilt_sigma_spread_deg()
     metrics["pseudo_reference"] = {
         "used": True,
         "estimator": pr.estimator,
         "label": pr.label,
         "tilt_sigma_deg": spread,
         "notes": list(pr.notes),
+        "heading": pr.heading,
     }
     median = "" if spread is None else f", median 1-sigma tilt {spread['median']:.3g} deg"
     warnings.append(  # one line of at most ~250 characters (tests/corpus: a line a terminal shows)
         f"no reference in the log: scored against the {pr.label} ({pr.estimator}{median}); tilt "
         "errors below that are not resolved, and the EKFs share its model (their scores are flattered)"
     )
-    attitude = pr.attitude
-    if calibrated.mag is None:  # its yaw is the gyro's integral, like every estimator's: no heading
-        euler = np.array(attitude.euler_rad, dtype=np.float64)
-        euler[:, 2] = np.nan
-        attitude = dataclasses.replace(attitude, euler_rad=euler)
-        metrics["pseudo_reference"]["heading"] = False
+    if not pr.heading:
         warnings.append(
             "no magnetometer: the pseudo-reference has no heading (its yaw, like every estimator's, "
             "is the gyro's integral), so heading and yaw are not scored against it"
         )
-    else:
-        metrics["pseudo_reference"]["heading"] = True
-    return log.replace(reference=attitude), calibrated.replace(reference=attitude)
+    return log.replace(reference=pr.attitude), calibrated.replace(reference=pr.attitude)
 
 
 def estimator_names(log: FlightLog, config: AnalysisConfig, warnings: list[str]) -> list[str]:

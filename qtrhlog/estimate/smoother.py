@@ -43,8 +43,8 @@ class RtsParams(EkfParams):
         translation, shocks or a magnet (trial 31: 1.29 -> 0.93 deg; 15, fast translation: 0.67
         -> 0.56), is within 1 % elsewhere, and is within 1.3 % of offline VQF on every trial;
         trial 31's heading rises 3.0 -> 4.0 deg. On the bundled simulations sim-hover falls
-        0.38 -> 0.13 deg and sim-position-qtrh rises 0.05 -> 0.21 (its first seconds carry a long
-        accelerometer transient, which the low-pass spreads). Mixed, so an option, not the
+        0.38 -> 0.13 deg and sim-position-qtrh rises 0.05 -> 0.21 (its 100 Hz accelerometer carries
+        3-4 m/s^2 of aliased rotor vibration; not analysed further). Mixed, so an option, not the
         default. The covariance does not know the low-pass: the smoothed NEES is then far below
         its band (sim-hover 0.04 against 0.29 without), its tilt sigma conservative.
     """
@@ -241,7 +241,8 @@ def pseudo_reference(
     log: FlightLog | EstimatorInputs, params: RtsParams | None = None, nx: int = 7
 ) -> PseudoReference:
     """The smoother's attitude as the pseudo-reference of a log without a reference, with each
-    sample's 1-sigma tilt uncertainty from the smoothed covariance.
+    sample's 1-sigma tilt uncertainty from the smoothed covariance; without a magnetometer its yaw
+    is NaN (``heading`` False).
 
     What the pipeline should call for a log that has neither reference nor truth:
     ``pseudo_reference(calibrated_log)``, then score the filters against ``.attitude`` and report
@@ -253,5 +254,11 @@ def pseudo_reference(
     inp = log if isinstance(log, EstimatorInputs) else inputs_from_log(log)
     est = run_rts(nx, inp, params or RtsParams(), covariance=False)
     sigma: NDArray[np.float64] = np.asarray(est.extras["tilt_sigma_rad"])
-    att = AttitudeStream(t_ns=est.t_ns, euler_rad=est.euler_rad, source=f"pseudo-reference (ekf{nx}-rts)")
-    return PseudoReference(attitude=att, tilt_sigma_rad=sigma, estimator=est.estimator, notes=est.notes)
+    euler = est.euler_rad
+    if not inp.has_mag:  # the yaw is the gyro's integral, like every estimator's: no heading
+        euler = np.array(euler, dtype=np.float64)
+        euler[:, 2] = np.nan
+    att = AttitudeStream(t_ns=est.t_ns, euler_rad=euler, source=f"pseudo-reference (ekf{nx}-rts)")
+    return PseudoReference(
+        attitude=att, tilt_sigma_rad=sigma, estimator=est.estimator, notes=est.notes, heading=inp.has_mag
+    )

@@ -206,13 +206,16 @@ class PseudoReference:
     """The best offline estimate of a log that has no reference (the RTS smoother's attitude),
     clearly not a measurement: ``label`` says so, and ``tilt_sigma_rad`` (n,) is each sample's
     1-sigma tilt uncertainty from the smoothed covariance (both tilt axes together), below which
-    an error against it means nothing."""
+    an error against it means nothing. ``heading`` False: the log had no magnetometer, the yaw is
+    NaN (the smoother's would be the gyro's integral, like every estimator's, so no heading error
+    against it would mean anything)."""
 
     attitude: AttitudeStream
     tilt_sigma_rad: NDArray[np.float64]
     estimator: str
     notes: tuple[str, ...] = ()
     label: str = PSEUDO_REFERENCE_LABEL
+    heading: bool = True
 
     def __post_init__(self) -> None:
         s = np.ascontiguousarray(self.tilt_sigma_rad, dtype=np.float64)
@@ -222,7 +225,15 @@ class PseudoReference:
         object.__setattr__(self, "tilt_sigma_rad", s)
         object.__setattr__(self, "notes", tuple(self.notes))
 
+    def tilt_sigma_spread_deg(self) -> dict[str, float] | None:
+        """``median`` and ``p95`` of the tilt uncertainty over the finite samples [deg] (None when
+        none is finite)."""
+        s = np.degrees(self.tilt_sigma_rad[np.isfinite(self.tilt_sigma_rad)])
+        if not s.size:
+            return None
+        return {"median": float(np.median(s)), "p95": float(np.percentile(s, 95))}
+
     def median_tilt_sigma_deg(self) -> float:
         """The median tilt uncertainty over the finite samples [deg] (NaN when none)."""
-        s = self.tilt_sigma_rad[np.isfinite(self.tilt_sigma_rad)]
-        return float(np.degrees(np.median(s))) if s.size else float("nan")
+        spread = self.tilt_sigma_spread_deg()
+        return float("nan") if spread is None else spread["median"]

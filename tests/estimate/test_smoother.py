@@ -171,3 +171,16 @@ def test_memory_beyond_the_filter_is_one_block_and_the_sigma(rng: np.random.Gene
         extra[n] = peaks["ekf7-rts"] - peaks["ekf7"]
         assert extra[n] <= 8e6 + 12 * n, (n, extra[n])
     assert (extra[240_000] - extra[60_000]) / 180_000 <= 12.0, extra
+
+
+def test_pseudo_reference_without_a_magnetometer_has_no_heading(rng: np.random.Generator) -> None:
+    """No magnetometer: the smoother's yaw is the gyro's integral, so the pseudo-reference leaves
+    it NaN and says so (``heading`` False); the tilt is kept."""
+    s = _noisy(rng)
+    bare = pseudo_reference(dataclasses.replace(s.inputs(), mag_T=None))
+    assert bare.heading is False and np.isnan(bare.attitude.euler_rad[:, 2]).all()
+    assert np.isfinite(bare.attitude.euler_rad[500:, :2]).all()
+    with_mag = pseudo_reference(s.inputs())
+    assert with_mag.heading is True and np.isfinite(with_mag.attitude.euler_rad[500:, 2]).all()
+    spread = with_mag.tilt_sigma_spread_deg()
+    assert spread is not None and spread["median"] == with_mag.median_tilt_sigma_deg() <= spread["p95"]
